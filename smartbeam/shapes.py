@@ -1,0 +1,285 @@
+"""Section properties of the patch-covered beam and its clamped-free shape functions.
+
+The assumed modes of :class:`smartbeam.FlexibleArm` are the clamped-free modes
+of the *stepped* beam (patches and tip mass included), so they already carry
+the stiffness and mass steps that the patches make at the root. They come from
+a Hermite-cubic finite-element solve on a fixed fine mesh with a node at every
+patch edge; between nodes they are the cubic Hermite interpolants, so every
+Ritz integral (mass, stiffness, actuator, sensor) is exact for them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse
+import scipy.sparse.linalg
+
+from .parameters import ArmParameters
+
+__all__ = ["ClampedShapes", "Section", "clamped_shapes", "sections"]
+
+#: Elements of the fixed mesh the shape functions live on. Fixed (not chosen per
+#: n_modes) so that the Ritz subspaces are nested and frequencies fall
+#: monotonically as modes are added.
+MESH_ELEMENTS = 240
+
+#: Largest number of assumed modes supported: mode 40 still has more than eight
+#: elements per half wavelength on the fixed mesh (frequency error < 1e-4).
+MAX_MODES = 40
+
+
+@dataclass(frozen=True)
+class Section:
+    """Uniform segment of the beam between two patch edges.
+
+    Attributes
+    ----------
+    start, end : float
+        Segment ends [m].
+    mass_per_length : float
+        rho*A of the layer stack [kg/m].
+    bending_stiffness : float
+        E*I about the segment's own neutral axis [N m^2].
+    neutral_axis : float
+        Height y_n of the neutral axis above the beam mid-plane [m].
+    moment_arms : dict
+        For each patch covering the segment, patch mid-plane height minus
+        ``neutral_axis`` [m].
+    """
+
+    start: float
+    end: float
+    mass_per_length: float
+    bending_stiffness: float
+    neutral_axis: float
+    moment_arms: dict
+
+
+def _patch_layer(patch, beam_thickness):
+    """(E*A, rho*A, centroid height, own second moment) of one patch layer."""
+    area = patch.width * patch.thickness
+    offset = (beam_thickness + patch.thickness) / 2.0
+    centroid = offset if patch.face == "top" else -offset
+    return (patch.youngs_modulus * area, patch.density * area, centroid,
+            patch.youngs_modulus * patch.width * patch.thickness**3 / 12.0)
+
+
+def sections(params: ArmParameters) -> list[Section]:
+    """Split the beam into uniform segments at every patch edge.
+
+    Each segment is a layer stack (beam centred on y = 0, patches on its faces);
+    the neutral axis is the modulus-weighted centroid of the stack and E*I is
+    taken about it (Euler-Bernoulli bending, no axial deformation).
+
+    Parameters
+    ----------
+    params : ArmParameters
+
+    Returns
+    -------
+    list of Section
+        Ordered from hub to tip, covering [0, L].
+
+    Examples
+    --------
+    >>> segs = sections(ArmParameters.paper())
+    >>> [(s.start, s.end) for s in segs]
+    [(0.0, 0.2), (0.2, 1.0)]
+    >>> round(segs[0].bending_stiffness / segs[1].bending_stiffness, 2)
+    2.33
+    """
+    beam = params.beam
+    edges = {0.0, beam.length}
+    for patch in params.patches.values():
+        edges.update((patch.start, min(patch.end, beam.length)))
+    edges = sorted(edges)
+    # merge edges closer than round-off (a patch that ends where another starts)
+    merged = [edges[0]]
+    for x in edges[1:]:
+        if x - merged[-1] > 1e-12 * beam.length:
+            merged.append(x)
+    merged[-1] = beam.length
+
+    beam_ea = beam.youngs_modulus * beam.width * beam.thickness
+    beam_ei_own = beam.bending_stiffness
+    result = []
+    for a, b in zip(merged[:-1], merged[1:], strict=True):
+        middle = 0.5 * (a + b)
+        layers = [(beam_ea, beam.mass_per_length, 0.0, beam_ei_own)]
+        covering = {}
+        for name, patch in params.patches.items():
+            if patch.start <= middle <= patch.end:
+                layer = _patch_layer(patch, beam.thickness)
+                layers.append(layer)
+                covering[name] = layer[2]
+        ea = sum(layer[0] for layer in layers)
+        neutral = sum(layer[0] * layer[2] for layer in layers) / ea
+        ei = sum(own + eak * (yc - neutral) ** 2 for eak, _, yc, own in layers)
+        rho_a = sum(layer[1] for layer in layers)
+        arms = {name: yc - neutral for name, yc in covering.items()}
+        result.append(Section(a, b, rho_a, ei, neutral, arms))
+    return result
+
+
+def _element_matrices(h, ei, rho_a):
+    """Hermite-cubic element stiffness and consistent mass for arrays of elements.
+
+    DOFs per element (w1, w1', w2, w2'); returns arrays of shape (n_el, 4, 4).
+    """
+    h = np.asarray(h, dtype=float)[:, None, None]
+    one = np.ones_like(h)
+    k = np.block([
+        [12 * one, 6 * h, -12 * one, 6 * h],
+        [6 * h, 4 * h * h, -6 * h, 2 * h * h],
+        [-12 * one, -6 * h, 12 * one, -6 * h],
+        [6 * h, 2 * h * h, -6 * h, 4 * h * h],
+    ]) * (np.asarray(ei)[:, None, None] / h**3)
+    m = np.block([
+        [156 * one, 22 * h, 54 * one, -13 * h],
+        [22 * h, 4 * h * h, 13 * h, -3 * h * h],
+        [54 * one, 13 * h, 156 * one, -22 * h],
+        [-13 * h, -3 * h * h, -22 * h, 4 * h * h],
+    ]) * (np.asarray(rho_a)[:, None, None] * h / 420.0)
+    return k, m
+
+
+def _assemble(blocks, n_dof):
+    n_el = blocks.shape[0]
+    dofs = 2 * np.arange(n_el)[:, None] + np.arange(4)[None, :]
+    rows = np.repeat(dofs, 4, axis=1).ravel()
+    cols = np.tile(dofs, (1, 4)).ravel()
+    return scipy.sparse.csc_matrix((blocks.ravel(), (rows, cols)), shape=(n_dof, n_dof))
+
+
+@dataclass(frozen=True)
+class ClampedShapes:
+    """Clamped-free modes of the stepped beam on a Hermite mesh.
+
+    Attributes
+    ----------
+    nodes : ndarray, shape (N+1,)
+        Mesh node positions [m] (node 0 at the hub).
+    nodal : ndarray, shape (2(N+1), n)
+        Nodal values and slopes of each shape (node 0 clamped: zeros).
+    omega : ndarray, shape (n,)
+        Clamped-free circular frequencies [rad/s].
+    mass, stiffness : scipy.sparse matrix, shape (2(N+1), 2(N+1))
+        Assembled FE matrices (unconstrained), used for the exact Ritz integrals.
+    """
+
+    nodes: np.ndarray
+    nodal: np.ndarray
+    omega: np.ndarray
+    mass: np.ndarray
+    stiffness: np.ndarray
+
+    def evaluate(self, x, derivative=0):
+        """Shape functions (or their derivatives) at positions x.
+
+        Parameters
+        ----------
+        x : array_like
+            Positions in [0, L] [m].
+        derivative : {0, 1, 2}
+            0: deflection, 1: slope, 2: curvature.
+
+        Returns
+        -------
+        ndarray, shape (len(x), n)
+        """
+        x = np.atleast_1d(np.asarray(x, dtype=float))
+        length = self.nodes[-1]
+        if np.any(~np.isfinite(x)) or np.any(x < -1e-12 * length) or \
+                np.any(x > length * (1 + 1e-12)):
+            raise ValueError(f"x must lie in [0, L = {length:g} m]")
+        if derivative not in (0, 1, 2):
+            raise ValueError(f"derivative must be 0, 1 or 2, got {derivative!r}")
+        x = np.clip(x, 0.0, length)
+        element = np.clip(np.searchsorted(self.nodes, x, side="right") - 1, 0,
+                          len(self.nodes) - 2)
+        x0 = self.nodes[element]
+        h = self.nodes[element + 1] - x0
+        s = (x - x0) / h
+        if derivative == 0:
+            basis = [1 - 3 * s**2 + 2 * s**3, h * (s - 2 * s**2 + s**3),
+                     3 * s**2 - 2 * s**3, h * (-s**2 + s**3)]
+        elif derivative == 1:
+            basis = [(-6 * s + 6 * s**2) / h, 1 - 4 * s + 3 * s**2,
+                     (6 * s - 6 * s**2) / h, -2 * s + 3 * s**2]
+        else:
+            basis = [(-6 + 12 * s) / h**2, (-4 + 6 * s) / h,
+                     (6 - 12 * s) / h**2, (-2 + 6 * s) / h]
+        dofs = 2 * element
+        result = np.zeros((x.size, self.nodal.shape[1]))
+        for k, n_k in enumerate(basis):
+            result += n_k[:, None] * self.nodal[dofs + k]
+        return result
+
+    def nodal_vector(self, values, slopes):
+        """Nodal vector of the mesh interpolant with given node values and slopes."""
+        vec = np.empty(2 * len(self.nodes))
+        vec[0::2] = values
+        vec[1::2] = slopes
+        return vec
+
+
+def _mesh(params, n_elements):
+    """Nodes with an element boundary at every section edge, sizes nearly uniform."""
+    segs = sections(params)
+    length = params.beam.length
+    nodes = [0.0]
+    for seg in segs:
+        count = max(2, round(n_elements * (seg.end - seg.start) / length))
+        nodes.extend(np.linspace(seg.start, seg.end, count + 1)[1:])
+    return segs, np.asarray(nodes)
+
+
+def clamped_shapes(params: ArmParameters, n_modes: int,
+                   n_elements: int = MESH_ELEMENTS) -> ClampedShapes:
+    """Mass-normalised clamped-free modes of the patch-covered beam with its tip mass.
+
+    Parameters
+    ----------
+    params : ArmParameters
+    n_modes : int
+        Number of modes, 1 to :data:`MAX_MODES`.
+    n_elements : int, optional
+        Approximate number of Hermite elements of the mesh.
+
+    Returns
+    -------
+    ClampedShapes
+        Shapes with ``int rhoA phi_i phi_j dx + m_tip phi_i(L) phi_j(L) = delta_ij``
+        and positive tip deflection.
+    """
+    segs, nodes = _mesh(params, n_elements)
+    n_dof = 2 * len(nodes)
+    lengths = np.diff(nodes)
+    owner = np.searchsorted([s.end for s in segs], 0.5 * (nodes[:-1] + nodes[1:]))
+    ei = np.array([s.bending_stiffness for s in segs])[owner]
+    rho_a = np.array([s.mass_per_length for s in segs])[owner]
+    k_el, m_el = _element_matrices(lengths, ei, rho_a)
+    stiffness = _assemble(k_el, n_dof)
+    mass = _assemble(m_el, n_dof)
+    mass[n_dof - 2, n_dof - 2] += params.tip_mass
+
+    # node 0 clamped: w(0) = w'(0) = 0. Shift-invert Lanczos about 0 returns the
+    # lowest modes; a fixed start vector keeps the result reproducible.
+    k_free = stiffness[2:, 2:]
+    m_free = mass[2:, 2:]
+    n_lanczos = min(n_dof - 2, max(2 * n_modes + 1, 20))
+    eigenvalues, vectors = scipy.sparse.linalg.eigsh(
+        k_free, k=n_modes, M=m_free, sigma=0.0, which="LM", ncv=n_lanczos,
+        v0=np.ones(n_dof - 2), tol=0.0,
+    )
+    order = np.argsort(eigenvalues)
+    eigenvalues, vectors = eigenvalues[order], vectors[:, order]
+    # re-normalise against M exactly (Lanczos returns M-orthonormal vectors to round-off)
+    vectors /= np.sqrt(np.einsum("ij,ij->j", vectors, m_free @ vectors))
+    nodal = np.zeros((n_dof, n_modes))
+    nodal[2:] = vectors
+    nodal *= np.sign(nodal[-2])  # tip deflection positive: a reproducible sign
+    return ClampedShapes(nodes=nodes, nodal=nodal, omega=np.sqrt(eigenvalues),
+                         mass=mass, stiffness=stiffness)

@@ -1,0 +1,151 @@
+"""FlexibleArm: API, signs, normalisation invariance, damping, bad input.
+
+Accuracy against exact and finite-element references is in test_accuracy.py.
+"""
+
+import dataclasses
+import warnings
+
+import control
+import numpy as np
+import pytest
+
+from smartbeam import ArmParameters, FlexibleArm
+from smartbeam.shapes import MAX_MODES, sections
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return ArmParameters.paper()
+
+
+@pytest.fixture(scope="module")
+def arm(paper):
+    return FlexibleArm(paper, 4)
+
+
+def test_linear_system_signals(arm):
+    sys = arm.linear_system()
+    assert isinstance(sys, control.StateSpace)
+    assert sys.input_labels == ["tau", "v_pa"]
+    assert sys.output_labels == ["theta", "v_ps", "tip"]
+    assert sys.state_labels[:2] == ["theta", "q1"] and sys.state_labels[5] == "theta_dot"
+    assert sys.nstates == 2 * (arm.n_modes + 1)
+
+
+def test_bare_beam_drops_piezo_signals(paper):
+    bare = FlexibleArm(dataclasses.replace(paper, actuator=None, sensor=None), 3)
+    sys = bare.linear_system()
+    assert sys.input_labels == ["tau"] and sys.output_labels == ["theta", "tip"]
+    assert not bare.B_pa.any() and not bare.C_ps.any()
+
+
+def test_rigid_inertia_by_hand(paper, arm):
+    beam, patch = paper.beam, paper.actuator
+    by_hand = (paper.hub_inertia + beam.mass_per_length * beam.length**3 / 3
+               + 2 * patch.density * patch.width * patch.thickness * patch.length**3 / 3)
+    assert arm.rigid_inertia == pytest.approx(by_hand, rel=1e-12)
+
+
+def test_tip_mass_adds_m_l_squared(paper, arm):
+    heavy = FlexibleArm(dataclasses.replace(paper, tip_mass=0.25), 4)
+    assert heavy.rigid_inertia - arm.rigid_inertia == pytest.approx(0.25 * 1.0**2, rel=1e-12)
+    assert np.all(heavy.natural_frequencies() < arm.natural_frequencies())
+
+
+def test_section_stiffness_of_the_symmetric_stack(paper):
+    beam, patch = paper.beam, paper.actuator
+    root = sections(paper)[0]
+    arm_ = (beam.thickness + patch.thickness) / 2
+    expected = beam.bending_stiffness + 2 * patch.youngs_modulus * (
+        patch.width * patch.thickness**3 / 12 + patch.width * patch.thickness * arm_**2)
+    assert root.neutral_axis == pytest.approx(0.0, abs=1e-15)
+    assert root.bending_stiffness == pytest.approx(expected, rel=1e-12)
+    assert root.moment_arms == pytest.approx({"actuator": arm_, "sensor": -arm_})
+
+
+def test_piezo_matrices_match_formula(paper, arm):
+    """B_pa = e31 w_p (t_b+t_p)/2 * delta phi', C_ps = -B_pa / C_p (PHYSICS.md)."""
+    patch = paper.actuator
+    k_a = patch.e31 * patch.width * (paper.beam.thickness + patch.thickness) / 2
+    slope = arm.shape_functions([0.2, 0.0], derivative=1)
+    assert arm.B_pa[:, 0] == pytest.approx(k_a * (slope[0] - slope[1]), rel=1e-12)
+    assert arm.C_ps[0] == pytest.approx(-arm.B_pa[:, 0] / paper.sensor.capacitance, rel=1e-12)
+
+
+def test_sensor_polarity_flips_the_reading(paper, arm):
+    flipped = dataclasses.replace(paper, sensor=dataclasses.replace(paper.sensor, polarity=-1))
+    assert FlexibleArm(flipped, 4).C_ps == pytest.approx(-arm.C_ps)
+
+
+def test_damping_gives_every_flexible_mode_zeta(paper):
+    arm = FlexibleArm(dataclasses.replace(paper, modal_damping=0.02), 5)
+    poles = arm.linear_system().poles()
+    flexible = poles[np.abs(poles) > 1e-6]
+    zeta = -flexible.real / np.abs(flexible)
+    assert zeta == pytest.approx(0.02, rel=1e-9)
+    # undamped frequencies are those of the free-hub modes
+    wn = np.sort(np.abs(flexible[flexible.imag > 0]))
+    assert wn / (2 * np.pi) == pytest.approx(arm.natural_frequencies(), rel=1e-9)
+    # the hub equation carries no damping (the rigid mode is undamped)
+    assert not arm.D[0].any() and not arm.D[:, 0].any()
+    assert np.allclose(arm.D, arm.D.T)
+
+
+def test_physical_responses_do_not_depend_on_normalisation(paper):
+    mass = FlexibleArm(paper, 4)
+    tip = FlexibleArm(paper, 4, normalization="tip")
+    assert tip.tip_vector == pytest.approx(np.ones(4))
+    omega = np.array([3.0, 30.0, 300.0])
+    a = mass.linear_system().frequency_response(omega).complex
+    b = tip.linear_system().frequency_response(omega).complex
+    assert np.allclose(a, b, rtol=1e-8, atol=0)
+    assert tip.natural_frequencies() == pytest.approx(mass.natural_frequencies(), rel=1e-12)
+
+
+def test_mass_normalised_shapes(arm):
+    assert arm.M_qq == pytest.approx(np.eye(arm.n_modes), abs=1e-10)
+    omega_c = 2 * np.pi * arm.clamped_frequencies()
+    assert arm.K_qq == pytest.approx(np.diag(omega_c**2), rel=1e-9, abs=1e-6)
+
+
+def test_shape_functions_clamped_and_smooth(arm):
+    at_root = arm.shape_functions([0.0])
+    slope_at_root = arm.shape_functions([0.0], derivative=1)
+    assert not at_root.any() and not slope_at_root.any()
+    # slope is the derivative of deflection (independent check by finite differences)
+    x = np.array([0.05, 0.13, 0.31, 0.52, 0.77, 0.95])  # away from the step at 0.2 m,
+    h = 1e-6                                           # where the curvature jumps
+    numeric = (arm.shape_functions(x + h) - arm.shape_functions(x - h)) / (2 * h)
+    assert np.allclose(numeric, arm.shape_functions(x, derivative=1), rtol=1e-6, atol=1e-6)
+
+
+def test_mode_shapes_unit_tip(arm):
+    x = np.linspace(0, 1, 11)
+    for hub in ("free", "locked"):
+        shapes = arm.mode_shapes(x, hub=hub)
+        assert shapes.shape == (11, arm.n_modes)
+        assert shapes[-1] == pytest.approx(np.ones(arm.n_modes))
+    with pytest.raises(ValueError, match="hub"):
+        arm.mode_shapes(x, hub="floating")
+    with pytest.raises(ValueError, match="x must lie"):
+        arm.shape_functions([1.5])
+
+
+@pytest.mark.parametrize("bad", [0, -1, MAX_MODES + 1, 2.5, "3", True, None])
+def test_bad_mode_count(paper, bad):
+    with pytest.raises(ValueError, match=f"n_modes must be an integer from 1 to {MAX_MODES}"):
+        FlexibleArm(paper, bad)
+
+
+def test_bad_arguments(paper):
+    with pytest.raises(ValueError, match="normalization"):
+        FlexibleArm(paper, 3, normalization="unit")
+    with pytest.raises(ValueError, match="params must be an ArmParameters"):
+        FlexibleArm({"hub_inertia": 1}, 3)
+
+
+def test_no_warnings_building(paper):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        FlexibleArm(paper, 30).linear_system()
