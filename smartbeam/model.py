@@ -2,7 +2,8 @@
 
 Generalised coordinates are ``x = [theta, q_1, ..., q_n]``: the hub angle and
 the amplitudes of the assumed modes w(x, t) = sum_j phi_j(x) q_j(t), with the
-absolute transverse displacement y(x, t) = x theta + w(x, t). Hamilton's
+absolute transverse displacement u(x, t) = x theta + w(x, t) (y is the
+through-thickness coordinate). Hamilton's
 principle gives
 
     M x'' + D x' + K x = [tau; -B_pa v_pa],      v_ps = C_ps q,
@@ -105,7 +106,6 @@ class FlexibleArm:
         shapes: ClampedShapes = self._shapes
         params = self.params
         n = self.n_modes
-        length = params.beam.length
 
         if self.normalization == "mass":
             scale = np.ones(n)
@@ -121,10 +121,10 @@ class FlexibleArm:
         m_tq = rigid @ mass_fe @ nodal
         m_qq = nodal.T @ mass_fe @ nodal
         m_qq = 0.5 * (m_qq + m_qq.T)
-        # The shapes are FE eigenvectors, so their stiffness Gram matrix is
-        # diag(omega_c^2) scaled; forming nodal' K_fe nodal instead would sum
-        # terms of order EI/h^3 ~ 1e10 into entries ~ 1e3 and lose 7 digits.
-        k_qq = np.diag(scale**2 * shapes.omega**2)
+        # Exact Ritz integral from curvatures (see ClampedShapes.stiffness_gram):
+        # the Rayleigh-Ritz upper bound then holds to round-off, whatever the
+        # accuracy of the eigen-solve that produced the shapes.
+        k_qq = shapes.stiffness_gram(nodal)
 
         self.M = np.block([[np.atleast_2d(m_tt), m_tq[None, :]],
                            [m_tq[:, None], m_qq]])

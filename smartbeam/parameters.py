@@ -123,9 +123,10 @@ class PiezoPatch:
         Face of the beam the patch is bonded to (top is +y).
     polarity : {+1, -1}
         +1 if the patch is poled along +y, -1 if poled along -y. The voltage is
-        counted positive when its field points along the poling direction. A
-        bottom sensor poled like the top actuator (+1) reads the opposite sign
-        of a top one; reversing its poling (-1) flips its reading.
+        counted positive when its field points along +y (the electrode nearer
+        -y at the higher potential); for polarity +1 that is the poling
+        direction. A bottom sensor poled like the top actuator (+1) reads the
+        opposite sign of a top one; reversing its poling (-1) flips its reading.
 
     Examples
     --------
@@ -294,12 +295,13 @@ class ArmParameters:
 
         * ``hub_inertia = 0.1`` kg m^2: the same order as the beam's own inertia
           about the hub (rho A L^3 / 3 = 0.189 kg m^2), typical of a laboratory
-          DC motor with a hub clamp; it puts the first free-hub mode at 5.5 Hz.
+          DC motor with a hub clamp; it puts the first free-hub mode of the bare
+          beam at 5.53 Hz (6.66 Hz with the patches).
         * ``permittivity = 1.5e-8`` F/m (about 1700 eps0): a PZT-5A-class
           ceramic, whose modulus (61-63 GPa) matches Table 1; C_p = 200 nF.
         * ``modal_damping = 0.005``: lightly damped aluminium structure
           (0.2-1 % is typical for bolted aluminium beams).
-        * ``torque_limit = 5`` N m: several times the 0.45 N m peak rigid-body
+        * ``torque_limit = 5`` N m: about ten times the 0.44 N m peak rigid-body
           torque of the paper's 60-degree, 2-second maneuver.
         * ``voltage_limit = 200`` V: about 270 V/mm across the 0.75 mm patch,
           inside the usual drive-field limit of soft PZT.

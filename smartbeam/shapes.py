@@ -10,6 +10,9 @@ Ritz integral (mass, stiffness, actuator, sensor) is exact for them.
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -105,7 +108,7 @@ def sections(params: ArmParameters) -> list[Section]:
     beam_ea = beam.youngs_modulus * beam.width * beam.thickness
     beam_ei_own = beam.bending_stiffness
     result = []
-    for a, b in zip(merged[:-1], merged[1:], strict=True):
+    for a, b in itertools.pairwise(merged):
         middle = 0.5 * (a + b)
         layers = [(beam_ea, beam.mass_per_length, 0.0, beam_ei_own)]
         covering = {}
@@ -167,6 +170,8 @@ class ClampedShapes:
         Clamped-free circular frequencies [rad/s].
     mass, stiffness : scipy.sparse matrix, shape (2(N+1), 2(N+1))
         Assembled FE matrices (unconstrained), used for the exact Ritz integrals.
+    element_stiffness : ndarray, shape (N,)
+        E*I of each element [N m^2].
     """
 
     nodes: np.ndarray
@@ -174,6 +179,25 @@ class ClampedShapes:
     omega: np.ndarray
     mass: np.ndarray
     stiffness: np.ndarray
+    element_stiffness: np.ndarray
+
+    def stiffness_gram(self, nodal=None):
+        """Exact Ritz stiffness ``int EI phi_i'' phi_j'' dx`` of the shapes.
+
+        The curvature of a Hermite cubic is linear on each element, so two
+        Gauss points per element integrate the product exactly. Summing
+        curvatures avoids the quadratic form ``nodal' K nodal``, whose entries
+        of order EI/h^3 cancel down to the result and lose about seven digits.
+        """
+        nodal = self.nodal if nodal is None else nodal
+        h = np.diff(self.nodes)
+        offset = 0.5 / math.sqrt(3.0)
+        x = np.concatenate([self.nodes[:-1] + (0.5 - offset) * h,
+                            self.nodes[:-1] + (0.5 + offset) * h])
+        weights = np.tile(0.5 * h * self.element_stiffness, 2)
+        curvature = dataclasses.replace(self, nodal=nodal).evaluate(x, derivative=2)
+        gram = curvature.T @ (weights[:, None] * curvature)
+        return 0.5 * (gram + gram.T)
 
     def evaluate(self, x, derivative=0):
         """Shape functions (or their derivatives) at positions x.
@@ -282,4 +306,4 @@ def clamped_shapes(params: ArmParameters, n_modes: int,
     nodal[2:] = vectors
     nodal *= np.sign(nodal[-2])  # tip deflection positive: a reproducible sign
     return ClampedShapes(nodes=nodes, nodal=nodal, omega=np.sqrt(eigenvalues),
-                         mass=mass, stiffness=stiffness)
+                         mass=mass, stiffness=stiffness, element_stiffness=ei)

@@ -105,8 +105,12 @@ def test_physical_responses_do_not_depend_on_normalisation(paper):
 
 def test_mass_normalised_shapes(arm):
     assert arm.M_qq == pytest.approx(np.eye(arm.n_modes), abs=1e-10)
+    # the shapes are clamped eigenmodes: K_qq is diagonal up to the eigen-solver's
+    # accuracy, relative to sqrt(K_ii K_jj)
     omega_c = 2 * np.pi * arm.clamped_frequencies()
-    assert arm.K_qq == pytest.approx(np.diag(omega_c**2), rel=1e-9, abs=1e-6)
+    scale = np.sqrt(np.outer(np.diag(arm.K_qq), np.diag(arm.K_qq)))
+    assert np.abs(arm.K_qq - np.diag(omega_c**2)) / scale == pytest.approx(
+        np.zeros_like(scale), abs=1e-7)
 
 
 def test_shape_functions_clamped_and_smooth(arm):

@@ -85,7 +85,7 @@ def test_patch_past_the_tip_is_refused(paper):
 
 def test_patch_wider_than_beam_is_refused(paper):
     wide = dataclasses.replace(paper.sensor, width=0.06)
-    with pytest.raises(ValueError, match="sensor.width"):
+    with pytest.raises(ValueError, match=r"sensor.width"):
         dataclasses.replace(paper, sensor=wide)
 
 
@@ -98,10 +98,10 @@ def test_overlapping_patches_on_one_face_are_refused(paper):
 
 
 def test_wrong_types_are_refused(paper):
-    with pytest.raises(ValueError, match="ArmParameters.beam"):
+    with pytest.raises(ValueError, match=r"ArmParameters.beam"):
         ArmParameters(beam="steel", hub_inertia=0.1)
-    with pytest.raises(ValueError, match="ArmParameters.actuator"):
+    with pytest.raises(ValueError, match=r"ArmParameters.actuator"):
         dataclasses.replace(paper, actuator=paper.beam)
-    with pytest.raises(ValueError, match="Beam.thickness must be < Beam.width"):
+    with pytest.raises(ValueError, match=r"Beam\.thickness must be < Beam\.width"):
         Beam(length=1, width=0.01, thickness=0.02, youngs_modulus=1e9, density=1e3)
     assert isinstance(paper.actuator, PiezoPatch)
