@@ -4,6 +4,14 @@ Data flows one way: :class:`ArmParameters` -> :class:`FlexibleArm` ->
 :func:`split` -> analysis -> gain design -> simulation.
 """
 
+from .analysis import (
+    ModalTable,
+    analysis_summary,
+    frequency_responses,
+    modal_table,
+    mode_shape_data,
+    pole_zero_data,
+)
 from .exceptions import (
     DesignInfeasibleError,
     SeparationWarning,
@@ -16,6 +24,12 @@ from .parameters import ArmParameters, Beam, PiezoPatch
 from .split import SeparationReport, TwoTimeScaleModel, split
 
 __all__ = [
+    "ModalTable",
+    "analysis_summary",
+    "frequency_responses",
+    "modal_table",
+    "mode_shape_data",
+    "pole_zero_data",
     "ArmParameters",
     "Beam",
     "DesignInfeasibleError",

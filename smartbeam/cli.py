@@ -98,6 +98,22 @@ def _cmd_model(args):
     return 0
 
 
+def _cmd_analyze(args):
+    from .analysis import analysis_summary
+    from .split import split
+
+    model = split(FlexibleArm(_params_from(args), args.modes))
+    print(analysis_summary(model, args.bandwidth))
+    if args.out:
+        from .plotting import write_analysis_figures
+
+        paths = write_analysis_figures(model, args.out, bandwidth=args.bandwidth)
+        print("\nfigures written:")
+        for path in paths.values():
+            print(f"  {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``smartbeam`` command."""
     parser = argparse.ArgumentParser(
@@ -109,6 +125,17 @@ def build_parser() -> argparse.ArgumentParser:
     p_model = sub.add_parser("model", help="print the parameters and the natural frequencies")
     _add_arm_options(p_model)
     p_model.set_defaults(func=_cmd_model)
+
+    p_analyze = sub.add_parser(
+        "analyze", help="two-time-scale split: separation report, eigenvalues, Bode/pole-zero/"
+                        "mode-shape figures")
+    _add_arm_options(p_analyze, default_modes=6)
+    p_analyze.add_argument("--bandwidth", type=float, default=None, metavar="RAD_S",
+                           help="slow closed-loop bandwidth to check the split against [rad/s] "
+                                "(default: 0.1 x the slowest fast frequency)")
+    p_analyze.add_argument("--out", default=None, metavar="DIR",
+                           help="write the figures as PNG files into DIR")
+    p_analyze.set_defaults(func=_cmd_analyze)
     return parser
 
 

@@ -1,0 +1,207 @@
+"""Composite controller: sliding-mode hub torque (slow) + PD on the PZT (fast).
+
+Slow part (paper eqs. 11-13, corrected as in the theory page)::
+
+    e = theta - theta_d,   sigma = lambda e + e_dot,
+    tau = M_tt (theta_d'' - lambda e_dot) - k sat(sigma / alpha)
+
+so that on the rigid slow model ``sigma sigma' = -(k / M_tt) sigma sat(sigma/alpha) < 0``
+for ``sigma != 0``. ``sat`` is the continuous boundary layer (unit slope
+inside ``|sigma| < alpha``).
+
+Fast part (paper section 3.2): a PD law on the fast state,
+``v_pa = -(K_p z_f + K_d eps dz_f/dt)``, with ``z_f = z - z_s`` and the
+quasi-steady ``z_s`` computed from the slow torque.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import control
+import numpy as np
+
+__all__ = [
+    "CompositeController",
+    "FastFeedback",
+    "SlidingModeController",
+    "sat",
+]
+
+
+def sat(x):
+    """Unit saturation, the continuous boundary layer of eq. (13)."""
+    return np.clip(x, -1.0, 1.0)
+
+
+def _check(owner, name, value, *, allow_zero=False):
+    if not isinstance(value, (int, float, np.floating)) or not math.isfinite(value) \
+            or value < 0 or (value == 0 and not allow_zero):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ValueError(f"{owner}.{name} must be a finite number {bound}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class SlidingModeController:
+    """Sliding-mode tracking law of the slow (rigid) subsystem.
+
+    Parameters
+    ----------
+    slope : float
+        Sliding-surface slope lambda [1/s]; on the surface e decays as exp(-lambda t).
+    switching_gain : float
+        k [N m], the torque of the switching term.
+    boundary_layer : float
+        alpha [rad/s], width of the boundary layer in sigma.
+    inertia : float
+        Model inertia M_tt used by the equivalent control [kg m^2].
+    torque_limit : float, optional
+        Saturation of the hub torque [N m] (``inf``: none).
+
+    Examples
+    --------
+    >>> smc = SlidingModeController(slope=5.0, switching_gain=1.0,
+    ...                             boundary_layer=0.5, inertia=0.29)
+    >>> float(smc.torque(e=0.0, e_dot=0.0, accel_d=1.0))   # pure feedforward
+    0.29
+    """
+
+    slope: float
+    switching_gain: float
+    boundary_layer: float
+    inertia: float
+    torque_limit: float = math.inf
+
+    def __post_init__(self):
+        _check("SlidingModeController", "slope", self.slope)
+        _check("SlidingModeController", "switching_gain", self.switching_gain, allow_zero=True)
+        _check("SlidingModeController", "boundary_layer", self.boundary_layer)
+        _check("SlidingModeController", "inertia", self.inertia)
+        if not self.torque_limit > 0:
+            raise ValueError(
+                f"SlidingModeController.torque_limit must be > 0, got {self.torque_limit!r}"
+            )
+
+    def sigma(self, e, e_dot):
+        """Sliding variable sigma = lambda e + e_dot [rad/s]."""
+        return self.slope * e + e_dot
+
+    def torque(self, e, e_dot, accel_d):
+        """Hub torque [N m] (saturated at ``torque_limit``)."""
+        sigma = self.sigma(e, e_dot)
+        tau = self.inertia * (accel_d - self.slope * e_dot) \
+            - self.switching_gain * sat(sigma / self.boundary_layer)
+        return np.clip(tau, -self.torque_limit, self.torque_limit)
+
+
+@dataclass(frozen=True)
+class FastFeedback:
+    """PD law of the fast subsystem on the PZT: v_pa = -(K_p z_f + K_d eps dz_f/dt).
+
+    Parameters
+    ----------
+    gain : array_like, shape (2n,)
+        ``[K_p, K_d]`` acting on the fast state ``[z_f, eps dz_f/dt]`` [V per unit].
+    quasi_steady_gain : array_like, shape (n,)
+        ``z_s`` per unit slow torque (``TwoTimeScaleModel.quasi_steady_gain``).
+    voltage_limit : float, optional
+        Saturation of the actuator voltage [V].
+    """
+
+    gain: np.ndarray
+    quasi_steady_gain: np.ndarray
+    voltage_limit: float = math.inf
+
+    def __post_init__(self):
+        gain = np.asarray(self.gain, dtype=float).ravel()
+        qsg = np.asarray(self.quasi_steady_gain, dtype=float).ravel()
+        if gain.size != 2 * qsg.size or not np.all(np.isfinite(gain)):
+            raise ValueError(
+                f"FastFeedback.gain must hold 2n = {2 * qsg.size} finite numbers, "
+                f"got shape {np.shape(self.gain)}"
+            )
+        if not self.voltage_limit > 0:
+            raise ValueError(f"FastFeedback.voltage_limit must be > 0, got {self.voltage_limit!r}")
+        object.__setattr__(self, "gain", gain)
+        object.__setattr__(self, "quasi_steady_gain", qsg)
+
+    @property
+    def n_modes(self) -> int:
+        """Number of fast modes the law acts on."""
+        return self.quasi_steady_gain.size
+
+    @property
+    def K_p(self):
+        """Proportional gain on z_f."""
+        return self.gain[: self.n_modes]
+
+    @property
+    def K_d(self):
+        """Derivative gain on eps dz_f/dt."""
+        return self.gain[self.n_modes:]
+
+    def voltage(self, z, eps_dz, tau_s):
+        """Actuator voltage [V] from the full z (estimate), eps dz/dt and the slow torque."""
+        z_f = np.asarray(z) - np.multiply.outer(np.asarray(tau_s), self.quasi_steady_gain)
+        v = -(z_f @ self.K_p + np.asarray(eps_dz) @ self.K_d)
+        return np.clip(v, -self.voltage_limit, self.voltage_limit)
+
+
+@dataclass(frozen=True)
+class CompositeController:
+    """Slow sliding-mode torque plus (optionally) the fast PZT feedback.
+
+    Parameters
+    ----------
+    slow : SlidingModeController
+    fast : FastFeedback or None
+        None for the motor-only case (PZT off, ``v_pa = 0``).
+    """
+
+    slow: SlidingModeController
+    fast: FastFeedback | None = None
+
+    def __call__(self, theta, theta_dot, z, eps_dz, theta_d, theta_d_dot, theta_d_ddot):
+        """(tau, v_pa, sigma) from measured/estimated states and the reference."""
+        e = theta - theta_d
+        e_dot = theta_dot - theta_d_dot
+        tau = self.slow.torque(e, e_dot, theta_d_ddot)
+        v = 0.0 if self.fast is None else self.fast.voltage(z, eps_dz, tau)
+        return tau, v, self.slow.sigma(e, e_dot)
+
+    def input_labels(self, n_modes):
+        """Input names of :meth:`io_system`."""
+        return (["theta_m", "theta_dot_hat"] + [f"z{j + 1}_hat" for j in range(n_modes)]
+                + [f"eps_dz{j + 1}_hat" for j in range(n_modes)]
+                + ["theta_d", "theta_d_dot", "theta_d_ddot"])
+
+    def io_system(self, n_modes, *, dt=0, name="controller"):
+        """The law as a static ``control.NonlinearIOSystem``.
+
+        Inputs ``theta_m``, ``theta_dot_hat``, ``z1_hat..zn_hat``,
+        ``eps_dz1_hat..eps_dzn_hat`` (the fast observer's outputs),
+        ``theta_d``, ``theta_d_dot``, ``theta_d_ddot``; outputs ``tau``,
+        ``v_pa``, ``sigma``.
+
+        Parameters
+        ----------
+        n_modes : int
+            Number of fast modes (of the fast observer feeding it).
+        dt : float, optional
+            Sample time (0 for continuous time, True or a number for discrete).
+        name : str, optional
+        """
+        if self.fast is not None and self.fast.n_modes != n_modes:
+            raise ValueError(f"n_modes must be {self.fast.n_modes} (the fast law's), got {n_modes}")
+
+        def output(t, x, u, params):
+            z = u[2: 2 + n_modes]
+            w = u[2 + n_modes: 2 + 2 * n_modes]
+            tau, v, sigma = self(u[0], u[1], z, w, *u[2 + 2 * n_modes:])
+            return np.array([tau, v, sigma], dtype=float)
+
+        return control.nlsys(
+            None, output, inputs=self.input_labels(n_modes), outputs=["tau", "v_pa", "sigma"],
+            dt=dt, name=name,
+        )

@@ -1,0 +1,97 @@
+"""Quintic rest-to-rest reference trajectory (paper eq. 16)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["QuinticTrajectory"]
+
+
+@dataclass(frozen=True)
+class QuinticTrajectory:
+    """theta_d(t) = [6 s^5 - 15 s^4 + 10 s^3] (theta_f - theta_0) + theta_0, s = t / t_f.
+
+    Velocity and acceleration are zero at both ends; after ``t_f`` the
+    reference holds ``theta_f``.
+
+    Parameters
+    ----------
+    theta_0, theta_f : float
+        Initial and final hub angle [rad].
+    t_f : float
+        Maneuver time [s], ``> 0``.
+
+    Examples
+    --------
+    >>> traj = QuinticTrajectory.from_degrees(0.0, 60.0, 2.0)   # the paper's maneuver
+    >>> round(traj.position(1.0), 6) == round(math.pi / 6, 6)
+    True
+    >>> traj.velocity(0.0), traj.acceleration(2.0)
+    (0.0, 0.0)
+    """
+
+    theta_0: float
+    theta_f: float
+    t_f: float
+
+    def __post_init__(self):
+        for name in ("theta_0", "theta_f", "t_f"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ValueError(f"QuinticTrajectory.{name} must be a finite number, got {value!r}")
+        if self.t_f <= 0:
+            raise ValueError(f"QuinticTrajectory.t_f must be > 0 [s], got {self.t_f!r}")
+
+    @classmethod
+    def from_degrees(cls, theta_0_deg: float, theta_f_deg: float, t_f: float):
+        """Build from angles in degrees (the paper's theta_f = 60)."""
+        return cls(math.radians(theta_0_deg), math.radians(theta_f_deg), t_f)
+
+    @classmethod
+    def paper(cls):
+        """The paper's 0 -> 60 degree maneuver in 2 s."""
+        return cls.from_degrees(0.0, 60.0, 2.0)
+
+    def _s(self, t):
+        return np.clip(np.asarray(t, dtype=float) / self.t_f, 0.0, 1.0)
+
+    @staticmethod
+    def _out(value, t):
+        return float(value) if np.ndim(t) == 0 else value
+
+    def position(self, t):
+        """theta_d(t) [rad]."""
+        s = self._s(t)
+        return self._out(self.theta_0 + (self.theta_f - self.theta_0)
+                         * s**3 * (10 - 15 * s + 6 * s**2), t)
+
+    def velocity(self, t):
+        """theta_d'(t) [rad/s]."""
+        s = self._s(t)
+        return self._out((self.theta_f - self.theta_0) / self.t_f
+                         * 30 * s**2 * (1 - s) ** 2, t)
+
+    def acceleration(self, t):
+        """theta_d''(t) [rad/s^2]."""
+        s = self._s(t)
+        return self._out((self.theta_f - self.theta_0) / self.t_f**2
+                         * 60 * s * (1 - s) * (1 - 2 * s), t)
+
+    def jerk(self, t):
+        """theta_d'''(t) [rad/s^3] (jumps at 0 and t_f)."""
+        s = np.asarray(t, dtype=float) / self.t_f
+        inside = (s >= 0) & (s <= 1)
+        value = (self.theta_f - self.theta_0) / self.t_f**3 * 60 * (1 - 6 * s + 6 * s**2)
+        return self._out(np.where(inside, value, 0.0), t)
+
+    def sample(self, t):
+        """(position, velocity, acceleration) on a time grid."""
+        return self.position(t), self.velocity(t), self.acceleration(t)
+
+    @property
+    def peak_acceleration(self) -> float:
+        """max |theta_d''| = 10 sqrt(3) / 3 |theta_f - theta_0| / t_f^2."""
+        return 10 * math.sqrt(3) / 3 * abs(self.theta_f - self.theta_0) / self.t_f**2
