@@ -12,6 +12,15 @@ from .analysis import (
     mode_shape_data,
     pole_zero_data,
 )
+from .design import (
+    DesignSet,
+    design_all,
+    design_fast_feedback,
+    design_fast_observer,
+    design_observer_gains,
+    design_sliding_surface,
+    design_slow_observer,
+)
 from .exceptions import (
     DesignInfeasibleError,
     SeparationWarning,
@@ -20,27 +29,42 @@ from .exceptions import (
     SplitError,
 )
 from .model import FlexibleArm
+from .paper import paper_loop, run_paper_case
 from .parameters import ArmParameters, Beam, PiezoPatch
+from .simulate import CompositeLoop, Disturbances
 from .split import SeparationReport, TwoTimeScaleModel, split
+from .trajectory import QuinticTrajectory
 
 __all__ = [
-    "ModalTable",
-    "analysis_summary",
-    "frequency_responses",
-    "modal_table",
-    "mode_shape_data",
-    "pole_zero_data",
     "ArmParameters",
     "Beam",
+    "CompositeLoop",
     "DesignInfeasibleError",
+    "DesignSet",
+    "Disturbances",
     "FlexibleArm",
+    "ModalTable",
     "PiezoPatch",
+    "QuinticTrajectory",
     "SeparationReport",
     "SeparationWarning",
     "SimulationDivergedError",
     "SmartbeamError",
     "SplitError",
     "TwoTimeScaleModel",
+    "analysis_summary",
+    "design_all",
+    "design_fast_feedback",
+    "design_fast_observer",
+    "design_observer_gains",
+    "design_sliding_surface",
+    "design_slow_observer",
+    "frequency_responses",
+    "modal_table",
+    "mode_shape_data",
+    "paper_loop",
+    "pole_zero_data",
+    "run_paper_case",
     "split",
 ]
 

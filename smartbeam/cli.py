@@ -11,6 +11,7 @@ import sys
 
 import numpy as np
 
+from .exceptions import SmartbeamError
 from .model import FlexibleArm
 from .parameters import ArmParameters
 from .shapes import MAX_MODES
@@ -114,6 +115,117 @@ def _cmd_analyze(args):
     return 0
 
 
+def _json_default(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    return str(value)
+
+
+def _clean(value):
+    """JSON has no inf/nan: write them as strings."""
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if isinstance(value, float) and not np.isfinite(value):
+        return str(value)
+    return value
+
+
+def format_metrics(metrics) -> str:
+    """The paper-case metrics as a summary table."""
+    runs = metrics["runs"]
+    rows = [
+        ("final angle error", "final_angle_error_deg", "deg", "{:.2e}"),
+        ("max tracking error", "max_tracking_error_deg", "deg", "{:.4f}"),
+        ("peak tip deflection", "tip_peak_mm", "mm", "{:.3f}"),
+        ("peak tip after t_f", "tip_peak_after_tf_mm", "mm", "{:.4f}"),
+        ("RMS tip after t_f", "tip_rms_after_tf_mm", "mm", "{:.4f}"),
+        ("RMS tip after t_f + 0.5 s", "tip_rms_late_mm", "mm", "{:.2e}"),
+        ("peak tip, last 0.5 s", "tip_peak_final_window_mm", "mm", "{:.2e}"),
+        ("tip settling (1 mm)", "tip_settling_time_s", "s", "{:.3f}"),
+        ("tip settling (0.05 mm)", "tip_settling_time_fine_s", "s", "{:.3f}"),
+        ("tip decay rate", "tip_decay_rate_per_s", "1/s", "{:.3f}"),
+        ("peak torque", "peak_torque_Nm", "N m", "{:.4f}"),
+        ("peak PZT voltage", "peak_voltage_V", "V", "{:.2f}"),
+        ("slow observer RMS theta_dot err", "slow_observer_rms_theta_dot_rad_s", "rad/s", "{:.2e}"),
+        ("fast observer RMS z_f1 err", "fast_observer_rms_z_f1", "-", "{:.3e}"),
+        ("fast observer RMS eps dz_f1 err", "fast_observer_rms_eps_dz_f1", "-", "{:.3e}"),
+    ]
+    lines = [f"  {'metric':<34s} {'with PZT':>12s} {'motor only':>12s}  unit"]
+    for label, key, unit, fmt in rows:
+        a, b = runs["with_pzt"][key], runs["without_pzt"][key]
+        lines.append(f"  {label:<34s} {fmt.format(a):>12s} {fmt.format(b):>12s}  {unit}")
+    return "\n".join(lines)
+
+
+def _cmd_paper(args):
+    import json
+    from pathlib import Path
+
+    from .paper import run_paper_case
+    from .paper_figures import write_paper_figures
+    from .simulate import Disturbances
+
+    disturbances = Disturbances(
+        sensor_noise=args.sensor_noise,
+        encoder_resolution=(2 * np.pi / 2**args.encoder_bits) if args.encoder_bits else 0.0,
+        torque=args.disturbance,
+    )
+    result = run_paper_case(
+        _params_from(args), theta_f_deg=args.theta_f_deg, t_f=args.t_f, t_end=args.t_end,
+        sample_rate=args.rate, design_modes=args.modes, plant_modes=args.plant_modes,
+        disturbances=disturbances, seed=args.seed,
+    )
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = write_paper_figures(result, out)
+    metrics_path = out / "metrics.json"
+    metrics_path.write_text(json.dumps(_clean(result.metrics), indent=2, default=_json_default))
+    print(f"smartbeam paper: {args.theta_f_deg:g} deg in {args.t_f:g} s, design model "
+          f"{args.modes} modes, plant {args.plant_modes} modes, {args.rate:g} Hz, seed {args.seed}")
+    print(format_metrics(result.metrics))
+    print(f"\nwritten to {out}/: metrics.json, " + ", ".join(p.name for p in paths.values()))
+    return 0
+
+
+def _cmd_design(args):
+    import json
+    from pathlib import Path
+
+    from .design import design_all
+    from .split import split
+
+    model = split(FlexibleArm(_params_from(args), args.modes))
+    params = model.arm.params
+    designs = design_all(
+        model, decay=args.decay, damping=args.damping_ratio,
+        v_max=params.voltage_limit if args.v_max is None else args.v_max,
+        bandwidth=args.bandwidth, disturbance_bound=args.disturbance_bound,
+        inertia_uncertainty=args.inertia_uncertainty,
+        slow_observer_decay=args.slow_observer_decay,
+        fast_observer_decay=args.fast_observer_decay,
+    )
+    Path(args.out).write_text(json.dumps(_clean(designs.to_dict()), indent=2,
+                                         default=_json_default))
+    fast, smc = designs.fast_feedback, designs.sliding_mode
+    print(f"smartbeam design: {model.n_modes}-mode design model, eps = {model.epsilon:.5f} s")
+    print(f"  fast feedback K_p = {np.array2string(np.ravel(fast.K_p), precision=4)}")
+    print(f"                K_d = {np.array2string(np.ravel(fast.K_d), precision=4)}")
+    print(f"  closed-loop fast poles: "
+          f"{np.array2string(np.sort_complex(fast.closed_loop_poles), precision=2)}")
+    print(f"  slow SMC: lambda = {smc.slope:.4g} 1/s, k = {smc.switching_gain:.4g} N m, "
+          f"alpha = {smc.boundary_layer:.4g} rad/s")
+    slow_gain = np.array2string(np.ravel(designs.slow_observer.gain), precision=4)
+    print(f"  slow observer L = {slow_gain}")
+    print(f"  fast observer error poles: decay >= "
+          f"{np.min(-np.real(designs.fast_observer.error_poles)):.4g} 1/s")
+    print(f"written to {args.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``smartbeam`` command."""
     parser = argparse.ArgumentParser(
@@ -136,6 +248,51 @@ def build_parser() -> argparse.ArgumentParser:
     p_analyze.add_argument("--out", default=None, metavar="DIR",
                            help="write the figures as PNG files into DIR")
     p_analyze.set_defaults(func=_cmd_analyze)
+
+    p_design = sub.add_parser(
+        "design", help="LMI design of the fast feedback and observers, and the slow SMC surface")
+    _add_arm_options(p_design, default_modes=3)
+    p_design.add_argument("--decay", type=float, default=2.0,
+                          help="minimum decay rate of the fast closed loop [1/s] (default 2)")
+    p_design.add_argument("--damping-ratio", type=float, default=0.1,
+                          help="minimum damping ratio of the fast closed loop (default 0.1)")
+    p_design.add_argument("--v-max", type=float, default=None,
+                          help="PZT voltage limit [V] (default the arm's voltage_limit)")
+    p_design.add_argument("--bandwidth", type=float, default=2 * np.pi,
+                          help="slow tracking bandwidth [rad/s] (default 2 pi)")
+    p_design.add_argument("--disturbance-bound", type=float, default=0.05,
+                          help="bound on the hub disturbance torque [N m] (default 0.05)")
+    p_design.add_argument("--inertia-uncertainty", type=float, default=0.1,
+                          help="relative inertia uncertainty (default 0.1)")
+    p_design.add_argument("--slow-observer-decay", type=float, default=40.0,
+                          help="decay rate of the slow observer error [1/s] (default 40)")
+    p_design.add_argument("--fast-observer-decay", type=float, default=30.0,
+                          help="decay rate of the fast observer error [1/s] (default 30)")
+    p_design.add_argument("--out", default="gains.json", help="JSON file (default gains.json)")
+    p_design.set_defaults(func=_cmd_design)
+
+    p_paper = sub.add_parser(
+        "paper", help="the paper's 60-degree, 2-second maneuver with and without PZT: "
+                      "figures 2-8 and metrics.json")
+    _add_arm_options(p_paper, default_modes=3)
+    p_paper.add_argument("--plant-modes", type=int, default=10,
+                         help="modes of the validation plant (default 10)")
+    p_paper.add_argument("--theta-f-deg", type=float, default=60.0,
+                         help="maneuver angle [deg] (default 60)")
+    p_paper.add_argument("--t-f", type=float, default=2.0, help="maneuver time [s] (default 2)")
+    p_paper.add_argument("--t-end", type=float, default=5.0,
+                         help="simulated time [s] (default 5)")
+    p_paper.add_argument("--rate", type=float, default=10_000.0,
+                         help="controller/observer sample rate [Hz] (default 10000)")
+    p_paper.add_argument("--sensor-noise", type=float, default=0.0,
+                         help="RMS sensor-voltage noise [V] (default 0)")
+    p_paper.add_argument("--encoder-bits", type=int, default=0,
+                         help="encoder resolution in bits per turn (default 0: ideal)")
+    p_paper.add_argument("--disturbance", type=float, default=0.0,
+                         help="constant disturbance torque [N m] (default 0)")
+    p_paper.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p_paper.add_argument("--out", default="results", help="output folder (default results)")
+    p_paper.set_defaults(func=_cmd_paper)
     return parser
 
 
@@ -149,7 +306,7 @@ def main(argv=None) -> int:
     np.set_printoptions(precision=5, suppress=True)
     try:
         return args.func(args)
-    except ValueError as err:
+    except (ValueError, SmartbeamError) as err:
         print(f"smartbeam {args.command}: error: {err}", file=sys.stderr)
         return 2
 

@@ -155,6 +155,43 @@ class CompositeLoop:
             poles.append(np.linalg.eigvals(fast.A - b @ self.controller.fast.gain[None, :]))
         return np.concatenate(poles)
 
+    def linearized_poles(self):
+        """Poles of the sampled closed loop linearised inside every boundary layer.
+
+        With no saturation active (``|sigma| < alpha``, observer errors inside
+        their boundary layers, torque and voltage below their limits) the whole
+        loop is the linear discrete system ``X[k+1] = (A + B N) X[k]`` plus
+        reference terms. Its eigenvalues, mapped to continuous time by
+        ``log(z) / dt``, tell whether the design is stable on this plant,
+        spillover of the modes the design model leaves out included.
+
+        Returns
+        -------
+        ndarray
+            Continuous-time equivalents [1/s], sorted by magnitude.
+        """
+        n_x = self._n_x
+        a = self._step_matrix[:n_x, :n_x]
+        b = self._step_matrix[:n_x, n_x:]
+        theta, v_ps, _, theta_dot_hat, k_x, v_ps_hat, _ = self._c_sig
+        theta_hat = self._c_sig[2]
+        slow = self.controller.slow
+        gain = slow.switching_gain / slow.boundary_layer
+        tau = -slow.inertia * slow.slope * theta_dot_hat - gain * (slow.slope * theta
+                                                                   + theta_dot_hat)
+        n = np.zeros((7, n_x))
+        n[0] = tau
+        if self.controller.fast is not None:
+            n[2] = self._kpg * tau - k_x
+        n[3] = theta
+        n[4] = v_ps
+        n[5] = (theta - theta_hat) / self.slow_observer.boundary
+        if self.fast_observer is not None:
+            n[6] = (v_ps - v_ps_hat) / self.fast_observer.boundary
+        z = np.linalg.eigvals(a + b @ n).astype(complex)
+        poles = np.log(z) / self.dt
+        return poles[np.argsort(np.abs(poles))]
+
     def _check_rate(self):
         f_plant = float(self.plant.natural_frequencies()[-1])
         f_loop = float(np.max(np.abs(self.closed_loop_poles()))) / (2 * math.pi)

@@ -1,0 +1,214 @@
+"""Figures of the paper's maneuver (Figs. 2-8), from :class:`smartbeam.paper.PaperResult`.
+
+Each function takes results and returns a :class:`matplotlib.figure.Figure`;
+nothing here computes anything the metrics do not already hold.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+__all__ = [
+    "plot_control_effort",
+    "plot_fast_observer",
+    "plot_hub_angle",
+    "plot_hub_rate",
+    "plot_slow_observer",
+    "plot_tip_and_sensor",
+    "write_paper_figures",
+]
+
+WITH = {"color": "#1f77b4", "lw": 1.3}
+WITHOUT = {"color": "#d62728", "lw": 1.0, "alpha": 0.8}
+REF = {"color": "k", "lw": 1.0, "ls": "--"}
+EST = {"color": "#ff7f0e", "lw": 1.0, "ls": "--"}
+
+
+def _sig(resp, name):
+    return resp.outputs[resp.output_labels.index(name)]
+
+
+def _figure(rows, cols=1, height=2.4, width=6.4):
+    fig = Figure(figsize=(width, height * rows), layout="constrained")
+    axes = fig.subplots(rows, cols, squeeze=False)
+    for ax in axes.flat:
+        ax.grid(True, alpha=0.3)
+    return fig, axes
+
+
+def _mark_tf(ax, t_f):
+    ax.axvline(t_f, color="0.5", lw=0.8, ls=":")
+
+
+def plot_hub_angle(result):
+    """Fig. 2: hub angle and its tracking error."""
+    r, t_f = result.with_pzt, result.trajectory.t_f
+    fig, ax = _figure(2)
+    ax[0, 0].plot(r.time, np.degrees(_sig(r, "theta_d")), label=r"$\theta_d$", **REF)
+    ax[0, 0].plot(r.time, np.degrees(_sig(r, "theta")), label=r"$\theta$", **WITH)
+    ax[0, 0].set_ylabel("hub angle [deg]")
+    ax[0, 0].legend(loc="lower right")
+    ax[1, 0].plot(r.time, np.degrees(_sig(r, "theta") - _sig(r, "theta_d")), **WITH)
+    ax[1, 0].set_ylabel(r"$\theta-\theta_d$ [deg]")
+    ax[1, 0].set_xlabel("time [s]")
+    for a in ax[:, 0]:
+        _mark_tf(a, t_f)
+    fig.suptitle("Hub angle tracking (Fig. 2)")
+    return fig
+
+
+def plot_hub_rate(result):
+    """Fig. 3: hub angular velocity and its tracking error."""
+    r, t_f = result.with_pzt, result.trajectory.t_f
+    fig, ax = _figure(2)
+    ax[0, 0].plot(r.time, np.degrees(_sig(r, "theta_dot_d")), label=r"$\dot\theta_d$", **REF)
+    ax[0, 0].plot(r.time, np.degrees(_sig(r, "theta_dot")), label=r"$\dot\theta$", **WITH)
+    ax[0, 0].set_ylabel("hub rate [deg/s]")
+    ax[0, 0].legend(loc="upper right")
+    ax[1, 0].plot(r.time, np.degrees(_sig(r, "theta_dot") - _sig(r, "theta_dot_d")), **WITH)
+    ax[1, 0].set_ylabel(r"$\dot\theta-\dot\theta_d$ [deg/s]")
+    ax[1, 0].set_xlabel("time [s]")
+    for a in ax[:, 0]:
+        _mark_tf(a, t_f)
+    fig.suptitle("Hub rate tracking (Fig. 3)")
+    return fig
+
+
+def _running_peak(time, values, window):
+    """Largest |value| over the trailing window (the vibration envelope, for display)."""
+    step = max(1, round(window / (time[1] - time[0])))
+    padded = np.concatenate([np.zeros(step - 1), np.abs(values)])
+    return np.lib.stride_tricks.sliding_window_view(padded, step).max(axis=1)
+
+
+def plot_tip_and_sensor(result):
+    """Fig. 4: tip deflection and sensor voltage, with and without the PZT loop.
+
+    A third panel shows the envelope of the residual tip vibration after
+    ``t_f`` on a log scale, where the two decay rates can be read.
+    """
+    t_f = result.trajectory.t_f
+    fig, ax = _figure(3)
+    for resp, style, label in ((result.without_pzt, WITHOUT, "motor only"),
+                               (result.with_pzt, WITH, "with PZT loop")):
+        tip = _sig(resp, "tip")
+        ax[0, 0].plot(resp.time, 1e3 * tip, label=label, **style)
+        ax[1, 0].plot(resp.time, _sig(resp, "v_ps"), label=label, **style)
+        after = resp.time >= t_f
+        envelope = _running_peak(resp.time[after], tip[after], 0.05)
+        ax[2, 0].semilogy(resp.time[after], 1e3 * np.maximum(envelope, 1e-12), label=label,
+                          **style)
+    ax[0, 0].set_ylabel("tip deflection [mm]")
+    ax[1, 0].set_ylabel(r"sensor voltage $v_{ps}$ [V]")
+    ax[2, 0].set_ylabel("residual |tip| envelope [mm]")
+    ax[2, 0].set_xlabel("time [s]")
+    ax[2, 0].set_xlim(ax[0, 0].get_xlim())
+    ax[0, 0].legend(loc="upper right")
+    ax[2, 0].legend(loc="upper right")
+    for a in ax[:, 0]:
+        _mark_tf(a, t_f)
+    fig.suptitle("Tip vibration with and without the PZT loop (Fig. 4)")
+    return fig
+
+
+def plot_control_effort(result):
+    """Fig. 5: hub torque and PZT actuator voltage."""
+    r, t_f = result.with_pzt, result.trajectory.t_f
+    fig, ax = _figure(2)
+    ax[0, 0].plot(r.time, _sig(r, "tau"), **WITH)
+    ax[0, 0].set_ylabel(r"hub torque $\tau$ [N m]")
+    ax[1, 0].plot(r.time, _sig(r, "v_pa"), **WITH)
+    ax[1, 0].set_ylabel(r"PZT voltage $v_{pa}$ [V]")
+    ax[1, 0].set_xlabel("time [s]")
+    for a in ax[:, 0]:
+        _mark_tf(a, t_f)
+    fig.suptitle("Control effort (Fig. 5)")
+    return fig
+
+
+def plot_slow_observer(result):
+    """Fig. 6: estimation errors of the slow sliding-mode observer."""
+    r, t_f = result.with_pzt, result.trajectory.t_f
+    fig, ax = _figure(2)
+    ax[0, 0].plot(r.time, np.degrees(_sig(r, "theta") - _sig(r, "theta_hat")), **WITH)
+    ax[0, 0].set_ylabel(r"$\theta-\hat\theta$ [deg]")
+    ax[1, 0].plot(r.time, np.degrees(_sig(r, "theta_dot") - _sig(r, "theta_dot_hat")), **WITH)
+    ax[1, 0].set_ylabel(r"$\dot\theta-\hat{\dot\theta}$ [deg/s]")
+    ax[1, 0].set_xlabel("time [s]")
+    for a in ax[:, 0]:
+        _mark_tf(a, t_f)
+    fig.suptitle("Slow observer errors (Fig. 6)")
+    return fig
+
+
+def plot_fast_observer(result, state="z_f1", *, zones=None):
+    """Figs. 7 and 8: a fast state and its estimate, the error, and two zoomed zones.
+
+    Parameters
+    ----------
+    result : PaperResult
+    state : str, optional
+        ``'z_f1'`` (Fig. 7) or ``'eps_dz_f1'`` (Fig. 8), or any other fast state.
+    zones : list of (float, float), optional
+        Time windows of the zoomed panels (default the first 0.3 s of the
+        maneuver and 0.3 s around ``t_f``).
+    """
+    r, t_f = result.with_pzt, result.trajectory.t_f
+    base = state.rstrip("0123456789")
+    estimate = f"{base}_hat{state[len(base):]}"
+    true, est = _sig(r, state), _sig(r, estimate)
+    label = {"z_f": r"$z_{f,%s}$", "eps_dz_f": r"$\varepsilon\dot z_{f,%s}$"}.get(base, state)
+    label = label % state[len(base):] if "%s" in label else label
+    zones = zones or [(0.0, 0.3), (t_f - 0.1, t_f + 0.2)]
+    fig = Figure(figsize=(8.0, 6.0), layout="constrained")
+    grid = fig.add_gridspec(3, 2)
+    ax_state = fig.add_subplot(grid[0, :])
+    ax_err = fig.add_subplot(grid[1, :])
+    ax_state.plot(r.time, true, label="actual", **WITH)
+    ax_state.plot(r.time, est, label="estimate", **EST)
+    ax_state.set_ylabel(label)
+    ax_state.legend(loc="upper right")
+    ax_err.plot(r.time, true - est, **WITH)
+    ax_err.set_ylabel("estimation error")
+    ax_err.set_xlabel("time [s]")
+    for k, (a, b) in enumerate(zones):
+        ax = fig.add_subplot(grid[2, k])
+        window = (r.time >= a) & (r.time <= b)
+        ax.plot(r.time[window], true[window], **WITH)
+        ax.plot(r.time[window], est[window], **EST)
+        ax.set_title(f"Zone {'I' * (k + 1)}: {a:.2f}-{b:.2f} s", fontsize=9)
+        ax.set_xlabel("time [s]")
+    for ax in fig.axes:
+        ax.grid(True, alpha=0.3)
+    fig.suptitle(f"Fast observer: {label} (Fig. {7 if base == 'z_f' else 8})")
+    return fig
+
+
+def write_paper_figures(result, out_dir, *, dpi=150):
+    """Write Figs. 2-8 as PNG files.
+
+    Returns
+    -------
+    dict
+        Figure name -> path.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    figures = {
+        "fig2_hub_angle": plot_hub_angle(result),
+        "fig3_hub_rate": plot_hub_rate(result),
+        "fig4_tip_sensor": plot_tip_and_sensor(result),
+        "fig5_control": plot_control_effort(result),
+        "fig6_slow_observer": plot_slow_observer(result),
+        "fig7_fast_observer_z1": plot_fast_observer(result, "z_f1"),
+        "fig8_fast_observer_eps_dz1": plot_fast_observer(result, "eps_dz_f1"),
+    }
+    paths = {}
+    for name, fig in figures.items():
+        path = out / f"{name}.png"
+        fig.savefig(path, dpi=dpi)
+        paths[name] = path
+    return paths
