@@ -29,7 +29,7 @@ class QuinticTrajectory:
     >>> traj = QuinticTrajectory.from_degrees(0.0, 60.0, 2.0)   # the paper's maneuver
     >>> round(traj.position(1.0), 6) == round(math.pi / 6, 6)
     True
-    >>> traj.velocity(0.0), traj.acceleration(2.0)
+    >>> traj.velocity(0.0), abs(traj.acceleration(2.0))
     (0.0, 0.0)
     """
 
