@@ -288,7 +288,8 @@ class FlexibleArm:
         coords = ["theta"] + [f"q{j + 1}" for j in range(self.n_modes)]
         return coords + [c + "_dot" for c in coords]
 
-    def linear_system(self, *, name="arm", inputs=None, outputs=None, states=None):
+    def linear_system(self, *, name="arm", inputs=None, outputs=None, states=None,
+                      absolute_tip=False):
         """The full linear model as a python-control state-space system.
 
         States ``[theta, q1..qn, theta_dot, q1_dot..qn_dot]``; inputs ``tau``
@@ -300,6 +301,10 @@ class FlexibleArm:
         ----------
         name : str, optional
             System name.
+        absolute_tip : bool, optional
+            Also output ``y_tip`` = L theta + w(L) [m], the tip's transverse
+            position in the inertial frame (small angles). tau -> y_tip is not
+            collocated and is non-minimum phase.
         inputs, outputs, states : list of str, optional
             Override the signal names (same lengths as the defaults).
 
@@ -320,6 +325,9 @@ class FlexibleArm:
             out_names.append("v_ps")
         rows.append(np.r_[0.0, self.tip_vector, np.zeros(n)])
         out_names.append("tip")
+        if absolute_tip:
+            rows.append(np.r_[self.params.beam.length, self.tip_vector, np.zeros(n)])
+            out_names.append("y_tip")
         c = np.vstack(rows)
         d = np.zeros((c.shape[0], b.shape[1]))
         in_names = ["tau", "v_pa"][: len(in_cols)]

@@ -22,7 +22,7 @@ def test_sat_is_continuous_boundary_layer():
 
 
 def test_reaching_condition_on_rigid_slow_model(smc):
-    """With the exact inertia, sigma' = -(k/M) sat(sigma/alpha): sigma sigma' < 0 off the surface."""
+    """Exact inertia: sigma' = -(k/M) sat(sigma/alpha), so sigma sigma' < 0 off the surface."""
     rng = np.random.default_rng(1)
     e, e_dot, accel_d = rng.normal(size=(3, 2000))
     tau = smc.torque(e, e_dot, accel_d)

@@ -153,3 +153,15 @@ def test_no_warnings_building(paper):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         FlexibleArm(paper, 30).linear_system()
+
+
+def test_absolute_tip_is_non_minimum_phase(paper):
+    """tau -> L theta + w(L) is non-collocated: it has a right-half-plane zero, while the
+    hub-frame tip deflection and the collocated tau -> theta do not (PHYSICS.md)."""
+    arm = FlexibleArm(dataclasses.replace(paper, modal_damping=0.0), 4)
+    sys = arm.linear_system(absolute_tip=True)
+    assert sys.output_labels[-1] == "y_tip"
+    zeros_abs = control.zeros(sys[sys.output_labels.index("y_tip"), 0])
+    zeros_theta = control.zeros(sys[0, 0])
+    assert np.max(zeros_abs.real) > 1.0          # a real RHP zero (72 rad/s here)
+    assert np.max(np.abs(zeros_theta.real)) < 1e-6 * np.max(np.abs(zeros_theta))
