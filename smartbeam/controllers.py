@@ -22,6 +22,8 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
+from .parameters import _check_positive
+
 __all__ = [
     "CompositeController",
     "FastFeedback",
@@ -33,13 +35,6 @@ __all__ = [
 def sat(x):
     """Unit saturation, the continuous boundary layer of eq. (13)."""
     return np.clip(x, -1.0, 1.0)
-
-
-def _check(owner, name, value, *, allow_zero=False):
-    if not isinstance(value, (int, float, np.floating)) or not math.isfinite(value) \
-            or value < 0 or (value == 0 and not allow_zero):
-        bound = ">= 0" if allow_zero else "> 0"
-        raise ValueError(f"{owner}.{name} must be a finite number {bound}, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -74,10 +69,11 @@ class SlidingModeController:
     torque_limit: float = math.inf
 
     def __post_init__(self):
-        _check("SlidingModeController", "slope", self.slope)
-        _check("SlidingModeController", "switching_gain", self.switching_gain, allow_zero=True)
-        _check("SlidingModeController", "boundary_layer", self.boundary_layer)
-        _check("SlidingModeController", "inertia", self.inertia)
+        _check_positive("SlidingModeController", "slope", self.slope)
+        _check_positive("SlidingModeController", "switching_gain", self.switching_gain,
+                        allow_zero=True)
+        _check_positive("SlidingModeController", "boundary_layer", self.boundary_layer)
+        _check_positive("SlidingModeController", "inertia", self.inertia)
         if not self.torque_limit > 0:
             raise ValueError(
                 f"SlidingModeController.torque_limit must be > 0, got {self.torque_limit!r}"

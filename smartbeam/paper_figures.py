@@ -43,38 +43,47 @@ def _mark_tf(ax, t_f):
     ax.axvline(t_f, color="0.5", lw=0.8, ls=":")
 
 
-def plot_hub_angle(result):
-    """Fig. 2: hub angle and its tracking error."""
+def _two_panel(result, top, bottom, *, legend_loc, title):
+    """Two stacked panels of the with-PZT run; each panel a list of (signal fn, label, style)."""
     r, t_f = result.with_pzt, result.trajectory.t_f
     fig, ax = _figure(2)
-    ax[0, 0].plot(r.time, np.degrees(_sig(r, "theta_d")), label=r"$\theta_d$", **REF)
-    ax[0, 0].plot(r.time, np.degrees(_sig(r, "theta")), label=r"$\theta$", **WITH)
-    ax[0, 0].set_ylabel("hub angle [deg]")
-    ax[0, 0].legend(loc="lower right")
-    ax[1, 0].plot(r.time, np.degrees(_sig(r, "theta") - _sig(r, "theta_d")), **WITH)
-    ax[1, 0].set_ylabel(r"$\theta-\theta_d$ [deg]")
+    for axis, (curves, ylabel) in zip(ax[:, 0], (top, bottom), strict=True):
+        for signal, label, style in curves:
+            axis.plot(r.time, signal(r), label=label, **style)
+        axis.set_ylabel(ylabel)
+        _mark_tf(axis, t_f)
+    if any(label for _, label, _ in top[0]):
+        ax[0, 0].legend(loc=legend_loc)
     ax[1, 0].set_xlabel("time [s]")
-    for a in ax[:, 0]:
-        _mark_tf(a, t_f)
-    fig.suptitle("Hub angle tracking (Fig. 2)")
+    fig.suptitle(title)
     return fig
+
+
+def _deg(name, minus=None):
+    if minus is None:
+        return lambda r: np.degrees(_sig(r, name))
+    return lambda r: np.degrees(_sig(r, name) - _sig(r, minus))
+
+
+def plot_hub_angle(result):
+    """Fig. 2: hub angle and its tracking error."""
+    return _two_panel(
+        result,
+        ([(_deg("theta_d"), r"$\theta_d$", REF), (_deg("theta"), r"$\theta$", WITH)],
+         "hub angle [deg]"),
+        ([(_deg("theta", "theta_d"), None, WITH)], r"$\theta-\theta_d$ [deg]"),
+        legend_loc="lower right", title="Hub angle tracking (Fig. 2)")
 
 
 def plot_hub_rate(result):
     """Fig. 3: hub angular velocity and its tracking error."""
-    r, t_f = result.with_pzt, result.trajectory.t_f
-    fig, ax = _figure(2)
-    ax[0, 0].plot(r.time, np.degrees(_sig(r, "theta_dot_d")), label=r"$\dot\theta_d$", **REF)
-    ax[0, 0].plot(r.time, np.degrees(_sig(r, "theta_dot")), label=r"$\dot\theta$", **WITH)
-    ax[0, 0].set_ylabel("hub rate [deg/s]")
-    ax[0, 0].legend(loc="upper right")
-    ax[1, 0].plot(r.time, np.degrees(_sig(r, "theta_dot") - _sig(r, "theta_dot_d")), **WITH)
-    ax[1, 0].set_ylabel(r"$\dot\theta-\dot\theta_d$ [deg/s]")
-    ax[1, 0].set_xlabel("time [s]")
-    for a in ax[:, 0]:
-        _mark_tf(a, t_f)
-    fig.suptitle("Hub rate tracking (Fig. 3)")
-    return fig
+    return _two_panel(
+        result,
+        ([(_deg("theta_dot_d"), r"$\dot\theta_d$", REF),
+          (_deg("theta_dot"), r"$\dot\theta$", WITH)], "hub rate [deg/s]"),
+        ([(_deg("theta_dot", "theta_dot_d"), None, WITH)],
+         r"$\dot\theta-\dot\theta_d$ [deg/s]"),
+        legend_loc="upper right", title="Hub rate tracking (Fig. 3)")
 
 
 def _running_peak(time, values, window):
@@ -116,32 +125,21 @@ def plot_tip_and_sensor(result):
 
 def plot_control_effort(result):
     """Fig. 5: hub torque and PZT actuator voltage."""
-    r, t_f = result.with_pzt, result.trajectory.t_f
-    fig, ax = _figure(2)
-    ax[0, 0].plot(r.time, _sig(r, "tau"), **WITH)
-    ax[0, 0].set_ylabel(r"hub torque $\tau$ [N m]")
-    ax[1, 0].plot(r.time, _sig(r, "v_pa"), **WITH)
-    ax[1, 0].set_ylabel(r"PZT voltage $v_{pa}$ [V]")
-    ax[1, 0].set_xlabel("time [s]")
-    for a in ax[:, 0]:
-        _mark_tf(a, t_f)
-    fig.suptitle("Control effort (Fig. 5)")
-    return fig
+    return _two_panel(
+        result,
+        ([(lambda r: _sig(r, "tau"), None, WITH)], r"hub torque $\tau$ [N m]"),
+        ([(lambda r: _sig(r, "v_pa"), None, WITH)], r"PZT voltage $v_{pa}$ [V]"),
+        legend_loc="upper right", title="Control effort (Fig. 5)")
 
 
 def plot_slow_observer(result):
     """Fig. 6: estimation errors of the slow sliding-mode observer."""
-    r, t_f = result.with_pzt, result.trajectory.t_f
-    fig, ax = _figure(2)
-    ax[0, 0].plot(r.time, np.degrees(_sig(r, "theta") - _sig(r, "theta_hat")), **WITH)
-    ax[0, 0].set_ylabel(r"$\theta-\hat\theta$ [deg]")
-    ax[1, 0].plot(r.time, np.degrees(_sig(r, "theta_dot") - _sig(r, "theta_dot_hat")), **WITH)
-    ax[1, 0].set_ylabel(r"$\dot\theta-\hat{\dot\theta}$ [deg/s]")
-    ax[1, 0].set_xlabel("time [s]")
-    for a in ax[:, 0]:
-        _mark_tf(a, t_f)
-    fig.suptitle("Slow observer errors (Fig. 6)")
-    return fig
+    return _two_panel(
+        result,
+        ([(_deg("theta", "theta_hat"), None, WITH)], r"$\theta-\hat\theta$ [deg]"),
+        ([(_deg("theta_dot", "theta_dot_hat"), None, WITH)],
+         r"$\dot\theta-\hat{\dot\theta}$ [deg/s]"),
+        legend_loc="upper right", title="Slow observer errors (Fig. 6)")
 
 
 def plot_fast_observer(result, state="z_f1", *, zones=None):
