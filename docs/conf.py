@@ -19,6 +19,8 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 # Import the working tree's package even if it is not installed.
 sys.path.insert(0, str(ROOT))
+# Local Sphinx helpers (the gallery's figure scraper).
+sys.path.insert(0, str(HERE / "_ext"))
 
 # -- Project information -----------------------------------------------------
 project = "smartbeam"
@@ -39,7 +41,7 @@ extensions = [
     "sphinx_gallery.gen_gallery",
 ]
 
-exclude_patterns = ["_build", "examples", "Thumbs.db", ".DS_Store", "**.ipynb_checkpoints"]
+exclude_patterns = ["_build", "_ext", "examples", "Thumbs.db", ".DS_Store", "**.ipynb_checkpoints"]
 templates_path = ["_templates"]
 nitpicky = False
 default_role = "literal"
@@ -66,7 +68,9 @@ sphinx_gallery_conf = {
     "ignore_pattern": r"__init__\.py",
     "within_subsection_order": "FileNameSortKey",
     "abort_on_example_error": True,
-    "image_scrapers": ("matplotlib",),
+    # smartbeam's plot functions return figures that pyplot does not manage:
+    # scrape those first (docs/_ext/sg_figure_scraper.py), then pyplot's.
+    "image_scrapers": ("sg_figure_scraper.scrape_figures", "matplotlib"),
     "matplotlib_animations": False,
     "download_all_examples": False,
     "remove_config_comments": True,
@@ -99,3 +103,107 @@ html_title = f"smartbeam {release}"
 html_static_path: list[str] = []
 html_show_sourcelink = False
 html_last_updated_fmt = None
+
+
+# -- Docstring and API checks -------------------------------------------------
+import re  # noqa: E402
+
+from sphinx.util import logging as sphinx_logging  # noqa: E402
+
+_LOGGER = sphinx_logging.getLogger("smartbeam-docs")
+_LITERAL = re.compile(r"(``.*?``|`[^`]*`)")
+_PIPE = re.compile(r"(?<![\\|])\|(?!\|)")
+
+
+def _escape_bars(app, what, name, obj, options, lines):
+    """Escape ``|x|`` (absolute values in plain-text docstrings) outside literals.
+
+    reST reads ``|name|`` as a substitution reference, so ``max |e| / |x|`` in
+    a docstring is an error. Bars inside backticks, doctest blocks, literal
+    blocks and math blocks are left alone.
+    """
+    in_block, block_indent = False, 0
+    for i, line in enumerate(lines):
+        stripped = line.lstrip()
+        indent = len(line) - len(stripped)
+        if in_block:
+            if stripped and indent <= block_indent:
+                in_block = False
+            else:
+                continue
+        if stripped.startswith((">>>", "...")) or stripped.startswith(".. math::"):
+            in_block = stripped.startswith(".. math::")
+            block_indent = indent
+            continue
+        if "|" in line:
+            parts = _LITERAL.split(line)
+            lines[i] = "".join(p if k % 2 else _PIPE.sub(r"\\|", p) for k, p in enumerate(parts))
+        if stripped.endswith("::"):
+            in_block, block_indent = True, indent
+
+
+def _check_api_page(app):
+    """Warn (an error with -W) if a name of smartbeam.__all__ is missing from api.rst."""
+    import smartbeam
+
+    text = (HERE / "api.rst").read_text(encoding="utf-8")
+    listed = set(re.findall(r"^\s{3}(\w+)\s*$", text, flags=re.MULTILINE))
+    missing = [n for n in smartbeam.__all__ if n not in listed]
+    if missing:
+        _LOGGER.warning("docs/api.rst does not list these names of smartbeam.__all__: %s",
+                        ", ".join(missing))
+
+
+#: Modules that get a page of their own (everything in their __all__).
+API_MODULES = ("analysis", "plotting", "design", "controllers", "observers", "trajectory",
+               "simulate", "paper", "paper_figures")
+
+
+def _write_module_pages():
+    """Write docs/generated/smartbeam.<module>.rst from each module's ``__all__``.
+
+    (autosummary's own module pages resolve an already-imported submodule as an
+    attribute of the package and then fail; these pages avoid that.)
+    """
+    import importlib
+    import inspect
+
+    out = HERE / "generated"
+    out.mkdir(exist_ok=True)
+    for short in API_MODULES:
+        name = f"smartbeam.{short}"
+        module = importlib.import_module(name)
+        groups = {"Classes": [], "Functions": [], "Exceptions": [], "data": []}
+        for member in module.__all__:
+            obj = getattr(module, member)
+            if inspect.isclass(obj) and issubclass(obj, BaseException):
+                groups["Exceptions"].append(member)
+            elif inspect.isclass(obj):
+                groups["Classes"].append(member)
+            elif callable(obj):
+                groups["Functions"].append(member)
+            else:
+                groups["data"].append(member)
+        lines = [name, "=" * len(name), "", f".. automodule:: {name}", "   :no-members:", "",
+                 f".. currentmodule:: {name}", ""]
+        for title in ("Classes", "Functions", "Exceptions"):
+            if groups[title]:
+                lines += [f".. rubric:: {title}", "", ".. autosummary::", "   :toctree: .",
+                          "   :nosignatures:", ""]
+                lines += [f"   {m}" for m in groups[title]] + [""]
+        if groups["data"]:
+            lines += [".. rubric:: Module attributes", ""]
+            for m in groups["data"]:
+                lines += [f".. autodata:: {m}", ""]
+        text = "\n".join(lines)
+        path = out / f"{name}.rst"
+        if not path.exists() or path.read_text(encoding="utf-8") != text:
+            path.write_text(text, encoding="utf-8")
+
+
+_write_module_pages()
+
+
+def setup(app):
+    app.connect("autodoc-process-docstring", _escape_bars, priority=400)
+    app.connect("builder-inited", _check_api_page)

@@ -32,10 +32,11 @@ from .model import FlexibleArm
 from .paper import paper_loop, run_paper_case
 from .parameters import ArmParameters, Beam, PiezoPatch
 from .simulate import CompositeLoop, Disturbances
-from .split import SeparationReport, TwoTimeScaleModel, split
+from .split import SEPARATION_THRESHOLDS, SeparationReport, TwoTimeScaleModel, split
 from .trajectory import QuinticTrajectory
 
 __all__ = [
+    "SEPARATION_THRESHOLDS",
     "ArmParameters",
     "Beam",
     "CompositeLoop",

@@ -13,6 +13,7 @@ import numpy as np
 
 from .exceptions import SmartbeamError
 from .model import FlexibleArm
+from .paper import PAPER_DESIGN
 from .parameters import ArmParameters
 from .shapes import MAX_MODES
 
@@ -195,16 +196,14 @@ def _cmd_design(args):
     import json
     from pathlib import Path
 
-    from .design import design_all
+    from .paper import default_design
     from .split import split
 
     model = split(FlexibleArm(_params_from(args), args.modes))
-    params = model.arm.params
-    designs = design_all(
-        model, decay=args.decay, damping=args.damping_ratio,
-        v_max=params.voltage_limit if args.v_max is None else args.v_max,
-        bandwidth=args.bandwidth, disturbance_bound=args.disturbance_bound,
-        inertia_uncertainty=args.inertia_uncertainty,
+    designs = default_design(
+        model, v_max=args.v_max, fast_decay_rate=args.decay,
+        fast_min_damping=args.damping_ratio, slow_bandwidth=args.bandwidth,
+        disturbance_bound=args.disturbance_bound, inertia_uncertainty=args.inertia_uncertainty,
         slow_observer_decay=args.slow_observer_decay,
         fast_observer_decay=args.fast_observer_decay,
     )
@@ -252,22 +251,33 @@ def build_parser() -> argparse.ArgumentParser:
     p_design = sub.add_parser(
         "design", help="LMI design of the fast feedback and observers, and the slow SMC surface")
     _add_arm_options(p_design, default_modes=3)
-    p_design.add_argument("--decay", type=float, default=2.0,
-                          help="minimum decay rate of the fast closed loop [1/s] (default 2)")
-    p_design.add_argument("--damping-ratio", type=float, default=0.1,
-                          help="minimum damping ratio of the fast closed loop (default 0.1)")
+    d = PAPER_DESIGN
+    p_design.add_argument("--decay", type=float, default=d["fast_decay_rate"],
+                          help="minimum decay rate of the fast closed loop [1/s] "
+                               f"(default {d['fast_decay_rate']:g})")
+    p_design.add_argument("--damping-ratio", type=float, default=d["fast_min_damping"],
+                          help="minimum damping ratio of the fast closed loop "
+                               f"(default {d['fast_min_damping']:g})")
     p_design.add_argument("--v-max", type=float, default=None,
                           help="PZT voltage limit [V] (default the arm's voltage_limit)")
-    p_design.add_argument("--bandwidth", type=float, default=2 * np.pi,
-                          help="slow tracking bandwidth [rad/s] (default 2 pi)")
-    p_design.add_argument("--disturbance-bound", type=float, default=0.05,
-                          help="bound on the hub disturbance torque [N m] (default 0.05)")
-    p_design.add_argument("--inertia-uncertainty", type=float, default=0.1,
-                          help="relative inertia uncertainty (default 0.1)")
-    p_design.add_argument("--slow-observer-decay", type=float, default=40.0,
-                          help="decay rate of the slow observer error [1/s] (default 40)")
-    p_design.add_argument("--fast-observer-decay", type=float, default=30.0,
-                          help="decay rate of the fast observer error [1/s] (default 30)")
+    p_design.add_argument("--bandwidth", type=float, default=d["slow_bandwidth"],
+                          help="slow tracking bandwidth [rad/s] "
+                               f"(default {d['slow_bandwidth']:.4g})")
+    p_design.add_argument("--disturbance-bound", type=float, default=d["disturbance_bound"],
+                          help="bound on the hub disturbance torque [N m] "
+                               f"(default {d['disturbance_bound']:g})")
+    p_design.add_argument("--inertia-uncertainty", type=float,
+                          default=d["inertia_uncertainty"],
+                          help="relative inertia uncertainty "
+                               f"(default {d['inertia_uncertainty']:g})")
+    p_design.add_argument("--slow-observer-decay", type=float,
+                          default=d["slow_observer_decay"],
+                          help="decay rate of the slow observer error [1/s] "
+                               f"(default {d['slow_observer_decay']:g})")
+    p_design.add_argument("--fast-observer-decay", type=float,
+                          default=d["fast_observer_decay"],
+                          help="decay rate of the fast observer error [1/s] "
+                               f"(default {d['fast_observer_decay']:g})")
     p_design.add_argument("--out", default="gains.json", help="JSON file (default gains.json)")
     p_design.set_defaults(func=_cmd_design)
 

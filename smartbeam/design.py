@@ -14,7 +14,8 @@ The fast loop (PZT actuator, paper section 3.2) is a state feedback
   contains the set (Boyd et al. 1994, section 7.2);
 * an optional bound on the size of the gain, and an objective.
 
-With ``Y = -K X`` the LMIs are, for the closed loop ``A_K = A - B K``::
+With ``Y = -K X`` the LMIs are, for the closed loop ``A_K = A - B K``
+(``nu`` and ``kappa`` are extra scalar variables)::
 
     decay     A X + X A' + B Y + Y' B' + 2 alpha X < 0
     cone      [[sin(t) (M + M'), cos(t) (M - M')],
@@ -22,7 +23,11 @@ With ``Y = -K X`` the LMIs are, for the closed loop ``A_K = A - B K``::
     disc      [[-r X, M], [M', -r X]] < 0
     initial   [[1, x0'], [x0, X]] >= 0                       for every vertex x0
     voltage   [[X, Y'], [Y, v_max^2]] >= 0                   (|K x| <= v_max on the ellipsoid)
-    gain      X >= nu I,  [[g nu I, Y'], [Y, g nu I]] >= 0    (||K|| <= g)
+    gain      X >= nu I,  [[X, Y'], [Y, g^2 nu]] >= 0            (||K|| <= g)
+    min_gain  minimise kappa: [[X, Y'], [Y, kappa]] >= 0, X >= beta I
+              (K X K' <= kappa, so ||K|| <= sqrt(kappa / beta) in scaled coordinates)
+    min_voltage  minimise t: [[X, Y'], [Y, t]] >= 0 with the initial-set LMIs
+              (sqrt(t) bounds |v_pa| on the invariant ellipsoid)
 
 The observer gains (paper section 3.3, linear part) come from the dual problem:
 the error dynamics ``A - L C`` have the eigenvalues of ``A' - C' L'``, a state
@@ -85,11 +90,13 @@ __all__ = [
     "maneuver_initial_set",
 ]
 
-#: Objectives of the LMI designs. ``'min_gain'``: smallest bound on the gain in
-#: the scaled coordinates; ``'min_voltage'``: smallest peak-voltage bound on the
-#: invariant ellipsoid (fast feedback only); ``'max_decay'``: largest decay rate
-#: that the other requirements allow (bisection); ``'feasibility'``: any gain
-#: that meets the requirements.
+#: Objectives of the LMI designs. ``'min_gain'``: smallest bound ``K X K'`` with
+#: ``X >= I`` in the scaled coordinates (a bound on the gain; with an initial
+#: set it is also the peak voltage on an invariant ellipsoid that contains the
+#: unit ball); ``'min_voltage'``: smallest peak-voltage bound on the invariant
+#: ellipsoid that contains the initial set (fast feedback only);
+#: ``'max_decay'``: largest decay rate that the other requirements allow
+#: (bisection); ``'feasibility'``: any gain that meets the requirements.
 OBJECTIVES = ("min_gain", "min_voltage", "max_decay", "feasibility")
 
 #: Solvers that can be named. Clarabel (interior point) is the default, SCS
@@ -97,8 +104,8 @@ OBJECTIVES = ("min_gain", "min_voltage", "max_decay", "feasibility")
 SOLVERS = ("CLARABEL", "SCS")
 
 #: Largest ratio of a slow-loop frequency to the slowest fast frequency for
-#: which the two-time-scale split is taken to hold without a warning (used when
-#: the model has no ``separation_report``).
+#: which the two-time-scale split is taken to hold (fallback; the value of
+#: ``smartbeam.split.SEPARATION_THRESHOLDS['ratio'][0]`` is used when available).
 SEPARATION_THRESHOLD = 0.2
 
 #: Peak of the quintic profile's normalised acceleration, max |s''(t)| t_f^2 /
@@ -227,22 +234,25 @@ def _separation(model, bandwidth):
     return ratio, threshold, omega_fast, verdict, report
 
 
-def quintic_peak_acceleration(theta_f, t_f, theta_0=0.0):
+def _quintic_peak_acceleration(theta_f, t_f, theta_0=0.0):
     """Peak |acceleration| of the quintic rest-to-rest profile of paper eq. (16) [rad/s^2]."""
     return _QUINTIC_PEAK * abs(theta_f - theta_0) / t_f**2
 
 
-def maneuver_initial_set(model, *, theta_f_deg=60.0, t_f=2.0, torque=None, shape="box"):
+def maneuver_initial_set(model, *, theta_f_deg=60.0, t_f=2.0, torque=None, shape="segment"):
     """Default initial set of the fast loop: the quasi-steady deflection of a maneuver.
 
     Under a hub torque ``tau`` the flexible coordinates settle at the
     quasi-steady deflection ``z_s = H_qq^-1 H_qt tau`` (paper eq. 9). If the
-    torque is removed (or the slow loop switches) the fast state starts from
-    ``z_f = -z_s`` with ``eps dz_f/dt = 0``. The set returned is the box
-    ``|z_f,i| <= |z_s,i|`` with zero rates, for the peak torque of the paper's
-    maneuver ``tau = M_tt * max|theta_d''|`` (quintic of eq. 16, 60 deg in 2 s:
-    about 0.44 N m for the paper's arm). This is a conservative set: a smooth
-    maneuver excites much less than a sudden release.
+    torque jumps by ``-tau`` (a release, or the slow loop switching) the fast
+    state starts from ``z_f = -z_s`` with ``eps dz_f/dt = 0``. The default set
+    is the segment between ``+z_s`` and ``-z_s`` (zero rates) for the peak
+    torque of the paper's maneuver ``tau = M_tt * max|theta_d''|`` (quintic of
+    eq. 16, 60 deg in 2 s: about 0.44 N m for the paper's arm): every torque
+    jump of at most that size. It is conservative: a smooth maneuver excites
+    much less than a sudden jump. ``shape='box'`` gives the box
+    ``|z_f,i| <= |z_s,i|``, robust to errors in the deflection's shape but with
+    ``2 ** (n_modes - 1)`` LMIs (slow beyond 4 modes).
 
     Parameters
     ----------
@@ -256,14 +266,13 @@ def maneuver_initial_set(model, *, theta_f_deg=60.0, t_f=2.0, torque=None, shape
     torque : float, optional
         Torque [N m] whose quasi-steady deflection bounds the set; overrides
         the maneuver.
-    shape : {'box', 'segment'}, optional
-        ``'box'`` (default): all sign combinations of the amplitudes, robust to
-        errors in the deflection's shape; ``'segment'``: only ``+-z_s``, the
-        deflection of a torque in ``[-tau, tau]`` (cheaper and less conservative).
+    shape : {'segment', 'box'}, optional
+        ``'segment'`` (default): the two vertices ``+-z_s``; ``'box'``: all
+        ``2 ** n_modes`` sign combinations of the amplitudes ``|z_s,i|``.
 
     Returns
     -------
-    ndarray, shape (2 n_modes, 2 ** n_modes) or (2 n_modes, 2)
+    ndarray, shape (2 n_modes, 2) or (2 n_modes, 2 ** n_modes)
         The vertices, as columns (fast-state order of ``model.fast``).
 
     Raises
@@ -276,6 +285,8 @@ def maneuver_initial_set(model, *, theta_f_deg=60.0, t_f=2.0, torque=None, shape
     >>> import smartbeam
     >>> model = smartbeam.split(smartbeam.FlexibleArm(smartbeam.ArmParameters.paper(), 2))
     >>> maneuver_initial_set(model).shape
+    (4, 2)
+    >>> maneuver_initial_set(model, shape="box").shape
     (4, 4)
     """
     fast = _fast_system(model)
@@ -284,7 +295,7 @@ def maneuver_initial_set(model, *, theta_f_deg=60.0, t_f=2.0, torque=None, shape
     if torque is None:
         inertia = _positive("model.slow_inertia", getattr(model, "slow_inertia", None),
                             allow_none=False)
-        torque = inertia * quintic_peak_acceleration(math.radians(theta_f_deg), t_f)
+        torque = inertia * _quintic_peak_acceleration(math.radians(theta_f_deg), t_f)
     torque = _nonnegative("torque", torque)
     a = np.asarray(fast.A, dtype=float)
     n2 = a.shape[0]
@@ -431,9 +442,13 @@ def _scale_feedback(a, b, vertices, ellipsoid, u_ref):
             data = np.linalg.cholesky(ellipsoid + 1e-12 * np.trace(ellipsoid) * np.eye(len(a)))
         else:
             data = b
-        # Mode weights: geometric mean of the mode's amplitude in the initial set and of
-        # its actuator authority (both relative to their largest), times the largest
-        # amplitude. It balances the spread of the initial set against the spread of B.
+        # Mode weights: geometric mean of the mode's largest amplitude in the initial set
+        # (floored at 5 % of the largest) and of its actuator authority |T_i^-1 B|
+        # (rescaled to the same largest value). Scaling by the amplitudes alone makes
+        # the weakly excited high modes' columns of B huge; by the authority alone, the
+        # initial set's spread huge; the geometric mean halves both spreads (in decades),
+        # which keeps Clarabel accurate up to 6 modes and keeps min_gain from spending
+        # gain on the high modes.
         w_set = _mode_weights(t_inv, sizes, data, floor=0.05)
         w_b = _mode_weights(t_inv, sizes, b, floor=1e-6)
         w = np.sqrt(w_set * w_b * (np.max(w_set) / np.max(w_b)))
@@ -530,26 +545,31 @@ class _LMIProblem:
             cons.append(x >> scaled.ellipsoid)
             homogeneous = False
         value = cp.Constant(0.0)
+        if voltage:
+            par["v2"] = cp.Parameter(pos=True, value=1.0, name="v2")
         if objective == "min_voltage":
             t_var = cp.Variable(nonneg=True, name="t")
             cons.append(cp.bmat([[x, y.T], [y, t_var * np.eye(m)]]) >> 0)
+            if voltage:
+                cons.append(t_var <= par["v2"])
             value = t_var
         elif voltage:
-            par["v2"] = cp.Parameter(pos=True, value=1.0, name="v2")
             cons.append(cp.bmat([[x, y.T], [y, par["v2"] * np.eye(m)]]) >> 0)
         if gain:
-            par["ghat"] = cp.Parameter(pos=True, value=1.0, name="ghat")
+            # Physical X_p = G^-1 X G^-T >= nu I and K_p X_p K_p' <= g^2 nu I give
+            # ||K_p|| <= g. With W = G G' (normalised to unit norm, nu absorbs it):
+            # X >= nu W and [[X, Y'], [Y, g2 nu I]] >= 0, g2 = (g / u_ref)^2 / ||G G'||.
+            par["g2"] = cp.Parameter(pos=True, value=1.0, name="g2")
             nu = cp.Variable(nonneg=True, name="nu")
-            g = scaled.gain_map
-            yp = y @ scaled.gain_map_inv.T
-            w = g @ g.T
-            cons.append(x >> nu * (0.5 * (w + w.T)))
-            gn = par["ghat"] * nu
-            cons.append(cp.bmat([[gn * eye, yp.T], [yp, gn * np.eye(m)]]) >> 0)
+            w = scaled.gain_map @ scaled.gain_map.T
+            w = 0.5 * (w + w.T) / self.gain_weight(scaled)
+            cons.append(x >> nu * w)
+            cons.append(cp.bmat([[x, y.T], [y, par["g2"] * nu * np.eye(m)]]) >> 0)
         if objective == "min_gain":
+            # K X K' <= kappa and X >= beta I give ||K_s||^2 <= kappa / beta.
             par["beta"] = cp.Parameter(nonneg=True, value=1.0, name="beta")
             kappa = cp.Variable(nonneg=True, name="kappa")
-            cons.append(cp.bmat([[kappa * eye, y.T], [y, kappa * np.eye(m)]]) >> 0)
+            cons.append(cp.bmat([[x, y.T], [y, kappa * np.eye(m)]]) >> 0)
             cons.append(x >> par["beta"] * eye)
             value = kappa
         elif homogeneous and objective != "min_voltage":
@@ -557,6 +577,11 @@ class _LMIProblem:
         self.problem = cp.Problem(cp.Minimize(value), cons)
         self.x, self.y, self.par = x, y, par
         self.homogeneous = homogeneous
+
+    @staticmethod
+    def gain_weight(scaled):
+        """Norm of G G' used to normalise the gain-bound LMI."""
+        return float(np.linalg.norm(scaled.gain_map @ scaled.gain_map.T, 2))
 
     def solve(self, values, solver):
         for key, val in values.items():
@@ -614,7 +639,7 @@ class _RegionEngine:
     # -- problems
     def problem(self, spec, objective):
         key = (spec.get("min_damping") is not None, spec.get("max_frequency") is not None,
-               spec.get("v_max") is not None and objective != "min_voltage",
+               spec.get("v_max") is not None,
                spec.get("max_gain") is not None, objective,
                spec.get("v_max") is not None or objective == "min_voltage")
         if key not in self._problems:
@@ -639,7 +664,8 @@ class _RegionEngine:
         if spec.get("v_max") is not None:
             out["v2"] = (spec["v_max"] * (1.0 - tau) / s.u_ref) ** 2
         if spec.get("max_gain") is not None:
-            out["ghat"] = spec["max_gain"] * (1.0 - tau) / s.u_ref
+            out["g2"] = (spec["max_gain"] * (1.0 - tau) / s.u_ref) ** 2 \
+                / _LMIProblem.gain_weight(s)
         return out
 
     def solve(self, spec, objective, solver, *, beta=1.0, tighten=1.0):
@@ -688,22 +714,24 @@ class _RegionEngine:
         if np.max(np.linalg.eigvalsh(0.5 * (lyap + lyap.T))) > 1e-8 * np.linalg.norm(lyap, 2):
             bad.append("Lyapunov inequality of the certificate fails")
         if self.kind == "feedback":
-            peak = s.u_ref * math.sqrt(max(float(np.max(np.linalg.eigvalsh(k_s @ x @ k_s.T))),
-                                           0.0))
-            ach["peak_voltage_bound"] = peak
+            # Any multiple c X of the certificate is invariant too: the smallest one that
+            # contains the initial set gives the (valid, tightest) peak-voltage bound.
+            scale = None
             if s.vertices is not None:
-                ach["initial_voltage_max"] = float(np.max(np.abs(k @ (s.t @ s.vertices))))
-            if spec.get("v_max") is not None:
-                if peak > spec["v_max"] * (1 + 1e-7):
+                vs = _symmetric_representatives(s.vertices)
+                scale = float(np.max(np.sum(vs * np.linalg.solve(x, vs), axis=0)))
+            elif s.ellipsoid is not None:
+                l_chol = np.linalg.cholesky(x)
+                m_e = np.linalg.solve(l_chol, np.linalg.solve(l_chol, s.ellipsoid).T)
+                scale = float(np.max(np.linalg.eigvalsh(0.5 * (m_e + m_e.T))))
+            if scale is not None:
+                kxk = float(np.max(np.linalg.eigvalsh(k_s @ x @ k_s.T)))
+                peak = s.u_ref * math.sqrt(max(scale * kxk, 0.0))
+                ach["peak_voltage_bound"] = peak
+                ach["initial_voltage_max"] = float(np.max(np.abs(
+                    k @ (s.t @ s.vertices)))) if s.vertices is not None else float("nan")
+                if spec.get("v_max") is not None and peak > spec["v_max"] * (1 + 1e-7):
                     bad.append(f"peak-voltage bound {peak:.6g} V > v_max {spec['v_max']:.6g} V")
-                if s.vertices is not None:
-                    vs = _symmetric_representatives(s.vertices)
-                    worst = float(np.max(np.sum(vs * np.linalg.solve(x, vs), axis=0)))
-                    if worst > 1 + 1e-6:
-                        bad.append(f"initial set not inside the invariant ellipsoid ({worst:.6g})")
-                if s.ellipsoid is not None and \
-                        np.min(np.linalg.eigvalsh(x - s.ellipsoid)) < -1e-6 * np.linalg.norm(x, 2):
-                    bad.append("initial ellipsoid not inside the invariant ellipsoid")
         return ach, bad
 
     def solve_checked(self, spec, objective, solver, *, beta=1.0):
@@ -735,11 +763,11 @@ class _RegionEngine:
                     return out, sv != solver, ach
                 bad = bad_now
         if bad:
-            raise DesignInfeasibleError(
+            raise _infeasible(
                 "the solver's answer failed the independent check (" + "; ".join(bad)
-                + "); the specification is at the edge of feasibility: relax it slightly "
-                  "or try solver='SCS'",
-                requirement=None, status="verification_failed")
+                + "); the specification is at the edge of feasibility or badly conditioned: "
+                  "relax it slightly or try solver='SCS'",
+                None, "verification_failed", {})
         return out, out.solver != solver, None
 
     def feasible(self, spec, solver):
@@ -750,9 +778,17 @@ class _RegionEngine:
         except DesignInfeasibleError as err:
             if err.status != "verification_failed":
                 raise
-            return False, _Outcome("verification_failed", None, None, None, solver,
-                                   float("nan"), 0.0, 0.0, None)
+            return False, _failed(solver)
         return ach is not None, out
+
+    def attempt(self, spec, objective, solver, *, beta=1.0):
+        """solve_checked, with a failed independent check reported as no answer."""
+        try:
+            return self.solve_checked(spec, objective, solver, beta=beta)
+        except DesignInfeasibleError as err:
+            if err.status != "verification_failed":
+                raise
+            return _failed(solver), False, None
 
     # -- searches
     def bisect(self, spec, name, lo, hi, solver, *, increasing_ok, rtol=1e-3, max_iter=60):
@@ -785,7 +821,7 @@ class _RegionEngine:
         """Best value of requirement ``name`` that the other requirements allow."""
         s = {k: v for k, v in spec.items() if k != name}
         if name == "v_max":
-            out, _, ach = self.solve_checked(s, "min_voltage", solver)
+            out, _, ach = self.attempt(s, "min_voltage", solver)
             if ach is None:
                 return None
             return self.scaled.u_ref * math.sqrt(max(out.value, 0.0))
@@ -838,15 +874,23 @@ class _RegionEngine:
             msg = (f"{what}: the specification {_spec_text(spec)} is infeasible (solver status "
                    f"{status!r}); '{requirement}' cannot be met together with the rest. "
                    f"Relaxing one requirement is enough: " + "; or ".join(parts) + ".")
-            err = DesignInfeasibleError(msg, requirement=requirement, status=status)
-            err.relaxations = found
-            raise err
+            raise _infeasible(msg, requirement, status, found)
         msg = (f"{what}: the specification {_spec_text(spec)} is infeasible (solver status "
                f"{status!r}) and no single requirement can be relaxed to fix it: relax several "
                f"of {present} at once (e.g. a lower decay_rate and min_damping).")
-        err = DesignInfeasibleError(msg, requirement=None, status=status)
-        err.relaxations = {}
-        raise err
+        raise _infeasible(msg, None, status, {})
+
+
+def _failed(solver):
+    return _Outcome("verification_failed", None, None, None, solver, float("nan"), 0.0, 0.0,
+                    None)
+
+
+def _infeasible(message, requirement, status, relaxations):
+    """DesignInfeasibleError with a ``relaxations`` dict attached."""
+    err = DesignInfeasibleError(message, requirement=requirement, status=status)
+    err.relaxations = dict(relaxations)
+    return err
 
 
 def _spec_text(spec):
@@ -862,10 +906,11 @@ def _region_spec(decay_rate, min_damping, max_frequency):
     }
     if spec["decay_rate"] is not None and spec["max_frequency"] is not None \
             and spec["decay_rate"] >= spec["max_frequency"]:
-        raise DesignInfeasibleError(
+        raise _infeasible(
             f"the pole region is empty: decay_rate={spec['decay_rate']:.4g} 1/s must be smaller "
             f"than max_frequency={spec['max_frequency']:.4g} rad/s; raise max_frequency or "
-            "lower decay_rate", requirement="max_frequency", status="empty_region")
+            "lower decay_rate", "max_frequency", "empty_region",
+            {"max_frequency": None, "decay_rate": None})
     return spec
 
 
@@ -904,15 +949,15 @@ def _run_design(engine, spec, objective, solver, what):
         spec = dict(spec, decay_rate=best)
     else:
         prob = engine.problem(spec, objective)
-        # min_gain normalises X >= beta I (scaled), so that ||K_s|| <= kappa / beta.
+        # min_gain normalises X >= beta I (scaled), so that ||K_s||^2 <= kappa / beta.
         # A homogeneous problem (no initial set) loses nothing with beta = 1. With an
         # initial set the floor competes with the voltage limit: if beta = 1 is
         # infeasible, beta = 1e-2 is tried, then the plain feasibility problem decides.
-        out, fallback, ach = engine.solve_checked(spec, objective, solver, beta=1.0)
+        out, fallback, ach = engine.attempt(spec, objective, solver, beta=1.0)
         if ach is None and objective == "min_gain" and not prob.homogeneous:
-            out, fallback, ach = engine.solve_checked(spec, objective, solver, beta=1e-2)
-        if ach is None and objective == "min_gain" and not prob.homogeneous:
-            out, fallback, ach = engine.solve_checked(spec, "feasibility", solver)
+            out, fallback, ach = engine.attempt(spec, objective, solver, beta=1e-2)
+        if ach is None and objective == "min_gain":
+            out, fallback, ach = engine.attempt(spec, "feasibility", solver)
             objective_used = "feasibility"
         if ach is None:
             engine.diagnose(spec, solver, out.status, what)
@@ -985,9 +1030,11 @@ class FastFeedbackDesign:
     achieved : dict
         Computed with numpy from the closed loop: ``decay_rate`` [1/s],
         ``min_damping``, ``max_frequency`` [rad/s] (largest |pole|),
-        ``gain_norm`` (2-norm of ``gain``), ``peak_voltage_bound`` [V] (largest
-        |v_pa| on the invariant ellipsoid) and ``initial_voltage_max`` [V]
-        (largest |v_pa| at the vertices of the initial set).
+        ``gain_norm`` (2-norm of ``gain``) and, when there is an initial set,
+        ``peak_voltage_bound`` [V] (the guaranteed bound on |v_pa(t)|: the
+        largest |v_pa| on the smallest multiple ``c X`` of the certificate that
+        contains the initial set, itself an invariant ellipsoid) and
+        ``initial_voltage_max`` [V] (largest |v_pa| at the vertices, t = 0).
     requirements : dict
         The specification (``None`` for absent requirements) and the objective.
     X : ndarray, shape (2 n, 2 n)
@@ -1046,16 +1093,17 @@ class FastFeedbackDesign:
         Returns
         -------
         control.StateSpace
-            States as in ``model.fast``; outputs ``v_ps`` and ``v_pa``.
+            States as in ``model.fast``; outputs those of ``model.fast``
+            (``v_ps``) and ``v_pa``.
         """
         fast = _fast_system(model)
         a = np.asarray(fast.A) - _column(fast, "v_pa") @ self.gain
         idx = fast.find_input("tau_f")
         b = np.asarray(fast.B)[:, [idx]] if idx is not None else np.zeros((a.shape[0], 1))
         c = np.vstack([np.asarray(fast.C), -self.gain])
-        return control.ss(a, b, c, np.zeros((2, 1)), inputs=["tau_f"],
-                          outputs=["v_ps", "v_pa"], states=list(fast.state_labels),
-                          name="fast_closed_loop")
+        return control.ss(a, b, c, np.zeros((c.shape[0], 1)), inputs=["tau_f"],
+                          outputs=[*fast.output_labels, "v_pa"],
+                          states=list(fast.state_labels), name="fast_closed_loop")
 
     def to_dict(self):
         """Plain-python dict (JSON-serialisable) of the design."""
@@ -1096,10 +1144,10 @@ class FastFeedbackProblem:
     model : TwoTimeScaleModel
         The result of :func:`smartbeam.split`.
     initial_set : array_like or dict, optional
-        Initial fast states for the voltage limit: vertices (a list of vectors
-        or a matrix of columns, in the state order of ``model.fast``) of a
-        polytope, or ``{'ellipsoid': Q}`` for ``{x : x' Q^-1 x <= 1}``. Default:
-        :func:`maneuver_initial_set`.
+        Initial fast states for the voltage limit: vertices of a polytope (a
+        list of vectors, or a (2n, N) array of columns, or an (N, 2n) array of
+        rows if N != 2n; state order of ``model.fast``), or ``{'ellipsoid': Q}``
+        for ``{x : x' Q^-1 x <= 1}``. Default: :func:`maneuver_initial_set`.
     voltage_scale : float, optional
         Voltage unit of the scaled problem [V]; default the arm's
         ``voltage_limit`` (200 V), else 100 V.
@@ -1228,12 +1276,16 @@ def design_fast_feedback(model, *, decay_rate=None, min_damping=None, max_freque
     initial_set : array_like or dict, optional
         See :class:`FastFeedbackProblem`; default :func:`maneuver_initial_set`.
     max_gain : float, optional
-        Upper bound on ``||gain||_2`` (a sufficient LMI condition).
+        Upper bound on ``||gain||_2`` in physical units (a sufficient LMI
+        condition, conservative by a factor of about 1.7 for the paper's arm).
     objective : {'min_gain', 'min_voltage', 'max_decay', 'feasibility'}, optional
-        ``'min_gain'`` (default) minimises a bound on the gain in the scaled
-        coordinates; ``'min_voltage'`` the peak-voltage bound on the invariant
-        ellipsoid; ``'max_decay'`` finds the largest decay rate the other
-        requirements allow (bisection; ``decay_rate`` is then a lower bound).
+        ``'min_gain'`` (default) minimises the bound ``K X K'`` with ``X >= I``
+        in the scaled coordinates (see :data:`OBJECTIVES`; if the floor
+        ``X >= I`` conflicts with the voltage limit it is lowered to 1e-2, then
+        dropped); ``'min_voltage'`` minimises the peak-voltage bound on the
+        invariant ellipsoid; ``'max_decay'`` finds the largest decay rate the
+        other requirements allow (bisection; ``decay_rate`` is then a lower
+        bound). ``solver_report['objective']`` says which one was solved.
     solver : {'CLARABEL', 'SCS'}, optional
         Conic solver; SCS is also the automatic fallback if Clarabel fails
         numerically.
@@ -1632,7 +1684,8 @@ def design_sliding_surface(model, *, bandwidth, disturbance_bound=0.0, inertia_u
     the layer ``|sigma| <= alpha`` with ``|e| <= alpha / lambda`` (e.g. at rest on
     the reference) stay there, so then ``|e| <= alpha / lambda`` and
     ``|e_dot| <= |sigma| + lambda |e| <= 2 alpha``: the default E is 2 alpha.
-    Inside the layer the loop is linear with poles -lambda and ``-k / (M alpha)``.
+    Inside the layer (nominal M, d = 0) the loop is linear with poles -lambda
+    and ``-k / (M alpha)``.
 
     Choices (documented defaults):
 
@@ -1687,8 +1740,10 @@ def design_sliding_surface(model, *, bandwidth, disturbance_bound=0.0, inertia_u
     Warns
     -----
     SeparationWarning
-        If bandwidth / slowest fast frequency exceeds the separation threshold,
-        or if a given boundary layer puts the inner pole above it.
+        If the model's ``separation_report(bandwidth)`` does not find that the
+        split holds (ratio to the slowest fast frequency above 0.2, or a
+        composite-model error above 10 %), or if a given boundary layer puts
+        the inner pole above 0.2 times the slowest fast frequency.
 
     See Also
     --------
@@ -1711,7 +1766,7 @@ def design_sliding_surface(model, *, bandwidth, disturbance_bound=0.0, inertia_u
     alpha = _positive("boundary_layer", boundary_layer)
     eta = _positive("reaching_rate", reaching_rate)
     if max_reference_acceleration is None:
-        acc = quintic_peak_acceleration(math.radians(60.0), 2.0)
+        acc = _quintic_peak_acceleration(math.radians(60.0), 2.0)
     else:
         acc = _nonnegative("max_reference_acceleration", max_reference_acceleration)
     err_rate = None if max_error_rate is None else _nonnegative("max_error_rate", max_error_rate)
@@ -1761,11 +1816,11 @@ def design_sliding_surface(model, *, bandwidth, disturbance_bound=0.0, inertia_u
             "the boundary layer", SeparationWarning, stacklevel=2)
     peak = inertia * (acc + lam * err_rate) + k
     if torque_limit is not None and not math.isinf(torque_limit) and peak > torque_limit:
-        raise DesignInfeasibleError(
+        raise _infeasible(
             f"the slow-loop torque bound {peak:.4g} N m exceeds torque_limit "
             f"{torque_limit:.4g} N m: lower disturbance_bound, inertia_uncertainty, the "
             "maneuver's acceleration or the bandwidth, or raise the torque limit",
-            requirement="torque_limit", status="torque_limit")
+            "torque_limit", "torque_limit", {"torque_limit": peak})
     return SlidingModeDesign(
         slope=lam, switching_gain=k, boundary_layer=alpha, reaching_rate=eta, inertia=inertia,
         disturbance_bound=dist, inertia_uncertainty=delta, max_reference_acceleration=acc,

@@ -72,7 +72,7 @@ def paper_loop(params: ArmParameters | None = None, *, design_modes=3, plant_mod
         False for the motor-only comparison (``v_pa = 0``).
     sample_rate : float, optional
         Controller and observer rate [Hz].
-    design : smartbeam.design.CompositeDesign, optional
+    design : smartbeam.design.DesignSet, optional
         Precomputed gains (default: :func:`smartbeam.design.design_all` with
         :data:`PAPER_DESIGN`).
     plant_params : ArmParameters, optional
@@ -103,17 +103,34 @@ def paper_loop(params: ArmParameters | None = None, *, design_modes=3, plant_mod
     )
 
 
-def default_design(model):
+def default_design(model, *, v_max=None, **requirements):
     """All gains of the paper case, from :data:`PAPER_DESIGN`.
 
     The fast observer is designed on its decay rate alone: a damping
     requirement moves its third pole to -41 1/s, which destabilises the plant's
     fourth mode again through spillover.
+
+    Parameters
+    ----------
+    model : TwoTimeScaleModel
+    v_max : float, optional
+        PZT voltage limit of the fast design [V] (default the arm's ``voltage_limit``).
+    **requirements
+        Overrides of :data:`PAPER_DESIGN` entries (same keys).
+
+    Returns
+    -------
+    smartbeam.design.DesignSet
     """
-    d = PAPER_DESIGN
+    unknown = set(requirements) - set(PAPER_DESIGN)
+    if unknown:
+        raise ValueError(f"unknown design requirement(s) {sorted(unknown)}; allowed: "
+                         f"{sorted(PAPER_DESIGN)}")
+    d = {**PAPER_DESIGN, **requirements}
     designs = design_all(
         model, decay=d["fast_decay_rate"], damping=d["fast_min_damping"],
-        v_max=model.arm.params.voltage_limit, bandwidth=d["slow_bandwidth"],
+        v_max=model.arm.params.voltage_limit if v_max is None else v_max,
+        bandwidth=d["slow_bandwidth"],
         disturbance_bound=d["disturbance_bound"],
         inertia_uncertainty=d["inertia_uncertainty"],
         slow_observer_decay=d["slow_observer_decay"],
@@ -124,7 +141,7 @@ def default_design(model):
 
 
 def tip_settling_time(time, tip, t_f, threshold):
-    """Time after ``t_f`` from which |tip| stays below ``threshold``.
+    """Time after ``t_f`` from which ``|tip|`` stays below ``threshold``.
 
     Returns 0 if it never exceeds the threshold after ``t_f`` and ``inf`` if it
     is still above it at the end of the record.
@@ -183,7 +200,7 @@ def maneuver_metrics(with_pzt, without_pzt, trajectory, *, settle_threshold=1e-3
         Tip threshold of ``tip_settling_time_fine_s`` [m] (default 0.05 mm).
     late_window : float, optional
         ``tip_rms_late_mm`` is the RMS tip deflection from ``t_f + late_window`` on,
-        ``tip_peak_final_window_mm`` the largest |tip| over the last ``late_window`` [s].
+        ``tip_peak_final_window_mm`` the largest ``|tip|`` over the last ``late_window`` [s].
 
     Returns
     -------

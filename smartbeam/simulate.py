@@ -429,7 +429,7 @@ class CompositeLoop:
         )
 
     # ---------------------------------------------------- python-control form
-    def interconnect(self, *, name="composite_loop"):
+    def interconnect(self, *, encoder_resolution=0.0, name="composite_loop"):
         """The same sampled closed loop as a python-control interconnection.
 
         Discrete-time blocks at the loop's sample time: the plant (ZOH), a
@@ -442,6 +442,9 @@ class CompositeLoop:
 
         Parameters
         ----------
+        encoder_resolution : float, optional
+            Quantisation step of the encoder [rad] (0: ideal), as in
+            :class:`Disturbances`.
         name : str, optional
 
         Returns
@@ -460,7 +463,7 @@ class CompositeLoop:
                            inputs=["tau_plant", "v_pa"], outputs=sys.output_labels,
                            states=sys.state_labels, name="plant")
         has_sensor = "v_ps" in sys.output_labels
-        res = 0.0
+        res = float(encoder_resolution)
 
         def measure(t, x, u, params):
             theta = u[0]

@@ -62,7 +62,7 @@ class SeparationReport:
     ratio : float
         ``bandwidth / slowest_fast_frequency``.
     time_errors : dict
-        Relative errors (max |full - composite| / max |full|) of theta and tip
+        Relative errors (``max|full - composite| / max|full|``) of theta and tip
         for the quintic maneuver and for a torque step.
     frequency_errors : dict
         Largest relative error, over ``[bandwidth / 100, bandwidth]``, of the

@@ -93,5 +93,5 @@ class QuinticTrajectory:
 
     @property
     def peak_acceleration(self) -> float:
-        """max |theta_d''| = 10 sqrt(3) / 3 |theta_f - theta_0| / t_f^2."""
+        """``max|theta_d''| = 10 sqrt(3) / 3 |theta_f - theta_0| / t_f^2``."""
         return 10 * math.sqrt(3) / 3 * abs(self.theta_f - self.theta_0) / self.t_f**2
