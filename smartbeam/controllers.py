@@ -11,7 +11,10 @@ inside ``|sigma| < alpha``).
 
 Fast part (paper section 3.2): a PD law on the fast state,
 ``v_pa = -(K_p z_f + K_d eps dz_f/dt)``, with ``z_f = z - z_s`` and the
-quasi-steady ``z_s`` computed from the slow torque.
+quasi-steady ``z_s`` computed from the slow torque. The derivative term uses
+``eps dz/dt`` (the fast observer's state): ``eps dz_f/dt`` differs from it by
+``eps g dtau_s/dt``, which the singular-perturbation approximation neglects
+(it is O(eps) against the slow torque's rate).
 """
 
 from __future__ import annotations

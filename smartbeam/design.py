@@ -887,10 +887,9 @@ def _failed(solver):
 
 
 def _infeasible(message, requirement, status, relaxations):
-    """DesignInfeasibleError with a ``relaxations`` dict attached."""
-    err = DesignInfeasibleError(message, requirement=requirement, status=status)
-    err.relaxations = dict(relaxations)
-    return err
+    """DesignInfeasibleError naming the requirement and the relaxations that fix it."""
+    return DesignInfeasibleError(message, requirement=requirement, status=status,
+                                 relaxations=relaxations)
 
 
 def _spec_text(spec):

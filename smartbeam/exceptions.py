@@ -29,12 +29,16 @@ class DesignInfeasibleError(SmartbeamError):
         The requirement that, once relaxed, makes the problem feasible (if found).
     status : str
         The solver status.
+    relaxations : dict
+        Each requirement whose relaxation alone makes the problem feasible,
+        mapped to the value that does it.
     """
 
-    def __init__(self, message, requirement=None, status=None):
+    def __init__(self, message, requirement=None, status=None, relaxations=None):
         super().__init__(message)
         self.requirement = requirement
         self.status = status
+        self.relaxations = dict(relaxations or {})
 
 
 class SimulationDivergedError(SmartbeamError):

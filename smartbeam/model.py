@@ -311,7 +311,13 @@ class FlexibleArm:
         Returns
         -------
         control.StateSpace
+            With all arguments at their defaults the same (cached) object is
+            returned on every call; python-control treats systems as immutable.
         """
+        default = (name == "arm" and inputs is None and outputs is None and states is None
+                   and not absolute_tip)
+        if default and getattr(self, "_default_system", None) is not None:
+            return self._default_system
         n = self.n_modes + 1
         m_inv = np.linalg.inv(self.M)
         a = np.block([[np.zeros((n, n)), np.eye(n)],
@@ -331,12 +337,15 @@ class FlexibleArm:
         c = np.vstack(rows)
         d = np.zeros((c.shape[0], b.shape[1]))
         in_names = ["tau", "v_pa"][: len(in_cols)]
-        return control.ss(
+        system = control.ss(
             a, b, c, d, name=name,
             inputs=inputs if inputs is not None else in_names,
             outputs=outputs if outputs is not None else out_names,
             states=states if states is not None else self.state_labels,
         )
+        if default:
+            self._default_system = system
+        return system
 
     def __repr__(self):
         f = ", ".join(f"{v:.3f}" for v in self.natural_frequencies()[:3])

@@ -10,11 +10,14 @@ with ``L`` the linear output-injection gain (designed by LMIs, see
 switching gains ``rho`` along ``P^-1 C'``, where P solves the Lyapunov
 inequality ``(A - L C + alpha I)' P + P (A - L C + alpha I) < 0`` of the linear
 error dynamics. With ``V = e' P e`` the switching term then adds
-``-2 rho_s (C e) sat(C e / delta) <= 0`` to ``dV/dt``: it can only help, and
-the error keeps the decay rate alpha the linear design promised, whatever the
-switching gain. The default scales rho so that, on the output channel, the
+``-2 rho_s (C e) sat(C e / delta) <= 0`` to ``dV/dt``: in continuous time it
+can only help, and the error keeps the decay rate alpha the linear design
+promised, whatever the switching gain. Inside the boundary layer it is the
+extra linear gain ``rho / delta``, whose faster poles
+(:attr:`SlidingModeObserver.inner_error_poles`) a sampled implementation must
+also resolve. The default scales rho so that, on the output channel, the
 switching push at the edge of the boundary layer equals ``eta`` times the
-linear one (``C rho = eta C L delta``).
+linear one (``C rho = eta |C L| delta``).
 
 * **Slow observer**: rigid model ``theta'' = tau / M_tt``, measured
   ``theta`` (encoder), states ``theta_hat``, ``theta_dot_hat``. The flexible
@@ -92,6 +95,20 @@ class SlidingModeObserver:
                 f"(eigenvalue with real part {np.max(error_poles.real):.3g}); design it with "
                 "smartbeam.design_observer_gains"
             )
+        if self.C @ self.switching < 0:
+            raise ValueError(
+                "SlidingModeObserver.switching pushes the estimate away from the measurement "
+                f"(C @ switching = {self.C @ self.switching:.3g} < 0); it must satisfy "
+                "C @ switching >= 0 (use smartbeam.observers.switching_direction)"
+            )
+        inner = np.linalg.eigvals(a - np.outer(self.gain + self.switching / self.boundary,
+                                               self.C))
+        if np.max(inner.real) >= 0:
+            raise ValueError(
+                "SlidingModeObserver.switching / boundary destabilises the error dynamics inside "
+                f"the boundary layer (eigenvalue with real part {np.max(inner.real):.3g}); "
+                "lower the switching gain or widen the boundary layer"
+            )
 
     @property
     def n_states(self) -> int:
@@ -100,8 +117,18 @@ class SlidingModeObserver:
 
     @property
     def error_poles(self):
-        """Eigenvalues of the linear error dynamics A - L C [1/s]."""
+        """Eigenvalues of the linear error dynamics A - L C [1/s] (outside the boundary layer)."""
         return np.linalg.eigvals(self.A - np.outer(self.gain, self.C))
+
+    @property
+    def inner_error_poles(self):
+        """Eigenvalues inside the boundary layer, A - (L + rho / delta) C [1/s].
+
+        The switching term acts as the extra linear gain rho / delta there; a
+        sampled implementation must resolve these poles too.
+        """
+        return np.linalg.eigvals(
+            self.A - np.outer(self.gain + self.switching / self.boundary, self.C))
 
     def derivative(self, x_hat, u, y):
         """Continuous-time right-hand side."""
@@ -197,7 +224,9 @@ def switching_direction(a, c, gain, *, decay=None):
 
 
 def _default_switching(a, c, gain, boundary, eta):
-    return eta * boundary * float(np.asarray(c) @ np.asarray(gain)) * \
+    # |C L|: A - L C can be Hurwitz with C L < 0, and a signed scale would then
+    # point the switching away from the measurement
+    return eta * boundary * abs(float(np.asarray(c) @ np.asarray(gain))) * \
         switching_direction(a, c, gain)
 
 
@@ -211,8 +240,9 @@ def slow_observer(model, gain, *, boundary=1e-4, eta=1.0, switching=None):
     gain : array_like, shape (2,)
         Linear injection [1/s, 1/s^2].
     boundary : float, optional
-        Boundary layer [rad] (default 1e-4 rad, a few counts of a 4096-line
-        quadrature encoder).
+        Boundary layer [rad] (default 1e-4 rad, a quarter count of a 4096-line
+        quadrature encoder: with quantisation simulated, widen it to a few
+        counts, or the switching term chatters on the quantisation noise).
     eta : float, optional
         Strength of the switching term relative to the linear injection at the
         edge of the boundary layer (see the module notes); ignored if

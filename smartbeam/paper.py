@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .controllers import CompositeController, FastFeedback, SlidingModeController
-from .design import design_all, design_fast_observer
+from .design import design_all
 from .model import FlexibleArm
 from .observers import fast_observer, slow_observer
 from .parameters import ArmParameters
@@ -38,13 +38,13 @@ __all__ = [
 #: first flexible mode's vibration falls by e in 0.25 s, against 4.8 s open
 #: loop) and damping ratio >= 0.1 within the 200 V limit for the initial set of
 #: :func:`smartbeam.design.maneuver_initial_set` (the LMI design reports that a
-#: damping of 0.15 would need 274 V); observers: decay rates above the loops
+#: damping of 0.15 would need 270 V); observers: decay rates above the loops
 #: they serve; slow loop: 1 Hz tracking bandwidth, a disturbance bound of
-#: 0.05 N m and 10 % inertia uncertainty. The fast observer is kept at 20 1/s:
-#: at 30 1/s the 3-mode observer-based loop destabilises the 10-mode plant's
-#: fourth mode (117 Hz) through spillover (linearised pole +0.64 1/s, see
-#: :meth:`CompositeLoop.linearized_poles`); at 20 1/s its slowest pole is
-#: -1.5 1/s.
+#: 0.05 N m and 10 % inertia uncertainty. The fast observer is kept at 20 1/s
+#: because spillover into the 10-mode plant's fourth mode (117 Hz), which the
+#: 3-mode design model leaves out, grows with observer speed: the slowest pole
+#: of the linearised loop (:meth:`CompositeLoop.linearized_poles`) is -3.6,
+#: -3.3, -2.9 and -2.5 1/s for observer decay rates of 10, 20, 30 and 40 1/s.
 PAPER_DESIGN = {
     "fast_decay_rate": 4.0,
     "fast_min_damping": 0.1,
@@ -106,10 +106,6 @@ def paper_loop(params: ArmParameters | None = None, *, design_modes=3, plant_mod
 def default_design(model, *, v_max=None, **requirements):
     """All gains of the paper case, from :data:`PAPER_DESIGN`.
 
-    The fast observer is designed on its decay rate alone: a damping
-    requirement moves its third pole to -41 1/s, which destabilises the plant's
-    fourth mode again through spillover.
-
     Parameters
     ----------
     model : TwoTimeScaleModel
@@ -127,7 +123,7 @@ def default_design(model, *, v_max=None, **requirements):
         raise ValueError(f"unknown design requirement(s) {sorted(unknown)}; allowed: "
                          f"{sorted(PAPER_DESIGN)}")
     d = {**PAPER_DESIGN, **requirements}
-    designs = design_all(
+    return design_all(
         model, decay=d["fast_decay_rate"], damping=d["fast_min_damping"],
         v_max=model.arm.params.voltage_limit if v_max is None else v_max,
         bandwidth=d["slow_bandwidth"],
@@ -136,8 +132,6 @@ def default_design(model, *, v_max=None, **requirements):
         slow_observer_decay=d["slow_observer_decay"],
         fast_observer_decay=d["fast_observer_decay"],
     )
-    observer = design_fast_observer(model, decay_rate=d["fast_observer_decay"])
-    return dataclasses.replace(designs, fast_observer=observer)
 
 
 def tip_settling_time(time, tip, t_f, threshold):
@@ -306,7 +300,7 @@ def run_paper_case(params=None, *, theta_f_deg=60.0, t_f=2.0, t_end=5.0, sample_
     params = ArmParameters.paper() if params is None else params
     trajectory = QuinticTrajectory.from_degrees(0.0, theta_f_deg, t_f)
     dist = Disturbances() if disturbances is None else disturbances
-    dist = Disturbances(**{**dist.__dict__, "seed": seed})
+    dist = dataclasses.replace(dist, seed=seed)
     loop = paper_loop(params, design_modes=design_modes, plant_modes=plant_modes,
                       sample_rate=sample_rate)
     motor_only = CompositeLoop(

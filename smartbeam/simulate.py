@@ -144,11 +144,12 @@ class CompositeLoop:
 
     # --------------------------------------------------------------- checks
     def closed_loop_poles(self):
-        """Poles the sampled loop must realise [1/s]: observer error dynamics and, with the
-        PZT loop on, the design model's fast closed loop ``A_f - B_f K``."""
-        poles = [self.slow_observer.error_poles]
+        """Poles the sampled loop must realise [1/s]: observer error dynamics outside and
+        inside their boundary layers and, with the PZT loop on, the design model's fast
+        closed loop ``A_f - B_f K``."""
+        poles = [self.slow_observer.error_poles, self.slow_observer.inner_error_poles]
         if self.fast_observer is not None:
-            poles.append(self.fast_observer.error_poles)
+            poles += [self.fast_observer.error_poles, self.fast_observer.inner_error_poles]
         if self.controller.fast is not None:
             fast = self.model.fast
             b = fast.B[:, [fast.input_labels.index("v_pa")]]
@@ -315,7 +316,7 @@ class CompositeLoop:
             x0[0] = trajectory.theta_0
         else:
             x0[:n_p] = np.asarray(initial_state, dtype=float)
-        x0[n_p] = x0[0]  # observer starts at the measured angle, at rest
+        x0[n_p] = x0[0]  # observer starts at the initial hub angle, at rest
         hist = np.zeros((n_steps + 1, n_x + 7))
         hist[0, :n_x] = x0
         signals = self._c_sig @ x0
@@ -424,7 +425,7 @@ class CompositeLoop:
         return control.TimeResponseData(
             t, outputs, x_p.T, np.vstack([tau + dist_torque, v]),
             output_labels=self.output_labels, state_labels=self._plant_sys.state_labels,
-            input_labels=["tau", "v_pa"], sysname="composite_loop", plot_inputs=False,
+            input_labels=["tau_plant", "v_pa"], sysname="composite_loop", plot_inputs=False,
             title="composite loop",
         )
 

@@ -25,6 +25,7 @@ import numpy as np
 import scipy.linalg
 
 from .exceptions import SeparationWarning, SplitError
+from .trajectory import QuinticTrajectory
 
 __all__ = [
     "SEPARATION_THRESHOLDS",
@@ -38,13 +39,6 @@ __all__ = [
 #: two-time-scale approximation. 'holds' needs both below the first value,
 #: 'marginal' both below the second; anything else 'fails'.
 SEPARATION_THRESHOLDS = {"ratio": (0.2, 0.5), "error": (0.1, 0.3)}
-
-
-def _quintic_torque(inertia, theta_f, t_f, t):
-    """Rigid-body torque M * theta_d'' of the quintic rest-to-rest profile (eq. 16)."""
-    s = np.clip(t / t_f, 0.0, 1.0)
-    accel = theta_f / t_f**2 * (120 * s**3 - 180 * s**2 + 60 * s)
-    return inertia * np.where(t <= t_f, accel, 0.0)
 
 
 @dataclass(frozen=True)
@@ -410,7 +404,8 @@ class TwoTimeScaleModel:
         t = np.linspace(0.0, t_end, n_points)
         errors = {}
         torque_step = self.slow_inertia * theta_f / t_f**2  # same scale as the maneuver
-        for label, tau in (("maneuver", _quintic_torque(self.slow_inertia, theta_f, t_f, t)),
+        maneuver = QuinticTrajectory(0.0, theta_f, t_f)
+        for label, tau in (("maneuver", self.slow_inertia * maneuver.acceleration(t)),
                            ("step", np.full_like(t, torque_step))):
             u = np.zeros((full.ninputs, t.size))
             u[0] = tau

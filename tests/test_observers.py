@@ -121,3 +121,25 @@ def test_switching_keeps_the_linear_decay(model, rho):
     err = np.linalg.norm(resp.states, axis=0)
     # norms bound V up to cond(P): allow that constant, not a slower rate
     assert np.all(err[1:] <= 50 * err[0] * np.exp(-alpha * t[1:]))
+
+
+def test_default_switching_points_at_the_measurement_even_when_cl_is_negative(model):
+    """A - L C can be Hurwitz with C L < 0; the default switching must still satisfy
+    C rho > 0 and keep the in-layer error dynamics stable (review finding)."""
+    fast = model.fast
+    open_loop = np.linalg.eigvals(fast.A)
+    gain = control.place(fast.A.T, fast.C.T, -0.1 + 1j * open_loop.imag).T.ravel()
+    assert fast.C[0] @ gain < 0
+    obs = fast_observer(model, gain)
+    assert fast.C[0] @ obs.switching > 0
+    assert np.max(obs.inner_error_poles.real) < 0
+
+
+def test_wrong_sign_or_destabilising_switching_is_refused(model):
+    good = slow_observer(model, [60.0, 900.0])
+    with pytest.raises(ValueError, match="C @ switching"):
+        slow_observer(model, [60.0, 900.0], switching=-good.switching)
+    # rho / delta acts as extra gain inside the layer; a huge one is still stable in
+    # continuous time for the slow observer, so check the inner poles are the faster ones
+    strong = slow_observer(model, [60.0, 900.0], eta=50.0)
+    assert np.max(np.abs(strong.inner_error_poles)) > np.max(np.abs(strong.error_poles))

@@ -152,3 +152,15 @@ def test_bad_arguments(parts):
         CompositeLoop(parts["plant"], parts["model"],
                       CompositeController(parts["smc"], parts["fast_law"]), parts["slow_obs"],
                       None)
+
+
+def test_rate_check_sees_inner_boundary_layer_poles(parts):
+    """A strong switching term makes the in-layer observer poles fast; the rate check must
+    refuse a rate that the outer poles alone would allow (review finding)."""
+    strong = slow_observer(parts["model"], parts["slow_obs"].gain, eta=2000.0)
+    fastest_inner = np.max(np.abs(strong.inner_error_poles)) / (2 * np.pi)
+    assert 10 * np.max(np.abs(strong.error_poles)) / (2 * np.pi) < 10_000 < 10 * fastest_inner
+    with pytest.raises(ValueError, match="too slow"):
+        CompositeLoop(parts["plant"], parts["model"],
+                      CompositeController(parts["smc"], parts["fast_law"]), strong,
+                      parts["fast_obs"])
