@@ -1049,6 +1049,14 @@ class FastFeedbackDesign:
         Fast-state names, in the order of the gain's columns.
     initial_set : ndarray or None
         Vertices (columns) of the initial set used for the voltage limit.
+
+    Examples
+    --------
+    >>> import smartbeam
+    >>> model = smartbeam.split(smartbeam.FlexibleArm(smartbeam.ArmParameters.paper(), 2))
+    >>> design = smartbeam.design_fast_feedback(model, decay_rate=2.0)
+    >>> bool(design.achieved["decay_rate"] >= 2.0), design.gain.shape
+    (True, (1, 4))
     """
 
     gain: np.ndarray
@@ -1355,6 +1363,14 @@ class ObserverDesign:
         Names of the estimated states and of the outputs used.
     subsystem : str or None
         ``'slow'``, ``'fast'`` or None (a user system).
+
+    Examples
+    --------
+    >>> import smartbeam
+    >>> model = smartbeam.split(smartbeam.FlexibleArm(smartbeam.ArmParameters.paper(), 2))
+    >>> observer = smartbeam.design_slow_observer(model, decay_rate=40.0)
+    >>> bool(max(observer.error_poles.real) <= -40.0 * (1 - 1e-6))
+    True
     """
 
     gain: np.ndarray
@@ -1604,6 +1620,14 @@ class SlidingModeDesign:
     separation_verdict : str
         Verdict of the model's separation report for ``slope`` ('holds',
         'marginal' or 'fails').
+
+    Examples
+    --------
+    >>> import smartbeam
+    >>> model = smartbeam.split(smartbeam.FlexibleArm(smartbeam.ArmParameters.paper(), 2))
+    >>> smc = smartbeam.design_sliding_surface(model, bandwidth=6.0, disturbance_bound=0.05)
+    >>> smc.slope, bool(smc.switching_gain >= 0.05)
+    (6.0, True)
     """
 
     slope: float
@@ -1842,6 +1866,15 @@ class DesignSet:
     sliding_mode : SlidingModeDesign
     metadata : dict
         ``n_modes``, ``epsilon`` and the arguments of :func:`design_all`.
+
+    Examples
+    --------
+    >>> import json, smartbeam
+    >>> model = smartbeam.split(smartbeam.FlexibleArm(smartbeam.ArmParameters.paper(), 2))
+    >>> gains = smartbeam.design_all(model, decay=2.0, damping=0.05, bandwidth=6.0)
+    >>> again = smartbeam.DesignSet.from_dict(json.loads(json.dumps(gains.to_dict())))
+    >>> bool((again.fast_feedback.gain == gains.fast_feedback.gain).all())
+    True
     """
 
     fast_feedback: FastFeedbackDesign

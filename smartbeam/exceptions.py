@@ -13,11 +13,28 @@ __all__ = [
 
 
 class SmartbeamError(RuntimeError):
-    """Base class of the numerical failures raised by smartbeam."""
+    """Base class of the numerical failures raised by smartbeam.
+
+    Examples
+    --------
+    >>> issubclass(SimulationDivergedError, SmartbeamError)
+    True
+    """
 
 
 class SplitError(SmartbeamError, ValueError):
-    """The two-time-scale split does not hold for the given model or bandwidth."""
+    """The two-time-scale split does not hold for the given model or bandwidth.
+
+    Examples
+    --------
+    >>> import smartbeam
+    >>> model = smartbeam.split(smartbeam.FlexibleArm(smartbeam.ArmParameters.paper(), 2))
+    >>> try:
+    ...     model.separation_report(bandwidth=100.0)   # above the 41.9 rad/s fast mode
+    ... except smartbeam.SplitError as err:
+    ...     print("does not hold" in str(err))
+    True
+    """
 
 
 class DesignInfeasibleError(SmartbeamError):
@@ -32,6 +49,16 @@ class DesignInfeasibleError(SmartbeamError):
     relaxations : dict
         Each requirement whose relaxation alone makes the problem feasible,
         mapped to the value that does it.
+
+    Examples
+    --------
+    >>> import smartbeam
+    >>> model = smartbeam.split(smartbeam.FlexibleArm(smartbeam.ArmParameters.paper(), 2))
+    >>> try:
+    ...     smartbeam.design_fast_feedback(model, decay_rate=50.0, v_max=5.0)
+    ... except smartbeam.DesignInfeasibleError as err:
+    ...     print(err.requirement)
+    v_max
     """
 
     def __init__(self, message, requirement=None, status=None, relaxations=None):
@@ -50,6 +77,12 @@ class SimulationDivergedError(SmartbeamError):
         Simulation time [s] at which the divergence was detected.
     state : numpy.ndarray
         The plant state at that time.
+
+    Examples
+    --------
+    >>> err = SimulationDivergedError("diverged at t = 0.1 s", time=0.1, state=[1e9])
+    >>> err.time
+    0.1
     """
 
     def __init__(self, message, time=None, state=None):
@@ -59,4 +92,15 @@ class SimulationDivergedError(SmartbeamError):
 
 
 class SeparationWarning(UserWarning):
-    """A design relies on a time-scale split that does not clearly hold."""
+    """A design relies on a time-scale split that does not clearly hold.
+
+    Examples
+    --------
+    >>> import warnings, smartbeam
+    >>> model = smartbeam.split(smartbeam.FlexibleArm(smartbeam.ArmParameters.paper(), 2))
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     _ = model.check_bandwidth(15.0)          # 0.36 of the slowest fast mode
+    >>> caught[0].category is smartbeam.SeparationWarning
+    True
+    """

@@ -82,6 +82,13 @@ def paper_loop(params: ArmParameters | None = None, *, design_modes=3, plant_mod
     Returns
     -------
     CompositeLoop
+
+    Examples
+    --------
+    >>> from smartbeam import paper_loop
+    >>> loop = paper_loop()
+    >>> loop.plant.n_modes, loop.model.n_modes, loop.sample_rate
+    (10, 3, 10000.0)
     """
     params = ArmParameters.paper() if params is None else params
     model = split(FlexibleArm(params, design_modes))
@@ -296,6 +303,13 @@ def run_paper_case(params=None, *, theta_f_deg=60.0, t_f=2.0, t_end=5.0, sample_
     Returns
     -------
     PaperResult
+
+    Examples
+    --------
+    >>> from smartbeam import run_paper_case
+    >>> result = run_paper_case(t_end=2.5)
+    >>> bool(result.metrics["max_tracking_error_deg"] < 0.1)
+    True
     """
     params = ArmParameters.paper() if params is None else params
     trajectory = QuinticTrajectory.from_degrees(0.0, theta_f_deg, t_f)

@@ -51,6 +51,14 @@ class Disturbances:
         RMS white torque noise, held over each sample [N m].
     seed : int, optional
         Seed of the random generator (numpy ``default_rng``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> dist = Disturbances(sensor_noise=0.01, encoder_resolution=2 * np.pi / 16384, seed=1)
+    >>> noise, torque = dist.sample(np.linspace(0.0, 1.0, 5))
+    >>> noise.shape, float(dist.quantise(0.001) / dist.encoder_resolution)
+    ((5,), 3.0)
     """
 
     sensor_noise: float = 0.0
@@ -115,6 +123,17 @@ class CompositeLoop:
     See Also
     --------
     smartbeam.paper_loop : builds this loop with designed gains.
+
+    Examples
+    --------
+    >>> from smartbeam import QuinticTrajectory, paper_loop
+    >>> loop = paper_loop(plant_modes=6)                   # a CompositeLoop
+    >>> response = loop.simulate(QuinticTrajectory.paper(), t_end=2.5)
+    >>> theta = response.outputs[response.output_labels.index("theta")]
+    >>> round(float(theta[-1]), 3)                          # 60 degrees = 1.047 rad
+    1.047
+    >>> bool(max(loop.linearized_poles().real) < 0)         # stable on the 6-mode plant
+    True
     """
 
     def __init__(self, plant, model, controller: CompositeController,

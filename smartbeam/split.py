@@ -68,6 +68,13 @@ class SeparationReport:
         See :data:`SEPARATION_THRESHOLDS`. Judged on the ratio, the theta time
         errors and the band errors; the tip time errors (the residual vibration
         that the quasi-steady model leaves to the fast loop) are reported only.
+
+    Examples
+    --------
+    >>> from smartbeam import ArmParameters, FlexibleArm, split
+    >>> report = split(FlexibleArm(ArmParameters.paper(), 3)).separation_report(3.0)
+    >>> report.verdict, round(report.ratio, 3)
+    ('holds', 0.072)
     """
 
     epsilon: float
@@ -147,6 +154,15 @@ class TwoTimeScaleModel:
         ``v_ps`` (if the arm has a sensor, else ``tip``).
     slow_inertia : float
         ``M_tt`` [kg m^2], the slow subsystem's inertia.
+
+    Examples
+    --------
+    >>> from smartbeam import ArmParameters, FlexibleArm, split
+    >>> model = split(FlexibleArm(ArmParameters.paper(), 3))
+    >>> round(model.slow_inertia, 4), model.fast.nstates
+    (0.2909, 6)
+    >>> round(float(model.quasi_steady(0.44)["tip"]) * 1e3, 2)   # mm at the peak torque
+    -2.65
     """
 
     def __init__(self, arm):
