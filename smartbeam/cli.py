@@ -159,6 +159,15 @@ def format_metrics(metrics) -> str:
     for label, key, unit, fmt in rows:
         a, b = runs["with_pzt"][key], runs["without_pzt"][key]
         lines.append(f"  {label:<34s} {fmt.format(a):>12s} {fmt.format(b):>12s}  {unit}")
+    linear = metrics.get("linearized")
+    if linear:
+        lines.append("  closed loop linearised in its boundary layers (10-mode plant):")
+        for label, key, fmt in (("slowest pole, real part", "max_real_part_per_s", "{:.3f}"),
+                                ("first flexible mode decay", "first_mode_decay_per_s", "{:.3f}"),
+                                ("first flexible mode damping", "first_mode_damping", "{:.3f}")):
+            a, b = linear["with_pzt"][key], linear["without_pzt"][key]
+            unit = "1/s" if "decay" in key or "real" in key else "-"
+            lines.append(f"    {label:<32s} {fmt.format(a):>12s} {fmt.format(b):>12s}  {unit}")
     return "\n".join(lines)
 
 

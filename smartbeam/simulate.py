@@ -175,40 +175,70 @@ class CompositeLoop:
             poles.append(np.linalg.eigvals(fast.A - b @ self.controller.fast.gain[None, :]))
         return np.concatenate(poles)
 
-    def linearized_poles(self):
-        """Poles of the sampled closed loop linearised inside every boundary layer.
+    def _linear_parts(self):
+        """``n = N X + R r`` inside every boundary layer; r = [theta_d, theta_d_dot,
+        theta_d_ddot, d, n_v]."""
+        n_x = self._n_x
+        theta, v_ps, theta_hat, theta_dot_hat, k_x, v_ps_hat, _ = self._c_sig
+        slow = self.controller.slow
+        lam, m_hat = slow.slope, slow.inertia
+        gain = slow.switching_gain / slow.boundary_layer
+        n = np.zeros((7, n_x))
+        r = np.zeros((7, 5))
+        # tau = M (theta_d'' - lam (w_hat - theta_d')) - gain (lam (theta - theta_d) + w_hat
+        #       - theta_d')
+        n[0] = -m_hat * lam * theta_dot_hat - gain * (lam * theta + theta_dot_hat)
+        r[0] = [gain * lam, m_hat * lam + gain, m_hat, 0.0, 0.0]
+        r[1, 3] = 1.0
+        if self.controller.fast is not None:
+            n[2] = self._kpg * n[0] - k_x
+            r[2] = self._kpg * r[0]
+        n[3] = theta
+        n[4] = v_ps
+        r[4, 4] = 1.0
+        n[5] = (theta - theta_hat) / self.slow_observer.boundary
+        if self.fast_observer is not None:
+            n[6] = (v_ps - v_ps_hat) / self.fast_observer.boundary
+            r[6, 4] = 1.0 / self.fast_observer.boundary
+        return n, r
+
+    def linearized_system(self, *, name="composite_loop_lin"):
+        """The sampled closed loop linearised inside every boundary layer.
 
         With no saturation active (``|sigma| < alpha``, observer errors inside
-        their boundary layers, torque and voltage below their limits) the whole
-        loop is the linear discrete system ``X[k+1] = (A + B N) X[k]`` plus
-        reference terms. Its eigenvalues, mapped to continuous time by
-        ``log(z) / dt``, tell whether the design is stable on this plant,
-        spillover of the modes the design model leaves out included.
+        their boundary layers, torque and voltage below their limits, no
+        encoder quantisation) the loop is exactly this discrete linear system.
+
+        Parameters
+        ----------
+        name : str, optional
 
         Returns
         -------
-        ndarray
-            Continuous-time equivalents [1/s], sorted by magnitude.
+        control.StateSpace
+            Discrete time (``dt`` = the sample time); inputs ``theta_d``,
+            ``theta_d_dot``, ``theta_d_ddot``, ``d``, ``n_v`` (as
+            :meth:`interconnect`); outputs ``theta``, ``tip``, ``v_ps``,
+            ``tau``, ``v_pa``.
         """
         n_x = self._n_x
         a = self._step_matrix[:n_x, :n_x]
         b = self._step_matrix[:n_x, n_x:]
-        theta, v_ps, _, theta_dot_hat, k_x, v_ps_hat, _ = self._c_sig
-        theta_hat = self._c_sig[2]
-        slow = self.controller.slow
-        gain = slow.switching_gain / slow.boundary_layer
-        tau = -slow.inertia * slow.slope * theta_dot_hat - gain * (slow.slope * theta
-                                                                   + theta_dot_hat)
-        n = np.zeros((7, n_x))
-        n[0] = tau
-        if self.controller.fast is not None:
-            n[2] = self._kpg * tau - k_x
-        n[3] = theta
-        n[4] = v_ps
-        n[5] = (theta - theta_hat) / self.slow_observer.boundary
-        if self.fast_observer is not None:
-            n[6] = (v_ps - v_ps_hat) / self.fast_observer.boundary
-        z = np.linalg.eigvals(a + b @ n).astype(complex)
+        n, r = self._linear_parts()
+        theta, v_ps, *_, tip = self._c_sig
+        c = np.vstack([theta, tip, v_ps, n[0], n[2]])
+        d = np.vstack([np.zeros((3, 5)), r[0], r[2]])
+        return control.ss(a + b @ n, b @ r, c, d, self.dt, name=name,
+                          inputs=["theta_d", "theta_d_dot", "theta_d_ddot", "d", "n_v"],
+                          outputs=["theta", "tip", "v_ps", "tau", "v_pa"])
+
+    def linearized_poles(self):
+        """Continuous-time equivalents of the :meth:`linearized_system` poles [1/s].
+
+        ``log(z) / dt``, sorted by magnitude: whether the design is stable on
+        this plant, spillover of the modes the design model leaves out included.
+        """
+        z = np.linalg.eigvals(self.linearized_system().A).astype(complex)
         poles = np.log(z) / self.dt
         return poles[np.argsort(np.abs(poles))]
 

@@ -164,3 +164,22 @@ def test_rate_check_sees_inner_boundary_layer_poles(parts):
         CompositeLoop(parts["plant"], parts["model"],
                       CompositeController(parts["smc"], parts["fast_law"]), strong,
                       parts["fast_obs"])
+
+
+def test_linearized_system_reproduces_a_small_maneuver(parts):
+    """A 0.01-degree maneuver saturates nothing: the step loop (with its clips) and
+    python-control's forced_response of linearized_system() must agree."""
+    loop = _loop(parts)
+    traj = QuinticTrajectory.from_degrees(0.0, 0.01, 0.5)
+    sim = loop.simulate(traj, 0.8)
+    lin = loop.linearized_system()
+    assert lin.isdtime(strict=True) and lin.dt == loop.dt
+    t = sim.time
+    u = np.vstack([*traj.sample(t), np.zeros((2, t.size))])
+    x0 = np.zeros(lin.nstates)
+    ref = control.forced_response(lin, t, u, X0=x0)
+    for name in ("theta", "tip", "tau", "v_pa"):
+        r = ref.outputs[lin.output_labels.index(name)]
+        assert np.max(np.abs(_signal(sim, name) - r)) <= 1e-9 * np.max(np.abs(r)), name
+    sigma = _signal(sim, "sigma")
+    assert np.max(np.abs(sigma)) < loop.controller.slow.boundary_layer  # stayed linear
