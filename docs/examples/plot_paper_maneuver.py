@@ -46,10 +46,12 @@ fig_angle = plot_hub_angle(result)
 # deflection, which is part of moving a flexible arm and which no controller
 # should remove. The quintic reference is smooth, so little vibration is left
 # after :math:`t_f` (dotted line) in either run. The log-scale envelope in the
-# bottom panel shows the difference: with the motor alone the residual
-# vibration decays slowly (well below 1 1/s by the end: the hub loop adds only
-# a little damping to the first mode), with the PZT loop it keeps decaying at
-# the designed rate of a few 1/s, several decades lower by the end of the run.
+# bottom panel shows the difference. The sliding-mode hub loop itself damps the
+# first flexible mode well (the hub moves with it), but with the motor alone
+# modes 2 and 3 keep only their structural damping, so the residual ends up
+# decaying at about 0.6 1/s. With the PZT loop every design mode decays at its
+# designed rate of a few 1/s, and the residual is several decades lower by the
+# end of the run (``result.metrics["linearized"]`` has the closed-loop poles).
 fig_tip = plot_tip_and_sensor(result)
 
 # %%
