@@ -515,7 +515,11 @@ def frequency_responses(model, omega=None, channels=None, *, bandwidth=None):
           ``model.slow``; to ``tip`` / ``v_ps`` the quasi-steady static gain
           (``model.quasi_steady(1.0)``);
         * ``'fast'``: to ``tip`` / ``v_ps`` only, from ``model.fast_model``
-          (input ``tau`` maps to the fast torque ``tau_f``).
+          (input ``tau`` maps to the fast torque ``tau_f``). For the linear
+          arm the fast model is exact in q, so this curve lies on the full one
+          (to about 1e-11): the overlay shows that only theta carries an
+          approximation; the slow curve shows what the split neglects in the
+          controller's band.
 
         The FRDs' system names (``'full model'``, ``'slow subsystem'``,
         ``'slow (quasi-steady)'``, ``'fast subsystem'``) are the legend
