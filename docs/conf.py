@@ -156,7 +156,8 @@ def _check_api_page(app):
 
 #: Modules that get a page of their own (everything in their __all__).
 API_MODULES = ("analysis", "plotting", "design", "controllers", "observers", "trajectory",
-               "simulate", "paper", "paper_figures")
+               "simulate", "paper", "paper_figures", "batch", "studies", "alternatives",
+               "export")
 
 
 def _write_module_pages():

@@ -4,6 +4,7 @@ Data flows one way: :class:`ArmParameters` -> :class:`FlexibleArm` ->
 :func:`split` -> analysis -> gain design -> simulation.
 """
 
+from .alternatives import compare_controllers
 from .analysis import (
     ModalTable,
     analysis_summary,
@@ -12,6 +13,7 @@ from .analysis import (
     mode_shape_data,
     pole_zero_data,
 )
+from .batch import simulate_batch
 from .design import (
     DesignSet,
     FastFeedbackDesign,
@@ -33,11 +35,13 @@ from .exceptions import (
     SmartbeamError,
     SplitError,
 )
+from .export import export_controller
 from .model import FlexibleArm
 from .paper import paper_loop, run_paper_case
 from .parameters import ArmParameters, Beam, PiezoPatch
 from .simulate import CompositeLoop, Disturbances
 from .split import SEPARATION_THRESHOLDS, SeparationReport, TwoTimeScaleModel, split
+from .studies import monte_carlo, sweep
 from .trajectory import QuinticTrajectory
 
 __all__ = [
@@ -63,20 +67,25 @@ __all__ = [
     "SplitError",
     "TwoTimeScaleModel",
     "analysis_summary",
+    "compare_controllers",
     "design_all",
     "design_fast_feedback",
     "design_fast_observer",
     "design_observer_gains",
     "design_sliding_surface",
     "design_slow_observer",
+    "export_controller",
     "frequency_responses",
     "maneuver_initial_set",
     "modal_table",
     "mode_shape_data",
+    "monte_carlo",
     "paper_loop",
     "pole_zero_data",
     "run_paper_case",
+    "simulate_batch",
     "split",
+    "sweep",
 ]
 
 __version__ = "0.1.0"

@@ -234,6 +234,54 @@ def _cmd_design(args):
     return 0
 
 
+def _progress(done, total):
+    width = 30
+    filled = width * done // total
+    sys.stderr.write(f"\r  [{'#' * filled}{'.' * (width - filled)}] {done}/{total} runs")
+    sys.stderr.flush()
+    if done == total:
+        sys.stderr.write("\n")
+
+
+def _cmd_montecarlo(args):
+    from .studies import monte_carlo, write_study_figures
+
+    result = monte_carlo(
+        args.runs, seed=args.seed, executor="process" if args.jobs > 1 else None,
+        jobs=args.jobs, chunk_size=args.chunk_size, out=args.out,
+        progress=None if args.no_progress else _progress, plant_modes=args.plant_modes,
+        sample_rate=args.rate, t_end=args.t_end, traces=True,
+    )
+    figures = write_study_figures(result, args.out)
+    summary = result.summary()
+    print(f"smartbeam montecarlo: {summary['n_runs']} runs, {summary['n_diverged']} diverged, "
+          f"{summary['n_failed']} failed (seed {args.seed})")
+    for key in ("tip_rms_after_tf_mm", "tip_settling_time_fine_s", "max_tracking_error_deg",
+                "peak_voltage_V"):
+        stats = summary["metrics"][key]
+        print(f"  {key:32s} mean {stats.get('mean', float('nan')):10.4g}  "
+              f"p95 {stats.get('p95', float('nan')):10.4g}")
+    print(f"written to {args.out}/:")
+    for path in figures.values():
+        print(f"  {path}")
+    return 0
+
+
+def _cmd_compare(args):
+    from .alternatives import compare_controllers, comparison_table, write_comparison
+
+    result = compare_controllers(
+        modulus_factors=args.modulus_factors, controllers=args.controllers,
+        plant_modes=args.plant_modes, sample_rate=args.rate, t_end=args.t_end,
+    )
+    paths = write_comparison(result, args.out)
+    print(comparison_table(result))
+    print(f"written to {args.out}/:")
+    for path in paths.values():
+        print(f"  {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``smartbeam`` command."""
     parser = argparse.ArgumentParser(
@@ -312,6 +360,42 @@ def build_parser() -> argparse.ArgumentParser:
     p_paper.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p_paper.add_argument("--out", default="results", help="output folder (default results)")
     p_paper.set_defaults(func=_cmd_paper)
+
+    p_mc = sub.add_parser(
+        "montecarlo", help="Monte Carlo over plant parameters, noise and disturbance with the "
+                           "nominal design (resumable)")
+    p_mc.add_argument("--runs", type=int, default=100, help="number of runs (default 100)")
+    p_mc.add_argument("--jobs", type=int, default=1,
+                      help="worker processes (default 1: in this process)")
+    p_mc.add_argument("--out", default="montecarlo",
+                      help="output folder; re-running resumes (default montecarlo)")
+    p_mc.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p_mc.add_argument("--chunk-size", type=int, default=100,
+                      help="runs per chunk written to disk (default 100)")
+    p_mc.add_argument("--plant-modes", type=int, default=10,
+                      help="modes of the validation plant (default 10)")
+    p_mc.add_argument("--rate", type=float, default=10_000.0,
+                      help="controller sample rate [Hz] (default 10000)")
+    p_mc.add_argument("--t-end", type=float, default=5.0, help="simulated time [s] (default 5)")
+    p_mc.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p_mc.set_defaults(func=_cmd_montecarlo)
+
+    from .alternatives import CONTROLLERS
+
+    p_cmp = sub.add_parser(
+        "compare", help="PD (paper), LQR, PPF, SRF and no PZT control on the same maneuver "
+                        "and plant, with modulus errors")
+    p_cmp.add_argument("--out", default="compare", help="output folder (default compare)")
+    p_cmp.add_argument("--plant-modes", type=int, default=10,
+                       help="modes of the validation plant (default 10)")
+    p_cmp.add_argument("--rate", type=float, default=10_000.0,
+                       help="controller sample rate [Hz] (default 10000)")
+    p_cmp.add_argument("--t-end", type=float, default=5.0, help="simulated time [s] (default 5)")
+    p_cmp.add_argument("--modulus-factors", type=float, nargs="+", default=[0.8, 1.0, 1.2],
+                       help="plant modulus factors of the sensitivity study (default 0.8 1 1.2)")
+    p_cmp.add_argument("--controllers", nargs="+", choices=CONTROLLERS, default=list(CONTROLLERS),
+                       help="controllers to compare (default all)")
+    p_cmp.set_defaults(func=_cmd_compare)
     return parser
 
 

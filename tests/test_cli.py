@@ -70,3 +70,25 @@ def test_paper_writes_figures_and_metrics(tmp_path, capsys):
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["settings"]["t_end"] == 3.0
     assert len(list(tmp_path.glob("fig*.png"))) == 7
+
+
+def test_montecarlo_writes_resumable_study(tmp_path, capsys):
+    args = ["montecarlo", "--runs", "4", "--chunk-size", "2", "--t-end", "2.5", "--no-progress",
+            "--plant-modes", "6", "--out", str(tmp_path)]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "4 runs, 0 diverged" in out
+    assert (tmp_path / "summary.json").exists()
+    chunks = sorted(tmp_path.glob("runs-*.jsonl"))
+    assert len(chunks) == 2
+    stamp = [c.stat().st_mtime_ns for c in chunks]
+    assert main(args) == 0  # resumes: nothing re-run, chunk files untouched
+    assert [c.stat().st_mtime_ns for c in chunks] == stamp
+
+
+def test_compare_prints_table(tmp_path, capsys):
+    assert main(["compare", "--controllers", "none", "pd", "--modulus-factors", "1.0",
+                 "--t-end", "3", "--plant-modes", "6", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "| pd |" in out and "| none |" in out
+    assert (tmp_path / "comparison.json").exists()

@@ -1,0 +1,1020 @@
+"""Batched simulation: many composite loops, one vectorised time loop.
+
+:func:`simulate_batch` runs B :class:`~smartbeam.simulate.CompositeLoop` objects
+(same state dimensions and sample rate; each with its own plant, controller
+scalars, noise and disturbance) over the same maneuver at once. Every step is
+the step of :meth:`CompositeLoop.simulate` -- same discrete matrices, same
+nonlinear scalars (saturated torque and voltage, quantised and noisy
+measurements, observer switching terms) -- evaluated for the whole batch with
+numpy, so the Python cost of a step is paid once per batch, not once per run.
+
+Two representations of the plant are available:
+
+* ``'modal'`` (the default whenever it applies): the free-hub modes decouple
+  the plant (``M``-orthonormal modes and classical modal damping), so its exact
+  zero-order-hold step is one complex multiply per flexible mode plus the
+  rigid-body double integrator. Cost per run and step: O(modes), against
+  O(states^2) for a dense matrix.
+* ``'dense'``: the loop's own discrete plant matrices (``CompositeLoop``'s
+  stacked step matrix), batched matrix-vector products. Slower, but valid for
+  any plant.
+
+The observers are linear between their switching terms and do not depend on
+the plant parameters: when every loop has the same observers (the robustness
+question: nominal controller, perturbed plant), their step is one matrix
+product for the whole batch.
+
+Per-run metrics (:func:`run_metrics`, the per-run set of ``metrics.json``) are
+accumulated block by block, so memory stays small; the tip and hub-angle
+traces can be kept decimated. A run that diverges is flagged (its time of
+divergence recorded, its metrics NaN) instead of stopping the batch.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .paper import maneuver_metrics
+from .simulate import CompositeLoop, Disturbances
+from .trajectory import QuinticTrajectory
+
+__all__ = [
+    "METRIC_NAMES",
+    "BatchResult",
+    "run_metrics",
+    "simulate_batch",
+]
+
+#: Names of the per-run metrics (the per-run entries of ``metrics.json``, see
+#: :func:`smartbeam.paper.maneuver_metrics`), in order.
+METRIC_NAMES = (
+    "final_angle_error_deg",
+    "max_tracking_error_deg",
+    "tip_settling_time_s",
+    "tip_settling_time_fine_s",
+    "tip_rms_after_tf_mm",
+    "tip_rms_late_mm",
+    "tip_peak_final_window_mm",
+    "tip_peak_after_tf_mm",
+    "tip_peak_mm",
+    "tip_decay_rate_per_s",
+    "peak_torque_Nm",
+    "peak_voltage_V",
+    "slow_observer_rms_theta_rad",
+    "slow_observer_rms_theta_dot_rad_s",
+    "fast_observer_rms_z_f1",
+    "fast_observer_rms_eps_dz_f1",
+    "fast_observer_relative_rms_z_f1",
+)
+
+_TRACE_NAMES = ("theta", "tip", "tau", "v_pa", "sigma", "theta_hat", "theta_dot_hat")
+_METHODS = ("auto", "modal", "dense")
+
+
+def run_metrics(response, trajectory, *, settle_threshold=1e-3, fine_threshold=5e-5,
+                late_window=0.5):
+    """Per-run metrics of one :meth:`CompositeLoop.simulate` result.
+
+    The same definitions as :func:`smartbeam.paper.maneuver_metrics` (which
+    compares a run with and without PZT control), for a single run.
+
+    Parameters
+    ----------
+    response : control.TimeResponseData
+        Result of :meth:`CompositeLoop.simulate`.
+    trajectory : QuinticTrajectory
+    settle_threshold, fine_threshold, late_window : float, optional
+        As in :func:`~smartbeam.paper.maneuver_metrics`.
+
+    Returns
+    -------
+    dict
+        Keys :data:`METRIC_NAMES`.
+
+    Examples
+    --------
+    >>> from smartbeam.paper import paper_loop
+    >>> from smartbeam.trajectory import QuinticTrajectory
+    >>> loop = paper_loop(plant_modes=4, sample_rate=2000.0)
+    >>> traj = QuinticTrajectory.paper()
+    >>> m = run_metrics(loop.simulate(traj, 2.5), traj)
+    >>> sorted(m) == sorted(METRIC_NAMES)
+    True
+    """
+    out = maneuver_metrics(response, response, trajectory, settle_threshold=settle_threshold,
+                           fine_threshold=fine_threshold, late_window=late_window)
+    return out["runs"]["with_pzt"]
+
+
+# --------------------------------------------------------------------------- result
+@dataclass
+class BatchResult:
+    """Per-run metrics (and optionally decimated traces) of a batch.
+
+    Attributes
+    ----------
+    metrics : dict of str to ndarray, shape (B,)
+        One array per name of :data:`METRIC_NAMES`; NaN for runs that diverged.
+    diverged : ndarray of bool, shape (B,)
+    diverged_at : ndarray, shape (B,)
+        Time [s] at which a run left the valid range (NaN if it did not).
+    time : ndarray
+        The full sample grid [s].
+    trace_time : ndarray
+        Sample times of the decimated traces [s].
+    traces : dict of str to ndarray, shape (B, len(trace_time))
+        Decimated signals (names from ``theta, tip, tau, v_pa, sigma,
+        theta_hat, theta_dot_hat``); empty unless requested.
+    theta_d : ndarray
+        Reference on ``trace_time`` [rad].
+    method : str
+        Plant representation used (``'modal'`` or ``'dense'``).
+
+    Examples
+    --------
+    >>> from smartbeam.paper import paper_loop
+    >>> from smartbeam.trajectory import QuinticTrajectory
+    >>> res = simulate_batch([paper_loop(plant_modes=4, sample_rate=2000.0)],
+    ...                      QuinticTrajectory.paper(), 2.5, traces=("tip",), decimate=50)
+    >>> res.traces["tip"].shape, float(res.trace_time[1])
+    ((1, 101), 0.025)
+    >>> sorted(res.run(0)) == sorted(METRIC_NAMES)
+    True
+    """
+
+    metrics: dict
+    diverged: np.ndarray
+    diverged_at: np.ndarray
+    time: np.ndarray
+    trace_time: np.ndarray
+    traces: dict = field(default_factory=dict)
+    theta_d: np.ndarray | None = None
+    method: str = "modal"
+
+    def __len__(self):
+        return int(self.diverged.size)
+
+    def run(self, index):
+        """Metrics of run ``index`` as a plain dict (keys :data:`METRIC_NAMES`)."""
+        return {name: float(self.metrics[name][index]) for name in METRIC_NAMES}
+
+    def records(self):
+        """All runs as a list of dicts (metrics plus ``diverged`` and ``diverged_at``)."""
+        rows = []
+        for i in range(len(self)):
+            row = self.run(i)
+            row["diverged"] = bool(self.diverged[i])
+            row["diverged_at"] = float(self.diverged_at[i])
+            rows.append(row)
+        return rows
+
+    @classmethod
+    def concatenate(cls, results):
+        """Join results of consecutive sub-batches (same time grid and traces)."""
+        results = list(results)
+        if not results:
+            raise ValueError("results must hold at least one BatchResult")
+        first = results[0]
+        return cls(
+            metrics={k: np.concatenate([r.metrics[k] for r in results]) for k in first.metrics},
+            diverged=np.concatenate([r.diverged for r in results]),
+            diverged_at=np.concatenate([r.diverged_at for r in results]),
+            time=first.time, trace_time=first.trace_time,
+            traces={k: np.concatenate([r.traces[k] for r in results]) for k in first.traces},
+            theta_d=first.theta_d, method=first.method,
+        )
+
+
+# ----------------------------------------------------------------------- plant engines
+def _output_rows(loop):
+    """Rows over the plant state of theta, v_ps, tip, theta_dot, z_1, eps dz_1/dt."""
+    n_p = loop._n_p
+    c_sig = loop._c_sig
+    plant = loop.plant
+    n_q = plant.n_modes
+    model = loop.model
+    n = model.n_modes
+    rows = np.zeros((6, n_p))
+    rows[0] = c_sig[0, :n_p]
+    rows[1] = c_sig[1, :n_p]
+    rows[2] = c_sig[6, :n_p]
+    rows[3, 1 + n_q] = 1.0
+    k0 = model.arm.K_qq[0]
+    rows[4, 1:1 + n] = k0
+    rows[5, 2 + n_q:2 + n_q + n] = model.epsilon * k0
+    return rows
+
+
+def _modal_data(loop, rtol=1e-9):
+    """Decoupled modal form of a loop's plant, or None if the plant does not decouple."""
+    plant = loop.plant
+    free_modes = getattr(plant, "free_modes", None)
+    if free_modes is None:
+        return None
+    m, k, d, b = (np.asarray(getattr(plant, name), dtype=float) for name in "MKDB")
+    n1 = m.shape[0]
+    if np.any(k[0] != 0) or np.any(d[0] != 0) or np.any(k[:, 0] != 0) or np.any(d[:, 0] != 0):
+        return None
+    _, vectors = free_modes()
+    phi = np.column_stack([np.r_[1.0, np.zeros(n1 - 1)] / math.sqrt(m[0, 0]), vectors])
+    mass = phi.T @ m @ phi
+    stiff = phi.T @ k @ phi
+    damp = phi.T @ d @ phi
+    omega2 = np.diag(stiff).copy()
+    c = np.diag(damp).copy()
+    scale_k = max(np.max(np.abs(omega2)), 1.0)
+    scale_d = max(np.max(np.abs(c)), 1e-300)
+    off = ~np.eye(n1, dtype=bool)
+    if (np.max(np.abs(mass - np.eye(n1))) > rtol
+            or np.max(np.abs(stiff[off])) > rtol * scale_k
+            or np.max(np.abs(damp[off])) > rtol * scale_d):
+        return None
+    omega2[0] = 0.0
+    c[0] = 0.0
+    omega = np.sqrt(np.clip(omega2[1:], 0.0, None))
+    zeta = c[1:] / (2.0 * omega)
+    if np.any(zeta >= 1.0) or np.any(omega <= 0):
+        return None
+    s = -zeta * omega + 1j * omega * np.sqrt(1.0 - zeta**2)
+    dt = loop.dt
+    lam = np.exp(s * dt)
+    forces = phi.T @ b  # (n1, 2): modal forces of [tau, v_pa]
+    # Z = 2 xi with x = v xi + conj(v xi), v = [1, s]: eta = Re Z, eta' = Re(s Z),
+    # Z' = s Z + 2 f u / (s - conj(s)); exact ZOH over dt.
+    zoh = np.expm1(s * dt) / s
+    beta = (zoh * 2.0 / (s - np.conj(s)))[:, None] * forces[1:]
+    rows = _output_rows(loop)
+    n_p = loop._n_p
+    gp = rows[:, :n1] @ phi  # (6, n1) on eta
+    gv = rows[:, n1:n_p] @ phi  # on eta'
+    gamma = gp[:, 1:] + gv[:, 1:] * s[None, :]
+    rigid_out = np.column_stack([gp[:, 0], gv[:, 0]])
+    f0 = forces[0]
+    rigid_in = np.array([[0.5 * dt * dt * f0[0], 0.5 * dt * dt * f0[1]],
+                         [dt * f0[0], dt * f0[1]]])
+    # inverse transform of a plant state [x; x'] -> modal initial values
+    to_modal = phi.T @ m
+    return dict(lam=lam, beta=beta, gamma=gamma, rigid_out=rigid_out, rigid_in=rigid_in,
+                to_modal=to_modal, s=s, n1=n1)
+
+
+class _ModalPlant:
+    """Batched exact ZOH plant in decoupled modal coordinates."""
+
+    def __init__(self, datas, dt):
+        self.n_b = n_b = len(datas)
+        n1 = datas[0]["n1"]
+        self.m = m = n1 - 1
+        self.dt = dt
+        self.lam = np.ascontiguousarray(np.stack([d["lam"] for d in datas], axis=1))  # (m, B)
+        beta = np.stack([d["beta"] for d in datas], axis=1)  # (m, B, 2)
+        self.beta_tau = np.ascontiguousarray(beta[:, :, 0])
+        self.beta_v = np.ascontiguousarray(beta[:, :, 1])
+        self.use_v = bool(np.any(self.beta_v != 0))
+        rigid_in = np.stack([d["rigid_in"] for d in datas], axis=-1)  # (2, 2, B)
+        self.rp_tau, self.rp_v = rigid_in[0, 0].copy(), rigid_in[0, 1].copy()
+        self.rv_tau, self.rv_v = rigid_in[1, 0].copy(), rigid_in[1, 1].copy()
+        self.rigid_v = bool(np.any(self.rp_v != 0) or np.any(self.rv_v != 0))
+        # interleaved output coefficients on the real view of Z: (6, m + 1, 2B)
+        g = np.zeros((6, m + 1, n_b, 2))
+        gamma = np.stack([d["gamma"] for d in datas], axis=-1)  # (6, m, B)
+        g[:, :m, :, 0] = gamma.real
+        g[:, :m, :, 1] = -gamma.imag
+        rigid_out = np.stack([d["rigid_out"] for d in datas], axis=-1)  # (6, 2, B)
+        g[:, m, :, 0] = rigid_out[:, 0]
+        g[:, m, :, 1] = rigid_out[:, 1]
+        self.g = g.reshape(6, m + 1, 2 * n_b)
+        self.to_modal = [d["to_modal"] for d in datas]
+        self.s = [d["s"] for d in datas]
+        self.z = np.zeros((m + 1, n_b), dtype=complex)  # row m: rigid pos + 1j vel
+        self.zr = self.z.view(float)  # (m + 1, 2B)
+        self._tmp = np.empty((m, n_b), dtype=complex)
+        self._tmp_b = np.empty(n_b)
+        self._y2 = np.empty((6, 2 * n_b))
+
+    def set_state(self, x_p):
+        """x_p: (B, n_p) physical plant states."""
+        n1 = self.m + 1
+        for b in range(self.n_b):
+            eta = self.to_modal[b] @ x_p[b, :n1]
+            eta_dot = self.to_modal[b] @ x_p[b, n1:]
+            s = self.s[b]
+            zf = eta[1:] + 1j * (s.real * eta[1:] - eta_dot[1:]) / s.imag
+            self.z[:self.m, b] = zf
+            self.z[self.m, b] = eta[0] + 1j * eta_dot[0]
+
+    def zero_runs(self, mask):
+        self.z[:, mask] = 0.0
+
+    raw_width = 2  # raw outputs hold (real, imaginary) partial sums per run
+
+    def outputs_raw(self, raw):
+        """Partial sums of the 6 output rows of the current state, raw (6, 2B)."""
+        np.einsum("ijk,jk->ik", self.g, self.zr, out=raw)
+
+    @staticmethod
+    def first_two(raw, out):
+        """theta and v_ps from one step's raw outputs into out (2, B)."""
+        np.add(raw[0:2, 0::2], raw[0:2, 1::2], out=out)
+
+    @staticmethod
+    def finish(raw_block):
+        """Output rows (n, 6, B) from a block of raw outputs (n, 6, 2B); row 1 (v_ps) is
+        not needed after the step and left at zero."""
+        n, rows, width = raw_block.shape
+        out = np.zeros((n, rows, width // 2))
+        np.add(raw_block[:, :1, 0::2], raw_block[:, :1, 1::2], out=out[:, :1])
+        np.add(raw_block[:, 2:, 0::2], raw_block[:, 2:, 1::2], out=out[:, 2:])
+        return out
+
+    def step(self, u_tau, v):
+        m = self.m
+        zf = self.z[:m]
+        tmp = self._tmp
+        np.multiply(zf, self.lam, out=zf)
+        np.multiply(self.beta_tau, u_tau, out=tmp)
+        np.add(zf, tmp, out=zf)
+        if self.use_v:
+            np.multiply(self.beta_v, v, out=tmp)
+            np.add(zf, tmp, out=zf)
+        pos = self.zr[m, 0::2]
+        vel = self.zr[m, 1::2]
+        tb = self._tmp_b
+        np.multiply(vel, self.dt, out=tb)
+        np.add(pos, tb, out=pos)
+        np.multiply(u_tau, self.rp_tau, out=tb)
+        np.add(pos, tb, out=pos)
+        np.multiply(u_tau, self.rv_tau, out=tb)
+        np.add(vel, tb, out=vel)
+        if self.rigid_v:
+            np.multiply(v, self.rp_v, out=tb)
+            np.add(pos, tb, out=pos)
+            np.multiply(v, self.rv_v, out=tb)
+            np.add(vel, tb, out=vel)
+
+
+class _DensePlant:
+    """Batched plant from the loops' own discrete matrices."""
+
+    def __init__(self, loops):
+        n_p, n_x = loops[0]._n_p, loops[0]._n_x
+        self.n_b = len(loops)
+        phi = np.stack([lp._step_matrix[:n_p, :n_p] for lp in loops])
+        gam = np.stack([lp._step_matrix[:n_p, n_x:n_x + 3] for lp in loops])
+        self.a = np.concatenate([phi, gam], axis=2)  # (B, n_p, n_p + 3)
+        self.c = np.stack([_output_rows(lp) for lp in loops])  # (B, 6, n_p)
+        self.x = np.zeros((n_p + 3, self.n_b))  # rows: x_p, tau, d, v
+        self.n_p = n_p
+        self._new = np.empty((n_p, self.n_b))
+
+    def set_state(self, x_p):
+        self.x[:self.n_p] = x_p.T
+
+    def zero_runs(self, mask):
+        self.x[:, mask] = 0.0
+
+    raw_width = 1
+
+    def outputs_raw(self, raw):
+        np.einsum("bij,jb->ib", self.c, self.x[:self.n_p], out=raw)
+
+    @staticmethod
+    def first_two(raw, out):
+        np.copyto(out, raw[0:2])
+
+    @staticmethod
+    def finish(raw_block):
+        return raw_block
+
+    def step(self, tau, d, v):
+        self.x[self.n_p] = tau
+        self.x[self.n_p + 1] = d
+        self.x[self.n_p + 2] = v
+        np.einsum("bij,jb->ib", self.a, self.x, out=self._new)
+        self.x[:self.n_p] = self._new
+
+
+# ------------------------------------------------------------------------- metrics
+class _Metrics:
+    """Block-wise accumulation of the per-run metrics of :func:`run_metrics`."""
+
+    def __init__(self, t, trajectory, n_b, *, settle_threshold, fine_threshold, late_window,
+                 has_fast_observer):
+        t_f = trajectory.t_f
+        self._t_f = t_f
+        self.t = t
+        self.n = t.size
+        self.n_b = n_b
+        self.thresholds = (settle_threshold, fine_threshold)
+        self.i_after = int(np.argmax(t >= t_f)) if np.any(t >= t_f) else self.n
+        self.i_late = int(np.argmax(t >= t_f + late_window)) if np.any(
+            t >= t_f + late_window) else self.n
+        self.i_final = int(np.argmax(t >= t[-1] - late_window))
+        self.has_fast = has_fast_observer
+        # decay-rate windows, exactly as smartbeam.paper._decay_rate
+        self.windows = []
+        self.mids = []
+        if self.i_after < self.n:
+            ta = t[self.i_after:]
+            edges = np.arange(ta[0], ta[-1], 0.25)
+            for a in edges[:-1]:
+                idx = np.nonzero((ta >= a) & (ta < a + 0.25))[0]
+                self.windows.append((self.i_after + idx[0], self.i_after + idx[-1] + 1))
+                self.mids.append(a + 0.125)
+        z = np.zeros(n_b)
+        self.max_err = z.copy()
+        self.final_err = z.copy()
+        self.last_above = [np.full(n_b, -1, dtype=np.int64) for _ in self.thresholds]
+        self.ss_after = z.copy()
+        self.ss_late = z.copy()
+        self.peak_final = z.copy()
+        self.peak_after = z.copy()
+        self.peak = z.copy()
+        self.win_peak = np.zeros((len(self.windows), n_b))
+        self.peak_tau = z.copy()
+        self.peak_v = z.copy()
+        self.ss_obs_theta = z.copy()
+        self.ss_obs_omega = z.copy()
+        self.ss_obs_z = z.copy()
+        self.ss_obs_w = z.copy()
+        self.ss_z = z.copy()
+
+    def update(self, k0, theta_d, sig):
+        """Rows k0 .. k0 + len - 1 of the record; sig: dict of (len, B) arrays."""
+        nb = theta_d.shape[0]
+        k1 = k0 + nb
+        theta, tip = sig["theta"], sig["tip"]
+        buf = np.subtract(theta, theta_d[:, None])
+        if k1 == self.n:
+            self.final_err = buf[-1].copy()
+        np.abs(buf, out=buf)
+        np.maximum(self.max_err, buf.max(axis=0), out=self.max_err)
+        atip = np.abs(tip)
+        np.maximum(self.peak, atip.max(axis=0), out=self.peak)
+
+        def tail(start):
+            j = max(start - k0, 0)
+            return j if j < nb else None
+
+        def sumsq(x):
+            return np.einsum("nb,nb->b", x, x)
+
+        j = tail(self.i_after)
+        if j is not None:
+            a = atip[j:]
+            block_peak = a.max(axis=0)
+            np.maximum(self.peak_after, block_peak, out=self.peak_after)
+            self.ss_after += sumsq(tip[j:])
+            for thr, last in zip(self.thresholds, self.last_above, strict=True):
+                runs = np.nonzero(block_peak >= thr)[0]
+                if runs.size:
+                    above = a[:, runs] >= thr
+                    last[runs] = k0 + j + a.shape[0] - 1 - np.argmax(above[::-1], axis=0)
+        j = tail(self.i_late)
+        if j is not None:
+            self.ss_late += sumsq(tip[j:])
+        j = tail(self.i_final)
+        if j is not None:
+            np.maximum(self.peak_final, atip[j:].max(axis=0), out=self.peak_final)
+        for w, (ws, we) in enumerate(self.windows):
+            lo, hi = max(ws, k0), min(we, k1)
+            if lo < hi:
+                np.maximum(self.win_peak[w], atip[lo - k0:hi - k0].max(axis=0),
+                           out=self.win_peak[w])
+        for key, acc in (("tau", self.peak_tau), ("v_pa", self.peak_v)):
+            x = sig[key]
+            np.maximum(acc, np.maximum(x.max(axis=0), -x.min(axis=0)), out=acc)
+        np.subtract(theta, sig["theta_hat"], out=buf)
+        self.ss_obs_theta += sumsq(buf)
+        np.subtract(sig["theta_dot"], sig["theta_dot_hat"], out=buf)
+        self.ss_obs_omega += sumsq(buf)
+        if self.has_fast:
+            # z_f - z_f_hat = (z - tau g) - (z_hat - tau g), as in CompositeLoop._response
+            tau_g = np.multiply(sig["tau"], sig["g0"])
+            np.subtract(sig["z1"], tau_g, out=buf)
+            self.ss_z += sumsq(buf)
+            np.subtract(sig["z_hat1"], tau_g, out=tau_g)
+            np.subtract(buf, tau_g, out=buf)
+            self.ss_obs_z += sumsq(buf)
+            np.subtract(sig["w1"], sig["w_hat1"], out=buf)
+            self.ss_obs_w += sumsq(buf)
+
+    def result(self, diverged):
+        n = self.n
+
+        def rms(ss, count):
+            return np.sqrt(ss / count) if count > 0 else np.full(self.n_b, np.nan)
+
+        def settle(last):
+            out = np.zeros(self.n_b)
+            has = last >= 0
+            at_end = last == n - 1
+            nxt = np.minimum(last + 1, n - 1)
+            out = np.where(has, self.t[nxt] - self._t_f, out)
+            return np.where(at_end, np.inf, out)
+
+        n_after = n - self.i_after
+        res = {
+            "final_angle_error_deg": np.degrees(self.final_err),
+            "max_tracking_error_deg": np.degrees(self.max_err),
+            "tip_settling_time_s": settle(self.last_above[0]),
+            "tip_settling_time_fine_s": settle(self.last_above[1]),
+            "tip_rms_after_tf_mm": 1e3 * rms(self.ss_after, n_after),
+            "tip_rms_late_mm": 1e3 * rms(self.ss_late, n - self.i_late),
+            "tip_peak_final_window_mm": 1e3 * self.peak_final,
+            "tip_peak_after_tf_mm": 1e3 * self.peak_after,
+            "tip_peak_mm": 1e3 * self.peak,
+            "tip_decay_rate_per_s": self._decay(),
+            "peak_torque_Nm": self.peak_tau,
+            "peak_voltage_V": self.peak_v,
+            "slow_observer_rms_theta_rad": rms(self.ss_obs_theta, n),
+            "slow_observer_rms_theta_dot_rad_s": rms(self.ss_obs_omega, n),
+        }
+        if self.has_fast:
+            rz = rms(self.ss_obs_z, n)
+            res["fast_observer_rms_z_f1"] = rz
+            res["fast_observer_rms_eps_dz_f1"] = rms(self.ss_obs_w, n)
+            res["fast_observer_relative_rms_z_f1"] = rz / np.maximum(rms(self.ss_z, n), 1e-300)
+        else:
+            for key in ("fast_observer_rms_z_f1", "fast_observer_rms_eps_dz_f1",
+                        "fast_observer_relative_rms_z_f1"):
+                res[key] = np.full(self.n_b, np.nan)
+        if self.i_after >= n:  # the record ends before t_f
+            for key in res:
+                if key.startswith("tip_") and key != "tip_peak_mm":
+                    res[key] = np.full(self.n_b, np.nan)
+        for key in res:
+            res[key] = np.where(diverged, np.nan, np.asarray(res[key], dtype=float))
+        return res
+
+    def _decay(self):
+        out = np.full(self.n_b, np.nan)
+        if len(self.windows) == 0:
+            return out
+        mids = np.asarray(self.mids)
+        for b in range(self.n_b):
+            peaks = self.win_peak[:, b]
+            keep = peaks > 0
+            if keep.sum() < 3:
+                continue
+            out[b] = -float(np.polyfit(mids[keep], np.log(peaks[keep]), 1)[0])
+        return out
+
+
+# ----------------------------------------------------------------------- the batch
+def _check_loops(loops):
+    if isinstance(loops, CompositeLoop):
+        loops = [loops]
+    loops = list(loops)
+    if not loops:
+        raise ValueError("loops must hold at least one CompositeLoop")
+    for i, lp in enumerate(loops):
+        if not isinstance(lp, CompositeLoop):
+            raise ValueError(f"loops[{i}] must be a CompositeLoop, got {type(lp).__name__}")
+    ref = loops[0]
+    for i, lp in enumerate(loops[1:], start=1):
+        if (lp._n_x, lp._n_p) != (ref._n_x, ref._n_p) or lp.model.n_modes != ref.model.n_modes:
+            raise ValueError(
+                f"loops[{i}] has state dimensions (n_x={lp._n_x}, n_p={lp._n_p}, design modes "
+                f"{lp.model.n_modes}); all loops must match loops[0] (n_x={ref._n_x}, "
+                f"n_p={ref._n_p}, design modes {ref.model.n_modes})")
+        if lp.sample_rate != ref.sample_rate:
+            raise ValueError(f"loops[{i}].sample_rate is {lp.sample_rate:g} Hz; all loops must "
+                             f"run at loops[0]'s {ref.sample_rate:g} Hz")
+        if (lp.fast_observer is None) != (ref.fast_observer is None):
+            raise ValueError(f"loops[{i}] and loops[0] differ in having a fast observer")
+    return loops
+
+
+def _disturbance_list(disturbances, n_b):
+    if disturbances is None:
+        return [Disturbances()] * n_b
+    if isinstance(disturbances, Disturbances):
+        return [disturbances] * n_b
+    dist = list(disturbances)
+    if len(dist) != n_b:
+        raise ValueError(f"disturbances must be None, one Disturbances or a list of {n_b} "
+                         f"(one per loop), got a list of {len(dist)}")
+    for i, d in enumerate(dist):
+        if not isinstance(d, Disturbances):
+            raise ValueError(f"disturbances[{i}] must be a Disturbances, got {type(d).__name__}")
+    return dist
+
+
+class _NoiseStreams:
+    """Per-run noise, block by block, identical to ``Disturbances.sample`` on the full grid."""
+
+    def __init__(self, dists, n_samples):
+        self.dists = dists
+        self.sensor = np.array([d.sensor_noise for d in dists])
+        self.torque = np.array([d.torque for d in dists])
+        self.start = np.array([d.torque_start for d in dists])
+        self.torque_noise = np.array([d.torque_noise for d in dists])
+        self.gen_sensor = [np.random.default_rng(d.seed) if d.sensor_noise > 0 else None
+                           for d in dists]
+        self.gen_torque = []
+        for d in dists:
+            if d.torque_noise > 0:
+                g = np.random.default_rng(d.seed)
+                left = n_samples
+                while left > 0:  # skip the sensor-noise draws of the same stream
+                    take = min(left, 65536)
+                    g.standard_normal(take)
+                    left -= take
+                self.gen_torque.append(g)
+            else:
+                self.gen_torque.append(None)
+
+    def block(self, t_block):
+        """(sensor noise, disturbance torque), each (len(t_block), B)."""
+        nb, n_b = t_block.size, len(self.dists)
+        noise = np.zeros((n_b, nb))
+        for b, g in enumerate(self.gen_sensor):
+            if g is not None:
+                g.standard_normal(out=noise[b])
+        noise *= self.sensor[:, None]
+        torque = np.where(t_block[None, :] >= self.start[:, None], self.torque[:, None], 0.0)
+        for b, g in enumerate(self.gen_torque):
+            if g is not None:
+                torque[b] += self.torque_noise[b] * g.standard_normal(nb)
+        return noise.T, torque.T
+
+
+def _scalar_or_array(values):
+    arr = np.asarray(values, dtype=float)
+    if np.all(arr == arr[0]):
+        return float(arr[0])
+    return arr
+
+
+def simulate_batch(loops, trajectory: QuinticTrajectory, t_end=None, disturbances=None, *,
+                   initial_states=None, divergence_angle=100.0, traces=None, decimate=10,
+                   method="auto", chunk_size=500, block_steps=None, settle_threshold=1e-3,
+                   fine_threshold=5e-5, late_window=0.5):
+    """Simulate many composite loops over the same maneuver, vectorised over the batch.
+
+    Each run is the run of :meth:`CompositeLoop.simulate` with the same
+    arguments (its metrics agree with :func:`run_metrics` of the single run to
+    round-off); the batch only shares the Python loop over time steps.
+
+    Parameters
+    ----------
+    loops : sequence of CompositeLoop
+        Closed loops with equal state dimensions and sample rate (plants,
+        controller scalars and observers may differ).
+    trajectory : QuinticTrajectory
+        Reference, shared by all runs.
+    t_end : float, optional
+        Final time [s] (default ``trajectory.t_f + 3``).
+    disturbances : Disturbances or list of Disturbances, optional
+        One per loop (or one for all; default none).
+    initial_states : array_like, shape (B, n_plant_states), optional
+        Plant states at t = 0 (default: at rest at ``theta_0``).
+    divergence_angle : float, optional
+        |theta| [rad] beyond which a run counts as diverged (as in ``simulate``);
+        a run also diverges if |tip| exceeds the beam length or a value is not finite.
+    traces : sequence of str, optional
+        Signals to keep, decimated: any of ``theta, tip, tau, v_pa, sigma,
+        theta_hat, theta_dot_hat`` (default none).
+    decimate : int, optional
+        Keep every ``decimate``-th sample of the traces (default 10: 1 kHz at 10 kHz).
+    method : {'auto', 'modal', 'dense'}, optional
+        Plant representation (see the module notes); 'auto' takes 'modal'
+        when every plant decouples in its free-hub modes.
+    chunk_size : int, optional
+        Runs simulated together (default 500: large enough to spread the Python cost
+        of a step, small enough for the step's arrays to stay in cache).
+    block_steps : int, optional
+        Steps between metric reductions (default: about 2e5 / chunk_size).
+    settle_threshold, fine_threshold, late_window : float, optional
+        Metric settings, as in :func:`run_metrics`.
+
+    Returns
+    -------
+    BatchResult
+
+    Raises
+    ------
+    ValueError
+        If the loops do not match, or an argument is out of range.
+
+    Examples
+    --------
+    >>> import dataclasses
+    >>> from smartbeam import ArmParameters, Disturbances
+    >>> from smartbeam.paper import paper_loop
+    >>> from smartbeam.trajectory import QuinticTrajectory
+    >>> loop = paper_loop(plant_modes=4, sample_rate=2000.0)
+    >>> loops = [loop, loop]
+    >>> noise = [Disturbances(), Disturbances(sensor_noise=0.01, seed=1)]
+    >>> res = simulate_batch(loops, QuinticTrajectory.paper(), 2.5, noise)
+    >>> len(res), res.method
+    (2, 'modal')
+    >>> bool(res.metrics["tip_peak_mm"][0] > 0)
+    True
+    """
+    loops = _check_loops(loops)
+    n_b = len(loops)
+    if not isinstance(trajectory, QuinticTrajectory):
+        raise ValueError(f"trajectory must be a QuinticTrajectory, got {type(trajectory).__name__}")
+    if t_end is None:
+        t_end = trajectory.t_f + 3.0
+    if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
+        raise ValueError(f"t_end must be a finite number > 0 [s], got {t_end!r}")
+    if method not in _METHODS:
+        raise ValueError(f"method must be one of {_METHODS}, got {method!r}")
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) \
+            or chunk_size < 1:
+        raise ValueError(f"chunk_size must be an integer >= 1, got {chunk_size!r}")
+    if isinstance(decimate, bool) or not isinstance(decimate, (int, np.integer)) or decimate < 1:
+        raise ValueError(f"decimate must be an integer >= 1, got {decimate!r}")
+    if block_steps is not None and (not isinstance(block_steps, (int, np.integer))
+                                    or block_steps < 1):
+        raise ValueError(f"block_steps must be None or an integer >= 1, got {block_steps!r}")
+    if not (divergence_angle > 0):
+        raise ValueError(f"divergence_angle must be > 0 [rad], got {divergence_angle!r}")
+    traces = tuple(traces or ())
+    for name in traces:
+        if name not in _TRACE_NAMES:
+            raise ValueError(f"traces may only name {_TRACE_NAMES}, got {name!r}")
+    dists = _disturbance_list(disturbances, n_b)
+    n_p = loops[0]._n_p
+    if initial_states is not None:
+        initial_states = np.asarray(initial_states, dtype=float)
+        if initial_states.shape != (n_b, n_p):
+            raise ValueError(f"initial_states must have shape ({n_b}, {n_p}) (runs x plant "
+                             f"states), got {initial_states.shape}")
+
+    modal = None
+    if method in ("auto", "modal"):
+        modal = [_modal_data(lp) for lp in loops]
+        if any(m is None for m in modal):
+            if method == "modal":
+                bad = next(i for i, m in enumerate(modal) if m is None)
+                raise ValueError(f"method='modal' needs plants that decouple in their free-hub "
+                                 f"modes; loops[{bad}].plant does not (use method='dense')")
+            modal = None
+    used = "modal" if modal is not None else "dense"
+
+    results = []
+    for start in range(0, n_b, chunk_size):
+        stop = min(start + chunk_size, n_b)
+        results.append(_simulate_chunk(
+            loops[start:stop], None if modal is None else modal[start:stop], trajectory,
+            t_end, dists[start:stop],
+            None if initial_states is None else initial_states[start:stop],
+            divergence_angle, traces, int(decimate), block_steps, used,
+            dict(settle_threshold=settle_threshold, fine_threshold=fine_threshold,
+                 late_window=late_window)))
+    return BatchResult.concatenate(results)
+
+
+def _observer_matrix(loop):
+    """Observer rows of a loop's step matrix, on the batch's row layout (see _Layout)."""
+    n_x, n_p = loop._n_x, loop._n_p
+    n_o = n_x - n_p
+    s = loop._step_matrix
+    if np.any(s[n_p:n_x, :n_p] != 0) or np.any(s[:n_p, n_p:n_x] != 0):
+        raise ValueError("simulate_batch needs the plant and the observers to interact only "
+                         "through the nonlinear scalars (the CompositeLoop layout)")
+    lay = _Layout(n_o)
+    # outputs: x_o (n_o), kx, theta_hat (copy of x_o[0]), vps_hat
+    rows = np.r_[np.arange(n_p, n_x), n_x + 4, n_p, n_x + 5]
+    mo = np.zeros((lay.n_gemm, lay.n_rows))
+    mo[:, :n_o] = s[rows][:, n_p:n_x]
+    for col, row in enumerate(lay.n_rows_of_n):
+        mo[:, row] = s[rows][:, n_x + col]
+    return mo
+
+
+class _Layout:
+    """Rows of the per-step record R (one column per run).
+
+    ``x_o`` (observer states: theta_hat, theta_dot_hat, fast states), ``kx``
+    (fast-law feedback), ``theta_hat`` again, ``vps_hat``, then the loop's
+    nonlinear scalars ``tau, d, v_pa, theta_m, v_ps_m``, the saturated
+    ``sigma / alpha`` and the observer switching terms. Rows are ordered so
+    that the three saturations and the two output errors are single
+    operations on adjacent rows.
+    """
+
+    def __init__(self, n_o):
+        self.n_o = n_o
+        self.kx = n_o
+        self.th_hat2 = n_o + 1
+        self.vps_hat = n_o + 2
+        self.tau = n_o + 3
+        self.d = n_o + 4
+        self.v = n_o + 5
+        self.thm = n_o + 6
+        self.vpsm = n_o + 7
+        self.s = n_o + 8
+        self.sws = n_o + 9
+        self.swf = n_o + 10
+        self.n_rows = n_o + 11
+        self.n_gemm = n_o + 3
+        # R row of each entry of CompositeLoop's n = [tau, d, v, theta_m, v_ps_m, sw_s, sw_f]
+        self.n_rows_of_n = (self.tau, self.d, self.v, self.thm, self.vpsm, self.sws, self.swf)
+
+
+def _simulate_chunk(loops, modal, trajectory, t_end, dists, initial_states, divergence_angle,
+                    traces, decimate, block_steps, method, metric_options):
+    ref = loops[0]
+    n_b = len(loops)
+    dt, rate = ref.dt, ref.sample_rate
+    n_steps = round(t_end * rate)
+    t = np.arange(n_steps + 1) * dt
+    theta_d, theta_d_dot, theta_d_ddot = trajectory.sample(t)
+    n_x, n_p = ref._n_x, ref._n_p
+    n_o = n_x - n_p
+    lay = _Layout(n_o)
+    n_design = ref.model.n_modes
+    has_fast = ref.fast_observer is not None
+
+    mos = [_observer_matrix(lp) for lp in loops]
+    shared_obs = all(np.array_equal(mos[0], m) for m in mos[1:])
+    mo_shared = mos[0] if shared_obs else None
+    mo_batch = None if shared_obs else np.stack(mos)
+
+    # per-run controller scalars (Python floats when shared by the whole chunk)
+    slows = [lp.controller.slow for lp in loops]
+    lam = _scalar_or_array([s.slope for s in slows])
+    k_sw = _scalar_or_array([s.switching_gain for s in slows])
+    m_hat = _scalar_or_array([s.inertia for s in slows])
+    tau_max = _scalar_or_array([min(s.torque_limit, lp.plant.params.torque_limit)
+                                for s, lp in zip(slows, loops, strict=True)])
+    v_max = _scalar_or_array([
+        0.0 if lp.controller.fast is None
+        else min(lp.plant.params.voltage_limit, lp.controller.fast.voltage_limit)
+        for lp in loops])
+    kpg = _scalar_or_array([lp._kpg for lp in loops])
+    divisor = np.array([
+        [s.boundary_layer for s in slows],
+        [lp.slow_observer.boundary for lp in loops],
+        [lp.fast_observer.boundary if lp.fast_observer is not None else 1.0 for lp in loops],
+    ])
+    if np.all(divisor == divisor[:, :1]):
+        divisor = np.ascontiguousarray(divisor[:, :1])
+    res = np.array([d.encoder_resolution for d in dists])
+    quantise = bool(np.any(res > 0))
+    res_safe = np.where(res > 0, res, 1.0)
+    g0 = _scalar_or_array([lp.model.quasi_steady_gain[0] for lp in loops])
+    tip_limit = np.array([lp.plant.params.beam.length for lp in loops])
+
+    plant = _ModalPlant(modal, dt) if method == "modal" else _DensePlant(loops)
+    x0 = np.zeros((n_b, n_p))
+    if initial_states is None:
+        x0[:, 0] = trajectory.theta_0
+    else:
+        x0[:] = initial_states
+
+    if block_steps is None:
+        block_steps = max(16, min(2000, 200_000 // n_b))
+    nblk = int(block_steps)
+    rblk = np.zeros((nblk + 1, lay.n_rows, n_b))
+    raw = np.zeros((nblk + 1, 6, plant.raw_width * n_b))
+    noise_blk = np.zeros((nblk + 1, n_b))
+    i_thm, i_vpsm, i_s, i_tau, i_v, i_d = lay.thm, lay.vpsm, lay.s, lay.tau, lay.v, lay.d
+    i_kx, i_err, i_err_end, i_sat_end = lay.kx, lay.th_hat2, lay.vps_hat + 1, lay.swf + 1
+    n_gemm = lay.n_gemm
+    rblk[0, 0] = x0[:, 0]  # the slow observer starts at the measured angle, at rest
+    rblk[0, i_err] = x0[:, 0]
+    plant.set_state(x0)
+    plant.outputs_raw(raw[0])
+    plant.first_two(raw[0], rblk[0, i_thm:i_vpsm + 1])
+    # views of every row of the block buffers, made once
+    views = []
+    for j in range(nblk + 1):
+        r = rblk[j]
+        nxt = rblk[min(j + 1, nblk)]
+        views.append((
+            r, r[1], r[i_thm], r[i_vpsm], r[i_s], r[i_thm:i_vpsm + 1],
+            r[i_err:i_err_end], r[i_s + 1:i_sat_end], r[i_s:i_sat_end], r[i_tau], r[i_v],
+            r[i_kx], r[i_d], nxt[:n_gemm], raw[min(j + 1, nblk)],
+            nxt[i_thm:i_vpsm + 1], noise_blk[j],
+        ))
+
+    metrics = _Metrics(t, trajectory, n_b, has_fast_observer=has_fast, **metric_options)
+    noise = _NoiseStreams(dists, t.size)
+    any_noise = bool(np.any(noise.sensor > 0))
+    diverged = np.zeros(n_b, dtype=bool)
+    diverged_at = np.full(n_b, np.nan)
+    trace_idx = np.arange(0, t.size, decimate)
+    trace_out = {name: np.zeros((n_b, trace_idx.size)) for name in traces}
+    e, e_dot, tmp, utau = (np.empty(n_b) for _ in range(4))
+    mul, add, sub, div = np.multiply, np.add, np.subtract, np.divide
+    mini, maxi, copyto, rnd = np.minimum, np.maximum, np.copyto, np.round
+    td_l, tdd_l, tddd_l = theta_d.tolist(), theta_d_dot.tolist(), theta_d_ddot.tolist()
+    dense = method == "dense"
+    neg_tau_max, neg_v_max = -tau_max, -v_max
+    ones = 1.0
+    has_res = res > 0
+    plant_step, outputs_raw, first_two = plant.step, plant.outputs_raw, plant.first_two
+
+    with np.errstate(all="ignore"):
+        k0 = 0
+        while k0 <= n_steps:
+            k1 = min(k0 + nblk, n_steps + 1)  # rows k0 .. k1-1 get their nonlinear scalars
+            nb = k1 - k0
+            nz, dist_blk = noise.block(t[k0:k1])
+            rblk[:nb, i_d] = dist_blk
+            noise_blk[:nb] = nz
+            for j in range(nb):
+                k = k0 + j
+                (r, om_hat, thm, vpsm, sig, meas, est, err, sat, tau, v, kx, d, r_next,
+                 raw_next, meas_next, nz_j) = views[j]
+                if quantise:
+                    div(thm, res_safe, out=tmp)
+                    rnd(tmp, out=tmp)
+                    mul(tmp, res_safe, out=tmp)
+                    copyto(thm, tmp, where=has_res)
+                if any_noise:
+                    add(vpsm, nz_j, out=vpsm)
+                # sliding variable, then the three saturations at once
+                sub(thm, td_l[k], out=e)
+                sub(om_hat, tdd_l[k], out=e_dot)
+                mul(e, lam, out=sig)
+                add(sig, e_dot, out=sig)
+                sub(meas, est, out=err)  # [theta_m, vps_m] - [theta_hat, vps_hat]
+                div(sat, divisor, out=sat)
+                mini(sat, ones, out=sat)
+                maxi(sat, -ones, out=sat)
+                # tau = M (theta_d'' - lam e_dot) - k sat(sigma / alpha); v = kpg tau - K x_f
+                mul(e_dot, lam, out=tmp)
+                sub(tddd_l[k], tmp, out=tmp)
+                mul(tmp, m_hat, out=tmp)
+                mul(sig, k_sw, out=e)
+                sub(tmp, e, out=tau)
+                mini(tau, tau_max, out=tau)
+                maxi(tau, neg_tau_max, out=tau)
+                mul(tau, kpg, out=v)
+                sub(v, kx, out=v)
+                mini(v, v_max, out=v)
+                maxi(v, neg_v_max, out=v)
+                if k == n_steps:
+                    break
+                if shared_obs:
+                    np.dot(mo_shared, r, out=r_next)
+                else:
+                    np.einsum("bij,jb->ib", mo_batch, r, out=r_next)
+                if dense:
+                    plant_step(tau, d, v)
+                else:
+                    add(tau, d, out=utau)
+                    plant_step(utau, v)
+                outputs_raw(raw_next)
+                first_two(raw_next, meas_next)
+
+            # ---- reduce the block
+            rsl = rblk[:nb]
+            ysl = plant.finish(raw[:nb])
+            j0 = 1 if k0 == 0 else 0  # the initial state is not checked (as in simulate)
+            th_b, tip_b = ysl[j0:, 0], ysl[j0:, 2]
+            # comparisons with NaN are false: a non-finite state fails them too (within a
+            # step it reaches theta or the tip)
+            bad = ~((th_b > -divergence_angle) & (th_b < divergence_angle)
+                    & (tip_b > -tip_limit) & (tip_b < tip_limit))
+            bad |= ~np.isfinite(rsl[j0:, i_tau]) | ~np.isfinite(rsl[j0:, i_v])
+            new_bad = bad.any(axis=0) & ~diverged
+            if np.any(new_bad):
+                first = np.argmax(bad, axis=0)
+                diverged_at[new_bad] = t[k0 + j0 + first[new_bad]]
+                diverged |= new_bad
+            if np.any(diverged):
+                ysl[:, :, diverged] = 0.0
+                rsl[:, :, diverged] = 0.0
+            sig_blk = {"theta": ysl[:, 0], "tip": ysl[:, 2], "theta_dot": ysl[:, 3],
+                       "tau": rsl[:, i_tau], "v_pa": rsl[:, i_v], "theta_hat": rsl[:, 0],
+                       "theta_dot_hat": rsl[:, 1], "g0": g0}
+            if has_fast:
+                sig_blk.update(z1=ysl[:, 4], w1=ysl[:, 5], z_hat1=rsl[:, 2],
+                               w_hat1=rsl[:, 2 + n_design])
+            metrics.update(k0, theta_d[k0:k1], sig_blk)
+            if trace_out:
+                sel = trace_idx[(trace_idx >= k0) & (trace_idx < k1)]
+                if sel.size:
+                    slot = sel // decimate
+                    for name, arr in trace_out.items():
+                        if name == "sigma":
+                            val = (lam * (rsl[sel - k0, i_thm] - theta_d[sel][:, None])
+                                   + (rsl[sel - k0, 1] - theta_d_dot[sel][:, None]))
+                        else:
+                            val = sig_blk[name][sel - k0]
+                        arr[:, slot] = val.T
+            if k1 > n_steps:
+                break
+            rblk[0] = rblk[nb]  # carry the last row into the next block
+            raw[0] = raw[nb]
+            if np.any(diverged):
+                plant.zero_runs(diverged)
+                rblk[0][:, diverged] = 0.0
+                raw[0][:, np.repeat(diverged, plant.raw_width)] = 0.0
+            k0 = k1
+
+    return BatchResult(
+        metrics=metrics.result(diverged), diverged=diverged, diverged_at=diverged_at, time=t,
+        trace_time=t[trace_idx], traces=trace_out, theta_d=theta_d[trace_idx], method=method,
+    )

@@ -1,0 +1,171 @@
+"""Alternative fast-loop controllers: discretisation and loop against python-control, tuning,
+comparison."""
+
+import json
+import math
+
+import control
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+
+from smartbeam.alternatives import (
+    CONTROLLERS,
+    CompensatorLoop,
+    compare_controllers,
+    comparison_table,
+    controller_loops,
+    first_mode_summary,
+    lqr_fast_feedback,
+    plot_comparison,
+    plot_sensitivity,
+    ppf_compensator,
+    srf_compensator,
+    tune_ppf,
+    tune_srf,
+    write_comparison,
+)
+from smartbeam.paper import paper_loop
+from smartbeam.simulate import Disturbances
+from smartbeam.trajectory import QuinticTrajectory
+
+RATE = 2000.0
+
+
+@pytest.fixture(scope="module")
+def base():
+    return paper_loop(plant_modes=4, sample_rate=RATE)
+
+
+def _loop(base, comp):
+    return CompensatorLoop(base.plant, base.model, base.controller.slow, base.slow_observer,
+                           comp, sample_rate=RATE)
+
+
+@pytest.mark.parametrize("comp", [ppf_compensator(45.0, 0.3, 20.0),
+                                  srf_compensator(0.5, 800.0),
+                                  srf_compensator(0.2, 500.0, order=2, sign=-1.0)])
+def test_compensator_discretisation_is_control_c2d(base, comp):
+    ours = _loop(base, comp).discrete_compensator()
+    ref = control.c2d(comp, 1.0 / RATE, method="zoh")
+    for a, b in ((ours.A, ref.A), (ours.B, ref.B), (ours.C, ref.C), (ours.D, ref.D)):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+    assert ours.dt == ref.dt
+
+
+def test_discrete_compensator_is_used_as_given(base):
+    comp = control.c2d(ppf_compensator(45.0, 0.3, 20.0), 1.0 / RATE)
+    loop = _loop(base, comp)
+    np.testing.assert_array_equal(loop.discrete_compensator().A, comp.A)
+    with pytest.raises(ValueError, match="dt = 1 / sample_rate"):
+        _loop(base, control.c2d(ppf_compensator(45.0, 0.3, 20.0), 1e-3))
+
+
+def test_short_run_matches_input_output_response(base):
+    """The step loop against control.input_output_response of the same interconnection."""
+    loop = _loop(base, ppf_compensator(45.0, 0.3, 20.0))
+    traj = QuinticTrajectory.paper()
+    dist = Disturbances(sensor_noise=0.02, torque=0.03, torque_start=0.01, seed=4)
+    t_end = 0.06
+    ours = loop.simulate(traj, t_end, disturbances=dist)
+    t = ours.time
+    noise, torque = dist.sample(t)
+    u = np.vstack([*traj.sample(t), torque, noise])
+    sys = loop.interconnect()
+    x0 = np.zeros(sys.nstates)
+    ref = control.input_output_response(sys, t, u, x0)
+    for name in ("theta", "tip", "v_ps", "tau", "v_pa"):
+        a = ours.outputs[ours.output_labels.index(name)]
+        b = ref.outputs[sys.output_labels.index(name)]
+        assert np.max(np.abs(a - b)) <= 1e-9 * max(np.max(np.abs(b)), 1e-12), name
+    assert np.max(np.abs(ours.outputs[ours.output_labels.index("v_pa")])) > 1e-3
+
+
+def test_linearized_system_is_the_loop_inside_the_boundary_layers(base):
+    loop = _loop(base, srf_compensator(0.3, 800.0))
+    traj = QuinticTrajectory(0.0, 0.0, 1.0)  # hold the hub at 0
+    x0 = np.zeros(loop.plant.linear_system().nstates)
+    x0[1] = 1e-6  # a small first-mode deflection: no saturation is reached
+    resp = loop.simulate(traj, 0.3, initial_state=x0)
+    lin = loop.linearized_system()
+    x_lin = np.zeros(lin.nstates)
+    x_lin[:x0.size] = x0
+    ref = control.forced_response(lin, resp.time, np.zeros((5, resp.time.size)),
+                                  X0=x_lin)
+    tip = resp.outputs[resp.output_labels.index("tip")]
+    tip_ref = ref.outputs[lin.output_labels.index("tip")]
+    assert np.max(np.abs(tip - tip_ref)) <= 1e-9 * np.max(np.abs(tip_ref))
+    # and the linearised poles say it decays, as the simulation does
+    assert np.max(loop.linearized_poles().real) < 0
+    assert np.max(np.abs(tip[-200:])) < 0.5 * np.max(np.abs(tip[:200]))
+
+
+def test_tuned_ppf_and_srf_damp_the_first_mode(base):
+    model = base.model
+    w1 = float(model.fast_frequencies[0])
+    open_loop = first_mode_summary(np.linalg.eigvals(model.fast.A), w1)["first_mode_damping"]
+    ppf = tune_ppf(model, n_gains=15)
+    srf = tune_srf(model, n_gains=30)
+    assert ppf["damping"] > 10 * open_loop and srf["damping"] > 10 * open_loop
+    # positive feedback below the static stability limit g |G(0)| < 1
+    fast = model.fast
+    g0 = (fast.C @ np.linalg.solve(-fast.A, fast.B[:, [0]])).item()
+    assert ppf["sign"] == math.copysign(1.0, g0) and ppf["gain"] * abs(g0) < 1
+
+
+def test_lqr_matches_the_pd_first_mode_decay(base):
+    model = base.model
+    res = lqr_fast_feedback(model, reference_gain=base.controller.fast.gain)
+    fast = model.fast
+    b = fast.B[:, [0]]
+    pd = first_mode_summary(np.linalg.eigvals(fast.A - b @ base.controller.fast.gain[None]),
+                            float(model.fast_frequencies[0]))
+    assert res["decay_rate"] == pytest.approx(pd["first_mode_decay_per_s"], rel=1e-3)
+    k_ref, _, _ = control.lqr(fast.A, b, _energy(model), np.array([[res["R"]]]))
+    np.testing.assert_allclose(res["gain"], np.ravel(k_ref), rtol=1e-8)
+
+
+def _energy(model):
+    import scipy.linalg
+
+    k_inv = np.linalg.inv(model.arm.K_qq)
+    return scipy.linalg.block_diag(k_inv, k_inv @ model.arm.hub_free_mass @ k_inv
+                                   / model.epsilon**2)
+
+
+def test_comparison_table_and_figures(tmp_path):
+    res = compare_controllers(modulus_factors=(0.8, 1.0), plant_modes=4, sample_rate=RATE,
+                              t_end=3.0)
+    assert len(res.rows) == 2 * len(CONTROLLERS)
+    for row in res.rows:
+        assert row["max_real_part_per_s"] < 0, row["controller"]
+    none = res.row("none")
+    for name in ("pd", "lqr", "srf"):
+        assert res.row(name)["tip_rms_after_tf_mm"] < none["tip_rms_after_tf_mm"], name
+        assert res.row(name)["first_mode_damping"] > none["first_mode_damping"], name
+    assert none["peak_voltage_V"] == 0.0
+    table = comparison_table(res)
+    assert all(f"| {c} |" in table for c in CONTROLLERS)
+    assert comparison_table(res, fmt="rst").startswith("===")
+    assert isinstance(plot_comparison(res), Figure)
+    fig = plot_sensitivity(res)
+    assert len(fig.axes[0].get_lines()) == len(CONTROLLERS)
+    assert res.to_dict()["tunings"]["srf"]["back_off"] <= 1
+    paths = write_comparison(res, tmp_path)
+    data = json.loads(paths["json"].read_text(),
+                      parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
+    assert len(data["rows"]) == len(res.rows) and paths["figure"].exists()
+
+
+def test_bad_arguments(base):
+    with pytest.raises(ValueError, match="omega_f"):
+        ppf_compensator(-1.0, 0.3, 1.0)
+    with pytest.raises(ValueError, match="order"):
+        srf_compensator(1.0, 100.0, order=3)
+    with pytest.raises(ValueError, match="SISO"):
+        _loop(base, control.ss(np.eye(2), np.eye(2), np.eye(2), np.zeros((2, 2))))
+    with pytest.raises(ValueError, match="controllers may only name"):
+        controller_loops(controllers=("h_infinity",))
+    with pytest.raises(ValueError, match="too slow"):
+        CompensatorLoop(base.plant, base.model, base.controller.slow, base.slow_observer,
+                        srf_compensator(0.3, 5000.0), sample_rate=RATE)

@@ -1,0 +1,218 @@
+"""Batched simulation: every batch row is the single run of the same case."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from smartbeam import ArmParameters, FlexibleArm, SimulationDivergedError
+from smartbeam.batch import METRIC_NAMES, BatchResult, run_metrics, simulate_batch
+from smartbeam.controllers import CompositeController
+from smartbeam.paper import paper_loop
+from smartbeam.simulate import CompositeLoop, Disturbances
+from smartbeam.trajectory import QuinticTrajectory
+
+T_END = 2.6  # past t_f, so every metric is defined, and short
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    return paper_loop()  # 3-mode design, 10-mode plant, 10 kHz
+
+
+def _variant(loop, pzt=True, **changes):
+    params = loop.plant.params
+    beam = changes.pop("beam", None)
+    if beam is not None:
+        params = dataclasses.replace(params, beam=dataclasses.replace(params.beam, **beam))
+    params = dataclasses.replace(params, **changes)
+    ctrl = loop.controller if pzt else CompositeController(loop.controller.slow, None)
+    return CompositeLoop(FlexibleArm(params, loop.plant.n_modes), loop.model, ctrl,
+                         loop.slow_observer, loop.fast_observer, sample_rate=loop.sample_rate)
+
+
+@pytest.fixture(scope="module")
+def cases(nominal):
+    loops = [
+        nominal,
+        _variant(nominal, hub_inertia=0.12, tip_mass=0.05),
+        _variant(nominal, pzt=False, beam={"youngs_modulus": 70e9}, modal_damping=0.01),
+    ]
+    dists = [
+        Disturbances(),
+        Disturbances(sensor_noise=0.02, torque=0.05, torque_start=2.1, torque_noise=0.01,
+                     seed=3),
+        Disturbances(sensor_noise=0.01, encoder_resolution=2 * np.pi / 16384, seed=11),
+    ]
+    return loops, dists
+
+
+@pytest.fixture(scope="module")
+def singles(cases):
+    traj = QuinticTrajectory.paper()
+    loops, dists = cases
+    return [lp.simulate(traj, T_END, disturbances=d) for lp, d in zip(loops, dists, strict=True)]
+
+
+def _signal(resp, name):
+    return resp.outputs[resp.output_labels.index(name)]
+
+
+def _assert_metrics_match(batch_metrics, single_metrics):
+    for name in METRIC_NAMES:
+        a, b = batch_metrics[name], single_metrics[name]
+        if np.isnan(b):
+            assert np.isnan(a), name
+            continue
+        if np.isinf(b):
+            assert a == b, name
+            continue
+        # angle errors are differences of ~1 rad angles and the late tip RMS is a small
+        # remainder of the tip motion: compare them on the scale of what they are taken from
+        if "angle" in name or "tracking" in name:
+            scale = np.degrees(1.0)
+        elif name.startswith("tip_") and name.endswith("_mm"):
+            scale = single_metrics["tip_peak_mm"]
+        else:
+            scale = abs(b)
+        assert abs(a - b) <= 1e-9 * max(scale, 1e-12), (name, a, b)
+
+
+@pytest.mark.parametrize("method", ["modal", "dense"])
+def test_batch_rows_equal_single_runs(cases, singles, method):
+    loops, dists = cases
+    traj = QuinticTrajectory.paper()
+    res = simulate_batch(loops, traj, T_END, dists, method=method, decimate=1,
+                         traces=("theta", "tip", "tau", "v_pa", "theta_hat", "sigma"))
+    assert res.method == method
+    assert not res.diverged.any()
+    for i, single in enumerate(singles):
+        assert np.array_equal(res.time, single.time)
+        for name in ("theta", "tip", "tau", "v_pa", "theta_hat", "sigma"):
+            ref = _signal(single, name)
+            err = np.max(np.abs(res.traces[name][i] - ref))
+            scale = max(np.max(np.abs(ref)), 1.0 if name in ("theta", "theta_hat", "sigma")
+                        else 1e-12)
+            # round-off floor: the loop itself moves by ~5e-12 of the peak voltage when its
+            # initial state is perturbed by 1e-16 (relative); see test_round_off_floor
+            assert err <= 1e-10 * scale, (i, name, err)
+        _assert_metrics_match(res.run(i), run_metrics(single, traj))
+
+
+def test_run_metrics_are_the_paper_metrics(nominal, singles):
+    from smartbeam.paper import maneuver_metrics
+
+    traj = QuinticTrajectory.paper()
+    ref = maneuver_metrics(singles[0], singles[2], traj)["runs"]
+    assert run_metrics(singles[0], traj) == ref["with_pzt"]
+    assert run_metrics(singles[2], traj) == ref["without_pzt"]
+    assert set(ref["with_pzt"]) == set(METRIC_NAMES)
+
+
+def test_chunking_does_not_change_results(cases):
+    loops, dists = cases
+    traj = QuinticTrajectory.paper()
+    whole = simulate_batch(loops, traj, 1.0, dists, chunk_size=3, block_steps=700)
+    parts = simulate_batch(loops, traj, 1.0, dists, chunk_size=1, block_steps=333)
+    for name in METRIC_NAMES:
+        np.testing.assert_allclose(parts.metrics[name], whole.metrics[name], rtol=1e-9,
+                                   atol=1e-12, equal_nan=True, err_msg=name)
+
+
+def test_divergence_is_flagged_per_run(nominal):
+    traj = QuinticTrajectory.paper()
+    start = np.zeros(nominal._n_p)
+    start[0] = 2.5  # beyond the divergence angle below: flagged after the first step
+    rest = np.zeros(nominal._n_p)
+    with pytest.raises(SimulationDivergedError) as info:
+        nominal.simulate(traj, 2.6, initial_state=start, divergence_angle=2.0)
+    res = simulate_batch([nominal, nominal], traj, 2.6, initial_states=[rest, start],
+                         divergence_angle=2.0)
+    assert res.diverged.tolist() == [False, True]
+    assert res.diverged_at[1] == pytest.approx(info.value.time)
+    assert np.isnan(res.metrics["tip_peak_mm"][1])
+    single = run_metrics(nominal.simulate(traj, 2.6, divergence_angle=2.0), traj)
+    assert res.metrics["peak_torque_Nm"][0] == pytest.approx(single["peak_torque_Nm"],
+                                                              rel=1e-9)
+
+
+def test_round_off_floor(nominal, singles):
+    """Why the batch is compared to 1e-10 of the peak: the single-run loop itself amplifies
+    round-off. A 1e-19 change of q1 (1e-16 of its scale) moves v_pa by more than 1e-13 of its
+    peak, the same order as the batch-vs-single differences."""
+    start = np.zeros(nominal._n_p)
+    start[1] = 1e-19
+    other = nominal.simulate(QuinticTrajectory.paper(), T_END, initial_state=start)
+    ref = _signal(singles[0], "v_pa")
+    change = np.max(np.abs(_signal(other, "v_pa") - ref)) / np.max(np.abs(ref))
+    assert 1e-14 < change < 1e-9
+
+
+def test_result_records_and_concatenate(cases):
+    loops, dists = cases
+    traj = QuinticTrajectory.paper()
+    res = simulate_batch(loops[:2], traj, 0.3, dists[:2], traces=("tip",), decimate=100)
+    assert len(res) == 2
+    assert res.traces["tip"].shape == (2, res.trace_time.size)
+    assert np.allclose(np.diff(res.trace_time), 0.01)
+    rec = res.records()
+    assert rec[1]["diverged"] is False and set(METRIC_NAMES) <= set(rec[1])
+    both = BatchResult.concatenate([res, res])
+    assert len(both) == 4 and both.traces["tip"].shape[0] == 4
+
+
+def test_disturbance_streams_match_sample():
+    from smartbeam.batch import _NoiseStreams
+
+    d = Disturbances(sensor_noise=0.1, torque=0.2, torque_start=0.05, torque_noise=0.3,
+                     seed=7)
+    t = np.arange(1001) * 1e-4
+    noise, torque = d.sample(t)
+    streams = _NoiseStreams([d], t.size)
+    got = [streams.block(t[a:b]) for a, b in ((0, 10), (10, 600), (600, 1001))]
+    assert np.array_equal(np.concatenate([g[0][:, 0] for g in got]), noise)
+    assert np.array_equal(np.concatenate([g[1][:, 0] for g in got]), torque)
+
+
+def test_bad_arguments(nominal):
+    traj = QuinticTrajectory.paper()
+    with pytest.raises(ValueError, match="at least one"):
+        simulate_batch([], traj, 0.1)
+    with pytest.raises(ValueError, match=r"loops\[1\] must be a CompositeLoop"):
+        simulate_batch([nominal, "x"], traj, 0.1)
+    with pytest.raises(ValueError, match="disturbances must be"):
+        simulate_batch([nominal], traj, 0.1, [Disturbances(), Disturbances()])
+    with pytest.raises(ValueError, match="method must be one of"):
+        simulate_batch([nominal], traj, 0.1, method="fast")
+    with pytest.raises(ValueError, match="traces may only"):
+        simulate_batch([nominal], traj, 0.1, traces=("q1",))
+    with pytest.raises(ValueError, match="t_end"):
+        simulate_batch([nominal], traj, -1.0)
+    small = paper_loop(plant_modes=4)
+    with pytest.raises(ValueError, match="state dimensions"):
+        simulate_batch([nominal, small], traj, 0.1)
+    with pytest.raises(ValueError, match="initial_states"):
+        simulate_batch([nominal], traj, 0.1, initial_states=np.zeros((2, 3)))
+
+
+def test_modal_form_reproduces_the_discrete_plant(nominal):
+    """One step of the modal plant equals Phi x + Gamma u of the loop's own ZOH."""
+    from smartbeam.batch import _modal_data, _ModalPlant, _output_rows
+
+    loop = _variant(nominal, tip_mass=0.1, modal_damping=0.02)
+    n_p, n_x = loop._n_p, loop._n_x
+    phi = loop._step_matrix[:n_p, :n_p]
+    gamma = loop._step_matrix[:n_p, [n_x, n_x + 2]]
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal((1, n_p)) * 1e-3
+    u = rng.standard_normal(2)
+    plant = _ModalPlant([_modal_data(loop)], loop.dt)
+    plant.set_state(x)
+    plant.step(np.array([u[0]]), np.array([u[1]]))
+    raw = np.empty((1, 6, 2))
+    plant.outputs_raw(raw[0])
+    y = plant.finish(raw)[0]
+    plant.first_two(raw[0], y[:2])  # theta and v_ps, as the step uses them
+    ref = _output_rows(loop) @ (phi @ x[0] + gamma @ u)
+    np.testing.assert_allclose(y[:, 0], ref, rtol=1e-10, atol=1e-13 * np.max(np.abs(ref)))
+    assert ArmParameters.paper().modal_damping < 1
