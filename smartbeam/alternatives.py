@@ -53,7 +53,7 @@ from .model import FlexibleArm
 from .observers import SlidingModeObserver
 from .paper import default_design, paper_loop, tip_settling_time
 from .parameters import ArmParameters
-from .simulate import CompositeLoop, Disturbances, _zoh
+from .simulate import CompositeLoop, _run_setup, _zoh
 from .split import split
 from .trajectory import QuinticTrajectory
 
@@ -589,24 +589,12 @@ class CompensatorLoop:
             If |theta| exceeds ``divergence_angle``, |tip| the beam length, or a value
             is not finite.
         """
-        if t_end is None:
-            t_end = trajectory.t_f + 3.0
-        if not (math.isfinite(t_end) and t_end > 0):
-            raise ValueError(f"t_end must be a finite number > 0 [s], got {t_end!r}")
-        dist = Disturbances() if disturbances is None else disturbances
-        n_steps = round(t_end * self.sample_rate)
-        t = np.arange(n_steps + 1) * self.dt
-        theta_d, theta_d_dot, theta_d_ddot = trajectory.sample(t)
-        noise, torque_dist = dist.sample(t)
+        run = _run_setup(self, trajectory, t_end, disturbances, initial_state, n_scalars=6)
+        t, dist, n_steps, hist = run.t, run.disturbances, run.n_steps, run.history
+        theta_d, theta_d_dot, theta_d_ddot = run.reference
+        noise, torque_dist = run.noise, run.torque
         n_x, n_p = self._n_x, self._n_p
-        x0 = np.zeros(n_x)
-        if initial_state is None:
-            x0[0] = trajectory.theta_0
-        else:
-            x0[:n_p] = np.asarray(initial_state, dtype=float)
-        x0[n_p] = x0[0]
-        hist = np.zeros((n_steps + 1, n_x + 6))
-        hist[0, :n_x] = x0
+        x0 = hist[0, :n_x]
         sigma_hist = np.empty(n_steps + 1)
         slow = self.slow
         lam, k_sw, alpha, m_hat = slow.slope, slow.switching_gain, slow.boundary_layer, \

@@ -92,6 +92,39 @@ class Disturbances:
         return np.round(np.asarray(theta) / self.encoder_resolution) * self.encoder_resolution
 
 
+@dataclass(frozen=True)
+class _Run:
+    t: np.ndarray
+    n_steps: int
+    disturbances: Disturbances
+    reference: tuple
+    noise: np.ndarray
+    torque: np.ndarray
+    history: np.ndarray
+
+
+def _run_setup(loop, trajectory, t_end, disturbances, initial_state, *, n_scalars):
+    """Checks, sample grid, reference, seeded disturbances and the history buffer
+    (first row: plant at ``initial_state`` or at rest at ``theta_0``, observer at rest at
+    the initial hub angle) shared by the sampled loops."""
+    if t_end is None:
+        t_end = trajectory.t_f + 3.0
+    if not (math.isfinite(t_end) and t_end > 0):
+        raise ValueError(f"t_end must be a finite number > 0 [s], got {t_end!r}")
+    dist = Disturbances() if disturbances is None else disturbances
+    n_steps = round(t_end * loop.sample_rate)
+    t = np.arange(n_steps + 1) * loop.dt
+    noise, torque = dist.sample(t)
+    n_x, n_p = loop._n_x, loop._n_p
+    history = np.zeros((n_steps + 1, n_x + n_scalars))
+    if initial_state is None:
+        history[0, 0] = trajectory.theta_0
+    else:
+        history[0, :n_p] = np.asarray(initial_state, dtype=float)
+    history[0, n_p] = history[0, 0]
+    return _Run(t, n_steps, dist, trajectory.sample(t), noise, torque, history)
+
+
 def _zoh(a, b, dt):
     n, m = a.shape[0], b.shape[1]
     block = np.zeros((n + m, n + m))
@@ -349,25 +382,12 @@ class CompositeLoop:
             If the state becomes non-finite, |theta| exceeds ``divergence_angle`` or
             the tip deflection exceeds the beam length (far outside the linear model).
         """
-        if t_end is None:
-            t_end = trajectory.t_f + 3.0
-        if not (math.isfinite(t_end) and t_end > 0):
-            raise ValueError(f"t_end must be a finite number > 0 [s], got {t_end!r}")
-        dist = Disturbances() if disturbances is None else disturbances
-        n_steps = round(t_end * self.sample_rate)
-        t = np.arange(n_steps + 1) * self.dt
-        theta_d, theta_d_dot, theta_d_ddot = trajectory.sample(t)
-        noise, torque_dist = dist.sample(t)
-
+        run = _run_setup(self, trajectory, t_end, disturbances, initial_state, n_scalars=7)
+        t, dist, n_steps, hist = run.t, run.disturbances, run.n_steps, run.history
+        theta_d, theta_d_dot, theta_d_ddot = run.reference
+        noise, torque_dist = run.noise, run.torque
         n_x, n_p = self._n_x, self._n_p
-        x0 = np.zeros(n_x)
-        if initial_state is None:
-            x0[0] = trajectory.theta_0
-        else:
-            x0[:n_p] = np.asarray(initial_state, dtype=float)
-        x0[n_p] = x0[0]  # observer starts at the initial hub angle, at rest
-        hist = np.zeros((n_steps + 1, n_x + 7))
-        hist[0, :n_x] = x0
+        x0 = hist[0, :n_x]
         signals = self._c_sig @ x0
         sigma_hist = np.empty(n_steps + 1)
 
