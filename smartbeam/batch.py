@@ -1014,7 +1014,12 @@ def _simulate_chunk(loops, modal, trajectory, t_end, dists, initial_states, dive
                 raw[0][:, np.repeat(diverged, plant.raw_width)] = 0.0
             k0 = k1
 
+    trace_time = t[trace_idx]
+    # a diverged run's rows were zeroed from its block on to keep the batch finite: its
+    # trace is marked missing (NaN), never left as zeros that would pass for a response
+    for arr in trace_out.values():
+        arr[diverged] = np.nan
     return BatchResult(
         metrics=metrics.result(diverged), diverged=diverged, diverged_at=diverged_at, time=t,
-        trace_time=t[trace_idx], traces=trace_out, theta_d=theta_d[trace_idx], method=method,
+        trace_time=trace_time, traces=trace_out, theta_d=theta_d[trace_idx], method=method,
     )

@@ -86,6 +86,16 @@ def _check_rate(loop, sample_rate):
     if not (isinstance(sample_rate, (int, float)) and math.isfinite(sample_rate)
             and sample_rate > 0):
         raise ValueError(f"sample_rate must be a finite number > 0 [Hz], got {sample_rate!r}")
+    # the same limits the simulated loop obeys (aliasing, fastest loop pole)
+    f_plant = float(loop.plant.natural_frequencies()[-1])
+    f_loop = float(np.max(np.abs(loop.closed_loop_poles()))) / (2 * math.pi) \
+        if hasattr(loop, "closed_loop_poles") else 0.0
+    needed = max(2.0 * f_plant, 10.0 * f_loop)
+    if sample_rate < needed:
+        raise ValueError(
+            f"sample_rate {sample_rate:g} Hz is too slow for this loop: it must be >= "
+            f"{needed:.4g} Hz (twice the plant's highest mode, ten times the fastest observer "
+            "or fast-loop pole)")
     return 1.0 / float(sample_rate)
 
 

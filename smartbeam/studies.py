@@ -325,6 +325,34 @@ def _disturbances(values, seed, torque_start):
     )
 
 
+def _check_values(params, values, torque_start, what):
+    """Raise ValueError, naming ``what``, if ``values`` cannot build a run at all.
+
+    Settings that are invalid for every run must fail the study up front, not give a
+    study of failed runs; only random draws may fail one run at a time.
+    """
+    try:
+        _apply(params, values)
+        _disturbances(values, 0, torque_start)
+        for name in ("boundary_layer", "switching_gain"):
+            if name in values:
+                value = float(values[name])
+                if not math.isfinite(value) or value < 0 or (name == "boundary_layer"
+                                                             and value == 0):
+                    bound = "> 0" if name == "boundary_layer" else ">= 0"
+                    raise ValueError(f"{name} must be finite and {bound}, got {value!r}")
+    except ValueError as err:
+        raise ValueError(f"{what}: {err}") from None
+
+
+def _fails(params, values):
+    try:
+        _check_values(params, values, 0.0, "")
+    except ValueError:
+        return True
+    return False
+
+
 def _run_chunk(spec: _Spec, runs):
     """Build and simulate one chunk: runs = [(index, values, noise_seed), ...].
 
@@ -584,6 +612,10 @@ def _prepare_out(out, info):
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "study.json"
+    if not path.exists() and any(out.glob("runs-*.jsonl")):
+        raise ValueError(
+            f"out={str(out)!r} holds run files but no study.json, so they cannot be checked "
+            "against this study's settings; use a new folder or remove the run files")
     if path.exists():
         old = json.loads(path.read_text())
         keys = [k for k in info if k != "n_runs"]
@@ -788,6 +820,12 @@ def monte_carlo(n_runs, *, distributions=None, fixed=None, seed=0, executor=None
                       sample_rate=sample_rate, theta_f_deg=theta_f_deg, t_f=t_f, t_end=t_end,
                       torque_start=torque_start, pzt=pzt, traces=traces,
                       trace_rate=trace_rate)
+    _check_values(spec.params, fixed, torque_start, "fixed")
+    for name, d in dists.items():
+        ends = (d.low, d.high) if isinstance(d, Uniform) else (d.mean,)
+        if all(_fails(spec.params, {name: v}) for v in ends):
+            raise ValueError(f"distributions[{name!r}] = {d!r} lies outside the valid range of "
+                             f"{name}: every draw would fail")
     names = sorted(dists)
     run_list = []
     for i in range(n_runs):
@@ -795,7 +833,7 @@ def monte_carlo(n_runs, *, distributions=None, fixed=None, seed=0, executor=None
         values = {name: dists[name].sample(rng) for name in names}
         values.update(fixed)
         noise_seed = int(np.random.SeedSequence(int(seed), spawn_key=(i, 1))
-                         .generate_state(1)[0])
+                         .generate_state(1, np.uint64)[0])
         run_list.append((i, values, noise_seed))
     info = {"kind": "monte_carlo", "format": _FORMAT, "seed": int(seed), "n_runs": n_runs,
             "distributions": {k: v.to_dict() for k, v in sorted(dists.items())},
@@ -851,13 +889,17 @@ def sweep(grid, *, fixed=None, seed=0, executor=None, jobs=None, chunk_size=100,
                       sample_rate=sample_rate, theta_f_deg=theta_f_deg, t_f=t_f, t_end=t_end,
                       torque_start=torque_start, pzt=pzt, traces=traces,
                       trace_rate=trace_rate)
+    _check_values(spec.params, fixed, torque_start, "fixed")
+    for name, values in zip(grid, axes, strict=True):
+        for value in values:
+            _check_values(spec.params, {name: value}, torque_start, f"grid[{name!r}]")
     names = list(grid)
     run_list = []
     for i, point in enumerate(points):
         values = dict(zip(names, point, strict=True))
         values.update(fixed)
         noise_seed = int(np.random.SeedSequence(int(seed), spawn_key=(i, 1))
-                         .generate_state(1)[0])
+                         .generate_state(1, np.uint64)[0])
         run_list.append((i, values, noise_seed))
     info = {"kind": "sweep", "format": _FORMAT, "seed": int(seed), "n_runs": len(points),
             "grid": {k: list(v) for k, v in zip(names, axes, strict=True)},

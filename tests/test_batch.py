@@ -127,10 +127,12 @@ def test_divergence_is_flagged_per_run(nominal):
     with pytest.raises(SimulationDivergedError) as info:
         nominal.simulate(traj, 2.6, initial_state=start, divergence_angle=2.0)
     res = simulate_batch([nominal, nominal], traj, 2.6, initial_states=[rest, start],
-                         divergence_angle=2.0)
+                         divergence_angle=2.0, traces=("tip",))
     assert res.diverged.tolist() == [False, True]
     assert res.diverged_at[1] == pytest.approx(info.value.time)
     assert np.isnan(res.metrics["tip_peak_mm"][1])
+    # a diverged run's trace is missing, not zeros that would pass for a response
+    assert np.all(np.isnan(res.traces["tip"][1])) and np.all(np.isfinite(res.traces["tip"][0]))
     single = run_metrics(nominal.simulate(traj, 2.6, divergence_angle=2.0), traj)
     assert res.metrics["peak_torque_Nm"][0] == pytest.approx(single["peak_torque_Nm"],
                                                               rel=1e-9)

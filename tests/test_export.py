@@ -123,3 +123,8 @@ def test_bad_input(loop, tmp_path):
     bad.write_text(json.dumps({"format": {"name": "other"}}))
     with pytest.raises(ValueError, match="not a smartbeam-discrete-controller"):
         load_controller(bad)
+
+
+def test_export_refuses_a_rate_the_loop_cannot_run_at():
+    with pytest.raises(ValueError, match="too slow"):
+        export_controller(paper_loop(), sample_rate=300.0)

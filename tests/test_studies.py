@@ -132,12 +132,38 @@ def test_sweep_grid_order_traces_and_figures(design):
     assert len(lines) == 2 and np.allclose(lines[0].get_ydata(), peak[[0, 2]])
 
 
-def test_failed_runs_are_recorded_not_fatal(design):
-    res = sweep({"hub_inertia": [0.1, -1.0]}, design=design, **FAST)
-    assert res.failed.tolist() == [False, True]
-    assert "hub_inertia" in res.records[1]["error"]
-    assert np.isnan(res.metric("tip_peak_mm")[1])
-    assert summarize(res)["n_failed"] == 1
+def test_failed_draws_are_recorded_not_fatal(design):
+    """A distribution that straddles the valid range: the invalid draws fail one run each."""
+    res = monte_carlo(6, distributions={"tip_mass": Uniform(-0.1, 0.1)}, design=design,
+                      seed=2, **FAST)
+    failed = res.failed
+    assert failed.any() and not failed.all()
+    bad = int(np.nonzero(failed)[0][0])
+    assert "tip_mass" in res.records[bad]["error"]
+    assert np.isnan(res.metric("tip_peak_mm")[bad])
+    assert summarize(res)["n_failed"] == int(failed.sum())
+
+
+@pytest.mark.parametrize(("call", "match"), [
+    (lambda d: sweep({"hub_inertia": [0.1, -1.0]}, design=d, **FAST), "grid.*hub_inertia"),
+    (lambda d: monte_carlo(2, fixed={"sensor_noise": -1.0}, design=d, **FAST), "fixed"),
+    (lambda d: monte_carlo(2, fixed={"boundary_layer": 0.0}, design=d, **FAST),
+     "boundary_layer"),
+    (lambda d: monte_carlo(2, distributions={"modal_damping": Uniform(1.5, 2.0)}, design=d,
+                           **FAST), "every draw would fail"),
+])
+def test_settings_invalid_for_every_run_raise_up_front(design, call, match):
+    with pytest.raises(ValueError, match=match):
+        call(design)
+
+
+def test_resume_refuses_run_files_without_study_json(design, tmp_path):
+    monte_carlo(2, distributions={"hub_inertia": Uniform(0.09, 0.11)}, design=design,
+                chunk_size=1, out=tmp_path, **FAST)
+    (tmp_path / "study.json").unlink()
+    with pytest.raises(ValueError, match="no study.json"):
+        monte_carlo(2, distributions={"hub_inertia": Uniform(0.09, 0.11)}, design=design,
+                    chunk_size=1, out=tmp_path, seed=5, **FAST)
 
 
 def test_summary_statistics():
