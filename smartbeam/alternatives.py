@@ -51,7 +51,7 @@ from .controllers import CompositeController, FastFeedback, SlidingModeControlle
 from .exceptions import SimulationDivergedError
 from .model import FlexibleArm
 from .observers import SlidingModeObserver
-from .paper import default_design, paper_loop, tip_settling_time
+from .paper import default_design, paper_loop, response_metrics
 from .parameters import ArmParameters
 from .simulate import CompositeLoop, _run_setup, _zoh
 from .split import split
@@ -609,6 +609,8 @@ class CompensatorLoop:
         noise_l, dist_l = noise.tolist(), torque_dist.tolist()
         th, vps, th_hat, om_hat, cx, tip = (self._c_sig @ x0).tolist()
         tip_limit = self.plant.params.beam.length
+        # Inlined like CompositeLoop.simulate's step (a call per step would cost more
+        # than the step): a change to the slow law or the observer must go in both.
         for k in range(n_steps + 1):
             theta_m = round(th / res) * res if res else th
             vps_m = vps + noise_l[k]
@@ -877,20 +879,15 @@ def controller_loops(params=None, *, plant_params=None, design_modes=3, plant_mo
     return loops, tunings
 
 
+#: The response metrics a comparison row carries (see :func:`smartbeam.paper.response_metrics`).
+_ROW_METRICS = ("tip_settling_time_s", "tip_settling_time_fine_s", "tip_rms_after_tf_mm",
+                "tip_peak_after_tf_mm", "peak_voltage_V", "max_tracking_error_deg")
+
+
 def _response_metrics(resp, t_f, settle_threshold, fine_threshold):
-    s = dict(zip(resp.output_labels, resp.outputs, strict=True))
-    t = resp.time
-    after = t >= t_f
-    tip = s["tip"]
-    err = s["theta"] - s["theta_d"]
-    return {
-        "tip_settling_time_s": tip_settling_time(t, tip, t_f, settle_threshold),
-        "tip_settling_time_fine_s": tip_settling_time(t, tip, t_f, fine_threshold),
-        "tip_rms_after_tf_mm": 1e3 * float(np.sqrt(np.mean(tip[after] ** 2))),
-        "tip_peak_after_tf_mm": 1e3 * float(np.max(np.abs(tip[after]))),
-        "peak_voltage_V": float(np.max(np.abs(s["v_pa"]))),
-        "max_tracking_error_deg": float(np.degrees(np.max(np.abs(err)))),
-    }
+    metrics = response_metrics(resp, t_f, settle_threshold=settle_threshold,
+                               fine_threshold=fine_threshold)
+    return {key: metrics[key] for key in _ROW_METRICS}
 
 
 @dataclass
@@ -1006,9 +1003,7 @@ def compare_controllers(params=None, *, modulus_factors=(0.8, 1.0, 1.2), control
                 if math.isclose(factor, 1.0):
                     responses[name] = resp
             except SimulationDivergedError:
-                row.update({k: math.nan for k in (
-                    "tip_settling_time_s", "tip_settling_time_fine_s", "tip_rms_after_tf_mm",
-                    "tip_peak_after_tf_mm", "peak_voltage_V", "max_tracking_error_deg")})
+                row.update(dict.fromkeys(_ROW_METRICS, math.nan))
                 row["diverged"] = True
             lin = first_mode_summary(loop.linearized_poles(), w1)
             row.update(max_real_part_per_s=lin["max_real_part_per_s"],

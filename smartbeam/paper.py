@@ -29,6 +29,7 @@ __all__ = [
     "PaperResult",
     "maneuver_metrics",
     "paper_loop",
+    "response_metrics",
     "run_paper_case",
     "tip_settling_time",
 ]
@@ -186,6 +187,50 @@ def _decay_rate(time, tip, t_f):
     return float(-slope)
 
 
+def response_metrics(response, t_f, *, settle_threshold=1e-3, fine_threshold=5e-5,
+                     late_window=0.5):
+    """Tracking, residual-vibration and effort metrics of one simulated maneuver.
+
+    Needs only the outputs ``theta``, ``theta_d``, ``tip``, ``tau`` and
+    ``v_pa``, so it serves every loop (composite or compensator). Thresholds
+    and window as in :func:`maneuver_metrics`.
+
+    Returns
+    -------
+    dict
+        ``final_angle_error_deg``, ``max_tracking_error_deg``, the tip
+        settling times, RMS and peaks, ``tip_decay_rate_per_s``,
+        ``peak_torque_Nm`` and ``peak_voltage_V``.
+
+    Examples
+    --------
+    >>> from smartbeam import QuinticTrajectory, paper_loop
+    >>> response = paper_loop(plant_modes=4, sample_rate=2000.0).simulate(
+    ...     QuinticTrajectory.paper(), 2.5)
+    >>> bool(response_metrics(response, 2.0)["max_tracking_error_deg"] < 0.1)
+    True
+    """
+    s = _signals(response)
+    t = response.time
+    after = t >= t_f
+    tip = s["tip"]
+    error = s["theta"] - s["theta_d"]
+    return {
+        "final_angle_error_deg": float(np.degrees(error[-1])),
+        "max_tracking_error_deg": float(np.degrees(np.max(np.abs(error)))),
+        "tip_settling_time_s": tip_settling_time(t, tip, t_f, settle_threshold),
+        "tip_settling_time_fine_s": tip_settling_time(t, tip, t_f, fine_threshold),
+        "tip_rms_after_tf_mm": 1e3 * _rms(tip[after]),
+        "tip_rms_late_mm": 1e3 * _rms(tip[t >= t_f + late_window]),
+        "tip_peak_final_window_mm": 1e3 * float(np.max(np.abs(tip[t >= t[-1] - late_window]))),
+        "tip_peak_after_tf_mm": 1e3 * float(np.max(np.abs(tip[after]))),
+        "tip_peak_mm": 1e3 * float(np.max(np.abs(tip))),
+        "tip_decay_rate_per_s": _decay_rate(t, tip, t_f),
+        "peak_torque_Nm": float(np.max(np.abs(s["tau"]))),
+        "peak_voltage_V": float(np.max(np.abs(s["v_pa"]))),
+    }
+
+
 def maneuver_metrics(with_pzt, without_pzt, trajectory, *, settle_threshold=1e-3,
                      fine_threshold=5e-5, late_window=0.5):
     """The metrics of ``metrics.json`` from the two simulations.
@@ -212,23 +257,9 @@ def maneuver_metrics(with_pzt, without_pzt, trajectory, *, settle_threshold=1e-3
     out = {}
     for label, resp in (("with_pzt", with_pzt), ("without_pzt", without_pzt)):
         s = _signals(resp)
-        t = resp.time
-        after = t >= t_f
-        error = s["theta"] - s["theta_d"]
         out[label] = {
-            "final_angle_error_deg": float(np.degrees(error[-1])),
-            "max_tracking_error_deg": float(np.degrees(np.max(np.abs(error)))),
-            "tip_settling_time_s": tip_settling_time(t, s["tip"], t_f, settle_threshold),
-            "tip_settling_time_fine_s": tip_settling_time(t, s["tip"], t_f, fine_threshold),
-            "tip_rms_after_tf_mm": 1e3 * _rms(s["tip"][after]),
-            "tip_rms_late_mm": 1e3 * _rms(s["tip"][t >= t_f + late_window]),
-            "tip_peak_final_window_mm": 1e3 * float(np.max(np.abs(
-                s["tip"][t >= t[-1] - late_window]))),
-            "tip_peak_after_tf_mm": 1e3 * float(np.max(np.abs(s["tip"][after]))),
-            "tip_peak_mm": 1e3 * float(np.max(np.abs(s["tip"]))),
-            "tip_decay_rate_per_s": _decay_rate(t, s["tip"], t_f),
-            "peak_torque_Nm": float(np.max(np.abs(s["tau"]))),
-            "peak_voltage_V": float(np.max(np.abs(s["v_pa"]))),
+            **response_metrics(resp, t_f, settle_threshold=settle_threshold,
+                               fine_threshold=fine_threshold, late_window=late_window),
             "slow_observer_rms_theta_rad": _rms(s["theta"] - s["theta_hat"]),
             "slow_observer_rms_theta_dot_rad_s": _rms(s["theta_dot"] - s["theta_dot_hat"]),
             "fast_observer_rms_z_f1": _rms(s["z_f1"] - s["z_f_hat1"]),

@@ -409,6 +409,9 @@ class CompositeLoop:
         th, vps, th_hat, om_hat, kx, vps_hat, tip = signals.tolist()
         limit = divergence_angle
         tip_limit = self.plant.params.beam.length
+        # The step is inlined scalar code: a function call per step would cost more than
+        # the step. CompensatorLoop.simulate (alternatives.py) repeats the slow law and
+        # the slow observer's switching; a change to them must go in both.
         for k in range(n_steps + 1):
             theta_m = round(th / res) * res if res else th
             vps_m = vps + noise_l[k]
