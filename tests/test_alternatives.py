@@ -7,6 +7,7 @@ import math
 import control
 import numpy as np
 import pytest
+import scipy.linalg
 from matplotlib.figure import Figure
 
 from smartbeam.alternatives import (
@@ -121,13 +122,23 @@ def test_lqr_matches_the_pd_first_mode_decay(base):
     pd = first_mode_summary(np.linalg.eigvals(fast.A - b @ base.controller.fast.gain[None]),
                             float(model.fast_frequencies[0]))
     assert res["decay_rate"] == pytest.approx(pd["first_mode_decay_per_s"], rel=1e-3)
-    k_ref, _, _ = control.lqr(fast.A, b, _energy(model), np.array([[res["R"]]]))
-    np.testing.assert_allclose(res["gain"], np.ravel(k_ref), rtol=1e-8)
+    q = _energy(model)
+    # the weight is twice the mechanical energy q'Kq + q_dot' M_t q_dot of the fast modes,
+    # checked from the arm's own matrices for random deflections and rates
+    rng = np.random.default_rng(0)
+    n = model.n_modes
+    for _ in range(3):
+        q_f, q_dot = rng.normal(size=n), rng.normal(size=n)
+        x = np.r_[model.arm.K_qq @ q_f, model.epsilon * model.arm.K_qq @ q_dot]
+        energy = q_f @ model.arm.K_qq @ q_f + q_dot @ model.arm.hub_free_mass @ q_dot
+        assert x @ q @ x == pytest.approx(energy, rel=1e-9)
+    # optimal for that weight by scipy's Riccati solver (not python-control's)
+    r = np.array([[res["R"]]])
+    p = scipy.linalg.solve_continuous_are(fast.A, b, q, r)
+    np.testing.assert_allclose(res["gain"], np.ravel(np.linalg.solve(r, b.T @ p)), rtol=1e-6)
 
 
 def _energy(model):
-    import scipy.linalg
-
     k_inv = np.linalg.inv(model.arm.K_qq)
     return scipy.linalg.block_diag(k_inv, k_inv @ model.arm.hub_free_mass @ k_inv
                                    / model.epsilon**2)
