@@ -35,10 +35,10 @@ import time
 import numpy as np
 
 from smartbeam import FlexibleArm, split
-from smartbeam.batch import METRIC_NAMES, run_metrics, simulate_batch
-from smartbeam.paper import default_design, paper_loop
-from smartbeam.parameters import ArmParameters
-from smartbeam.simulate import CompositeLoop, Disturbances
+from smartbeam.design import default_design, paper_loop
+from smartbeam.loop import CompositeLoop, Disturbances
+from smartbeam.loop.metrics import METRIC_NAMES, run_metrics, simulate_batch
+from smartbeam.model.parameters import ArmParameters
 from smartbeam.studies import DEFAULT_DISTRIBUTIONS, _apply
 from smartbeam.trajectory import QuinticTrajectory
 

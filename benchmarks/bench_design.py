@@ -94,7 +94,7 @@ def main(argv=None):
                                                         inertia_uncertainty=0.1),
                          args.repeats)
     row("sliding surface (incl. separation report)", best, med)
-    best, med, _ = timed(lambda: design_all(model, decay=4.0, damping=0.1),
+    best, med, _ = timed(lambda: design_all(model, decay_rate=4.0, min_damping=0.1),
                          max(1, args.repeats // 2))
     row("design_all", best, med)
 

@@ -18,7 +18,7 @@ import time
 import control
 import numpy as np
 
-from smartbeam.paper import paper_loop
+from smartbeam.report.paper import paper_loop
 from smartbeam.trajectory import QuinticTrajectory
 
 

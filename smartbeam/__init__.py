@@ -1,25 +1,20 @@
 """smartbeam: control design and analysis for a smart single-link flexible arm.
 
-Data flows one way: :class:`ArmParameters` -> :class:`FlexibleArm` ->
-:func:`split` -> analysis -> gain design -> simulation.
+Data flows one way, one subpackage per stage: :mod:`smartbeam.model`
+(:class:`ArmParameters` -> :class:`FlexibleArm` -> :func:`split` -> analysis) ->
+:mod:`smartbeam.design` (LMI gains) -> :mod:`smartbeam.loop` (laws, observers,
+sampled-data loops) -> :mod:`smartbeam.studies`; :mod:`smartbeam.report` holds the
+paper's case. Every public name is re-exported here.
 """
 
-from .alternatives import compare_controllers
-from .analysis import (
-    ModalTable,
-    analysis_summary,
-    frequency_responses,
-    modal_table,
-    mode_shape_data,
-    pole_zero_data,
-)
-from .batch import simulate_batch
 from .design import (
+    DEFAULT_REQUIREMENTS,
     DesignSet,
     FastFeedbackDesign,
     FastFeedbackProblem,
     ObserverDesign,
     SlidingModeDesign,
+    default_design,
     design_all,
     design_fast_feedback,
     design_fast_observer,
@@ -35,19 +30,44 @@ from .exceptions import (
     SmartbeamError,
     SplitError,
 )
-from .export import export_controller
-from .model import FlexibleArm
-from .paper import paper_loop, run_paper_case
-from .parameters import ArmParameters, Beam, PiezoPatch
-from .simulate import CompositeLoop, Disturbances
-from .split import SEPARATION_THRESHOLDS, SeparationReport, TwoTimeScaleModel, split
-from .studies import monte_carlo, sweep
+from .loop import (
+    METRIC_NAMES,
+    CompensatorLoop,
+    CompositeLoop,
+    Disturbances,
+    build_loop,
+    export_controller,
+    response_metrics,
+    run_metrics,
+    simulate_batch,
+)
+from .model import (
+    SEPARATION_THRESHOLDS,
+    ArmParameters,
+    Beam,
+    FlexibleArm,
+    ModalTable,
+    PiezoPatch,
+    SeparationReport,
+    TwoTimeScaleModel,
+    analysis_summary,
+    frequency_responses,
+    modal_table,
+    mode_shape_data,
+    pole_zero_data,
+    split,
+)
+from .report import paper_loop, run_paper_case
+from .studies import compare_controllers, monte_carlo, sweep
 from .trajectory import QuinticTrajectory
 
 __all__ = [
+    "DEFAULT_REQUIREMENTS",
+    "METRIC_NAMES",
     "SEPARATION_THRESHOLDS",
     "ArmParameters",
     "Beam",
+    "CompensatorLoop",
     "CompositeLoop",
     "DesignInfeasibleError",
     "DesignSet",
@@ -67,7 +87,9 @@ __all__ = [
     "SplitError",
     "TwoTimeScaleModel",
     "analysis_summary",
+    "build_loop",
     "compare_controllers",
+    "default_design",
     "design_all",
     "design_fast_feedback",
     "design_fast_observer",
@@ -82,6 +104,8 @@ __all__ = [
     "monte_carlo",
     "paper_loop",
     "pole_zero_data",
+    "response_metrics",
+    "run_metrics",
     "run_paper_case",
     "simulate_batch",
     "split",

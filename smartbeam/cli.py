@@ -11,11 +11,10 @@ import sys
 
 import numpy as np
 
+from .design import DEFAULT_REQUIREMENTS
 from .exceptions import SmartbeamError
-from .model import FlexibleArm
-from .paper import PAPER_DESIGN
-from .parameters import ArmParameters
-from .shapes import MAX_MODES
+from .model import ArmParameters, FlexibleArm
+from .model.shapes import MAX_MODES
 
 __all__ = ["main"]
 
@@ -101,13 +100,12 @@ def _cmd_model(args):
 
 
 def _cmd_analyze(args):
-    from .analysis import analysis_summary
-    from .split import split
+    from .model import analysis_summary, split
 
     model = split(FlexibleArm(_params_from(args), args.modes))
     print(analysis_summary(model, args.bandwidth))
     if args.out:
-        from .plotting import write_analysis_figures
+        from .model.plotting import write_analysis_figures
 
         paths = write_analysis_figures(model, args.out, bandwidth=args.bandwidth)
         print("\nfigures written:")
@@ -175,9 +173,8 @@ def _cmd_paper(args):
     import json
     from pathlib import Path
 
-    from .paper import run_paper_case
-    from .paper_figures import write_paper_figures
-    from .simulate import Disturbances
+    from .loop import Disturbances
+    from .report import run_paper_case, write_paper_figures
 
     disturbances = Disturbances(
         sensor_noise=args.sensor_noise,
@@ -205,8 +202,8 @@ def _cmd_design(args):
     import json
     from pathlib import Path
 
-    from .paper import default_design
-    from .split import split
+    from .design import default_design
+    from .model import split
 
     model = split(FlexibleArm(_params_from(args), args.modes))
     designs = default_design(
@@ -268,7 +265,7 @@ def _cmd_montecarlo(args):
 
 
 def _cmd_compare(args):
-    from .alternatives import compare_controllers, comparison_table, write_comparison
+    from .studies import compare_controllers, comparison_table, write_comparison
 
     result = compare_controllers(
         modulus_factors=args.modulus_factors, controllers=args.controllers,
@@ -308,7 +305,7 @@ def build_parser() -> argparse.ArgumentParser:
     p_design = sub.add_parser(
         "design", help="LMI design of the fast feedback and observers, and the slow SMC surface")
     _add_arm_options(p_design, default_modes=3)
-    d = PAPER_DESIGN
+    d = DEFAULT_REQUIREMENTS
     p_design.add_argument("--decay", type=float, default=d["fast_decay_rate"],
                           help="minimum decay rate of the fast closed loop [1/s] "
                                f"(default {d['fast_decay_rate']:g})")
@@ -380,7 +377,7 @@ def build_parser() -> argparse.ArgumentParser:
     p_mc.add_argument("--no-progress", action="store_true", help="no progress bar")
     p_mc.set_defaults(func=_cmd_montecarlo)
 
-    from .alternatives import CONTROLLERS
+    from .studies import CONTROLLERS
 
     p_cmp = sub.add_parser(
         "compare", help="PD (paper), LQR, PPF, SRF and no PZT control on the same maneuver "

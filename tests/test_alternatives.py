@@ -10,7 +10,9 @@ import pytest
 import scipy.linalg
 from matplotlib.figure import Figure
 
-from smartbeam.alternatives import (
+from smartbeam.loop import Disturbances
+from smartbeam.report.paper import paper_loop
+from smartbeam.studies.comparison import (
     CONTROLLERS,
     CompensatorLoop,
     compare_controllers,
@@ -26,8 +28,6 @@ from smartbeam.alternatives import (
     tune_srf,
     write_comparison,
 )
-from smartbeam.paper import paper_loop
-from smartbeam.simulate import Disturbances
 from smartbeam.trajectory import QuinticTrajectory
 
 RATE = 2000.0

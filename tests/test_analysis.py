@@ -1,4 +1,4 @@
-"""Tests of smartbeam.analysis: numbers checked against independent computations."""
+"""Tests of smartbeam.model.analysis: numbers checked against independent computations."""
 
 import dataclasses
 import json
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from smartbeam import ArmParameters, FlexibleArm, SplitError, split
-from smartbeam.analysis import (
+from smartbeam.model.analysis import (
     CHANNELS,
     ModalTable,
     analysis_summary,

@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 from smartbeam import ArmParameters, FlexibleArm, SimulationDivergedError
-from smartbeam.batch import METRIC_NAMES, BatchResult, run_metrics, simulate_batch
-from smartbeam.controllers import CompositeController
-from smartbeam.paper import paper_loop
-from smartbeam.simulate import CompositeLoop, Disturbances
+from smartbeam.loop import CompositeLoop, Disturbances
+from smartbeam.loop.batch import BatchResult, simulate_batch
+from smartbeam.loop.laws import CompositeController
+from smartbeam.loop.metrics import METRIC_NAMES, run_metrics
+from smartbeam.report.paper import paper_loop
 from smartbeam.trajectory import QuinticTrajectory
 
 T_END = 2.6  # past t_f, so every metric is defined, and short
@@ -100,7 +101,7 @@ def test_batch_rows_equal_single_runs(cases, singles, method):
 
 
 def test_run_metrics_are_the_paper_metrics(nominal, singles):
-    from smartbeam.paper import maneuver_metrics
+    from smartbeam.report.paper import maneuver_metrics
 
     traj = QuinticTrajectory.paper()
     ref = maneuver_metrics(singles[0], singles[2], traj)["runs"]
@@ -164,7 +165,7 @@ def test_result_records_and_concatenate(cases):
 
 
 def test_disturbance_streams_match_sample():
-    from smartbeam.batch import _NoiseStreams
+    from smartbeam.loop.batch import _NoiseStreams
 
     d = Disturbances(sensor_noise=0.1, torque=0.2, torque_start=0.05, torque_noise=0.3,
                      seed=7)
@@ -199,7 +200,7 @@ def test_bad_arguments(nominal):
 
 def test_modal_form_reproduces_the_discrete_plant(nominal):
     """One step of the modal plant equals Phi x + Gamma u of the loop's own ZOH."""
-    from smartbeam.batch import _modal_data, _ModalPlant, _output_rows
+    from smartbeam.loop.batch import _modal_data, _ModalPlant, _output_rows
 
     loop = _variant(nominal, tip_mass=0.1, modal_damping=0.02)
     n_p, n_x = loop._n_p, loop._n_x

@@ -6,7 +6,7 @@ import control
 import numpy as np
 import pytest
 
-from smartbeam.controllers import CompositeController, FastFeedback, SlidingModeController, sat
+from smartbeam.loop.laws import CompositeController, FastFeedback, SlidingModeController, sat
 
 
 @pytest.fixture

@@ -552,7 +552,7 @@ def test_json_roundtrip(models):
 
 def test_design_all(models):
     model = models[3]
-    gains = design_all(model, decay=2.0, damping=0.05, v_max=180.0, bandwidth=5.0)
+    gains = design_all(model, decay_rate=2.0, min_damping=0.05, v_max=180.0, bandwidth=5.0)
     assert isinstance(gains, DesignSet)
     assert gains.fast_feedback.achieved["decay_rate"] >= 2.0
     assert gains.fast_feedback.achieved["peak_voltage_bound"] <= 180.0

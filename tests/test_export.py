@@ -6,10 +6,16 @@ import json
 import numpy as np
 import pytest
 
-from smartbeam.alternatives import CompensatorLoop, ppf_compensator, srf_compensator
-from smartbeam.export import export_controller, load_controller, reference_step, write_controller
-from smartbeam.paper import paper_loop
-from smartbeam.simulate import Disturbances
+from smartbeam.design.compensators import ppf_compensator, srf_compensator
+from smartbeam.loop import Disturbances
+from smartbeam.loop.compensator import CompensatorLoop
+from smartbeam.loop.export import (
+    export_controller,
+    load_controller,
+    reference_step,
+    write_controller,
+)
+from smartbeam.report.paper import paper_loop
 from smartbeam.trajectory import QuinticTrajectory
 
 RATE = 2000.0

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from smartbeam import ArmParameters, FlexibleArm
-from smartbeam.shapes import MAX_MODES, sections
+from smartbeam.model.shapes import MAX_MODES, sections
 
 
 @pytest.fixture(scope="module")

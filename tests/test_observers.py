@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from smartbeam import ArmParameters, FlexibleArm, split
-from smartbeam.observers import SlidingModeObserver, fast_observer, slow_observer
+from smartbeam.loop.observers import SlidingModeObserver, fast_observer, slow_observer
 
 
 @pytest.fixture(scope="module")

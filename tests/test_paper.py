@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from smartbeam import ArmParameters
-from smartbeam.paper import paper_loop, run_paper_case, tip_settling_time
+from smartbeam.loop.metrics import tip_settling_time
+from smartbeam.report.paper import paper_loop, run_paper_case
 from smartbeam.trajectory import QuinticTrajectory
 
 
@@ -71,7 +72,7 @@ def test_linearized_poles_match_simulated_decay():
 
 
 def test_deterministic_for_a_seed():
-    from smartbeam.simulate import Disturbances
+    from smartbeam.loop import Disturbances
 
     dist = Disturbances(sensor_noise=0.01, torque_noise=0.005)
     a = run_paper_case(t_end=2.5, disturbances=dist, seed=3).metrics

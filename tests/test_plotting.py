@@ -1,4 +1,4 @@
-"""Tests of smartbeam.plotting: the numbers behind the figures, not the pixels."""
+"""Tests of smartbeam.model.plotting: the numbers behind the figures, not the pixels."""
 
 import matplotlib
 
@@ -14,8 +14,8 @@ import pytest
 from matplotlib.figure import Figure
 
 from smartbeam import ArmParameters, FlexibleArm, split
-from smartbeam.analysis import frequency_responses, mode_shape_data, pole_zero_data
-from smartbeam.plotting import (
+from smartbeam.model.analysis import frequency_responses, mode_shape_data, pole_zero_data
+from smartbeam.model.plotting import (
     plot_bode,
     plot_mode_shapes,
     plot_pole_zero,

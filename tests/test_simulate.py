@@ -11,9 +11,9 @@ import pytest
 import scipy.signal
 
 from smartbeam import ArmParameters, FlexibleArm, SimulationDivergedError, split
-from smartbeam.controllers import CompositeController, FastFeedback, SlidingModeController
-from smartbeam.observers import fast_observer, slow_observer
-from smartbeam.simulate import CompositeLoop, Disturbances
+from smartbeam.loop import CompositeLoop, Disturbances
+from smartbeam.loop.laws import CompositeController, FastFeedback, SlidingModeController
+from smartbeam.loop.observers import fast_observer, slow_observer
 from smartbeam.trajectory import QuinticTrajectory
 
 

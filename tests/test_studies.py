@@ -8,9 +8,9 @@ import pytest
 from matplotlib.figure import Figure
 
 from smartbeam import FlexibleArm, split
-from smartbeam.batch import METRIC_NAMES
-from smartbeam.paper import default_design
-from smartbeam.parameters import ArmParameters
+from smartbeam.design import default_design
+from smartbeam.loop.metrics import METRIC_NAMES
+from smartbeam.model.parameters import ArmParameters
 from smartbeam.studies import (
     DEFAULT_DISTRIBUTIONS,
     Normal,
@@ -225,7 +225,7 @@ def test_sliding_mode_bound_holds_within_the_design_assumptions(design):
 
 def test_design_digest_ignores_solver_timings():
     """A resumed study recomputes the default design: only the gains may count."""
-    from smartbeam.studies import _design_digest
+    from smartbeam.studies.montecarlo import _design_digest
 
     model = split(FlexibleArm(ArmParameters.paper(), 3))
     assert _design_digest(default_design(model)) == _design_digest(default_design(model))

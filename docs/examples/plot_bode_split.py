@@ -18,7 +18,7 @@ loop of a given bandwidth.
 import math
 
 import smartbeam
-from smartbeam.plotting import plot_bode
+from smartbeam.model.plotting import plot_bode
 
 arm = smartbeam.FlexibleArm(smartbeam.ArmParameters.paper(), n_modes=3)
 model = smartbeam.split(arm)

@@ -15,9 +15,9 @@ and :ref:`theory-simulation`).
 # Run the case
 # ------------
 # The two 5 s runs take about a second each; the gains come from the
-# requirements in :data:`smartbeam.paper.PAPER_DESIGN`.
+# requirements in :data:`smartbeam.report.paper.PAPER_DESIGN`.
 import smartbeam
-from smartbeam.paper_figures import plot_control_effort, plot_hub_angle, plot_tip_and_sensor
+from smartbeam.report.figures import plot_control_effort, plot_hub_angle, plot_tip_and_sensor
 
 result = smartbeam.run_paper_case()
 runs = result.metrics["runs"]

@@ -1,6 +1,6 @@
 """Analysis tools: modal tables, frequency responses, pole-zero and mode-shape data.
 
-Computation only (no plotting; see :mod:`smartbeam.plotting` for the figures).
+Computation only (no plotting; see :mod:`smartbeam.model.plotting` for the figures).
 Every result is a python-control object (``FrequencyResponseData``,
 ``PoleZeroData``) or a small frozen dataclass of numpy arrays.
 
@@ -23,8 +23,8 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
-from .model import FlexibleArm
-from .split import SEPARATION_THRESHOLDS, TwoTimeScaleModel, split
+from .arm import FlexibleArm
+from .timescale import SEPARATION_THRESHOLDS, TwoTimeScaleModel, split
 
 __all__ = [
     "CHANNELS",

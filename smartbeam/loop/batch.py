@@ -1,6 +1,6 @@
 """Batched simulation: many composite loops, one vectorised time loop.
 
-:func:`simulate_batch` runs B :class:`~smartbeam.simulate.CompositeLoop` objects
+:func:`simulate_batch` runs B :class:`~smartbeam.loop.composite.CompositeLoop` objects
 (same state dimensions and sample rate; each with its own plant, controller
 scalars, noise and disturbance) over the same maneuver at once. Every step is
 the step of :meth:`CompositeLoop.simulate` -- same discrete matrices, same
@@ -37,76 +37,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .paper import maneuver_metrics
-from .simulate import CompositeLoop, Disturbances
-from .trajectory import QuinticTrajectory
+from ..trajectory import QuinticTrajectory
+from .composite import CompositeLoop
+from .disturbances import Disturbances
+from .metrics import METRIC_NAMES
 
 __all__ = [
-    "METRIC_NAMES",
     "BatchResult",
-    "run_metrics",
     "simulate_batch",
 ]
 
-#: Names of the per-run metrics (the per-run entries of ``metrics.json``, see
-#: :func:`smartbeam.paper.maneuver_metrics`), in order.
-METRIC_NAMES = (
-    "final_angle_error_deg",
-    "max_tracking_error_deg",
-    "tip_settling_time_s",
-    "tip_settling_time_fine_s",
-    "tip_rms_after_tf_mm",
-    "tip_rms_late_mm",
-    "tip_peak_final_window_mm",
-    "tip_peak_after_tf_mm",
-    "tip_peak_mm",
-    "tip_decay_rate_per_s",
-    "peak_torque_Nm",
-    "peak_voltage_V",
-    "slow_observer_rms_theta_rad",
-    "slow_observer_rms_theta_dot_rad_s",
-    "fast_observer_rms_z_f1",
-    "fast_observer_rms_eps_dz_f1",
-    "fast_observer_relative_rms_z_f1",
-)
-
 _TRACE_NAMES = ("theta", "tip", "tau", "v_pa", "sigma", "theta_hat", "theta_dot_hat")
 _METHODS = ("auto", "modal", "dense")
-
-
-def run_metrics(response, trajectory, *, settle_threshold=1e-3, fine_threshold=5e-5,
-                late_window=0.5):
-    """Per-run metrics of one :meth:`CompositeLoop.simulate` result.
-
-    The same definitions as :func:`smartbeam.paper.maneuver_metrics` (which
-    compares a run with and without PZT control), for a single run.
-
-    Parameters
-    ----------
-    response : control.TimeResponseData
-        Result of :meth:`CompositeLoop.simulate`.
-    trajectory : QuinticTrajectory
-    settle_threshold, fine_threshold, late_window : float, optional
-        As in :func:`~smartbeam.paper.maneuver_metrics`.
-
-    Returns
-    -------
-    dict
-        Keys :data:`METRIC_NAMES`.
-
-    Examples
-    --------
-    >>> from smartbeam.paper import paper_loop
-    >>> from smartbeam.trajectory import QuinticTrajectory
-    >>> loop = paper_loop(plant_modes=4, sample_rate=2000.0)
-    >>> traj = QuinticTrajectory.paper()
-    >>> m = run_metrics(loop.simulate(traj, 2.5), traj)
-    >>> sorted(m) == sorted(METRIC_NAMES)
-    True
-    """
-    out = maneuver_metrics(response, response, trajectory, settle_threshold=settle_threshold,
-                           fine_threshold=fine_threshold, late_window=late_window)
-    return out["runs"]["with_pzt"]
 
 
 # --------------------------------------------------------------------------- result
@@ -135,7 +77,7 @@ class BatchResult:
 
     Examples
     --------
-    >>> from smartbeam.paper import paper_loop
+    >>> from smartbeam.report.paper import paper_loop
     >>> from smartbeam.trajectory import QuinticTrajectory
     >>> res = simulate_batch([paper_loop(plant_modes=4, sample_rate=2000.0)],
     ...                      QuinticTrajectory.paper(), 2.5, traces=("tip",), decimate=50)
@@ -414,7 +356,7 @@ class _Metrics:
             t >= t_f + late_window) else self.n
         self.i_final = int(np.argmax(t >= t[-1] - late_window))
         self.has_fast = has_fast_observer
-        # decay-rate windows, exactly as smartbeam.paper._decay_rate
+        # decay-rate windows, exactly as smartbeam.loop.metrics._decay_rate
         self.windows = []
         self.mids = []
         if self.i_after < self.n:
@@ -705,7 +647,7 @@ def simulate_batch(loops, trajectory: QuinticTrajectory, t_end=None, disturbance
     --------
     >>> import dataclasses
     >>> from smartbeam import ArmParameters, Disturbances
-    >>> from smartbeam.paper import paper_loop
+    >>> from smartbeam.report.paper import paper_loop
     >>> from smartbeam.trajectory import QuinticTrajectory
     >>> loop = paper_loop(plant_modes=4, sample_rate=2000.0)
     >>> loops = [loop, loop]

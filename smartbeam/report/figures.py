@@ -1,4 +1,4 @@
-"""Figures of the paper's maneuver (Figs. 2-8), from :class:`smartbeam.paper.PaperResult`.
+"""Figures of the paper's maneuver (Figs. 2-8), from :class:`smartbeam.report.paper.PaperResult`.
 
 Each function takes results and returns a :class:`matplotlib.figure.Figure`;
 nothing here computes anything the metrics do not already hold.

@@ -24,8 +24,8 @@ import control
 import numpy as np
 import scipy.linalg
 
-from .exceptions import SeparationWarning, SplitError
-from .trajectory import QuinticTrajectory
+from ..exceptions import SeparationWarning, SplitError
+from ..trajectory import QuinticTrajectory
 
 __all__ = [
     "SEPARATION_THRESHOLDS",

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
-from .parameters import _check_positive
+from ..model.parameters import _check_positive
 
 __all__ = [
     "CompositeController",

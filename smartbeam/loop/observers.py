@@ -99,7 +99,7 @@ class SlidingModeObserver:
             raise ValueError(
                 "SlidingModeObserver.switching pushes the estimate away from the measurement "
                 f"(C @ switching = {self.C @ self.switching:.3g} < 0); it must satisfy "
-                "C @ switching >= 0 (use smartbeam.observers.switching_direction)"
+                "C @ switching >= 0 (use smartbeam.loop.observers.switching_direction)"
             )
         inner = np.linalg.eigvals(a - np.outer(self.gain + self.switching / self.boundary,
                                                self.C))

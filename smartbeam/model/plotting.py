@@ -1,6 +1,6 @@
 """Figures of the analysis: Bode plots, pole-zero maps and mode shapes.
 
-Every function takes a model (or the results of :mod:`smartbeam.analysis`)
+Every function takes a model (or the results of :mod:`smartbeam.model.analysis`)
 and returns its :class:`matplotlib.figure.Figure` or python-control
 :class:`~control.ControlPlot`; nothing is shown or printed. Figures are built
 with the matplotlib object API (``matplotlib.figure.Figure``), not pyplot: they
@@ -119,7 +119,7 @@ def plot_bode(model, channel, omega=None, *, bandwidth=None, mark_frequencies=Tr
         ``'v_pa->v_ps'``.
     omega : array_like, optional
         Frequencies [rad/s], > 0 (default
-        :func:`smartbeam.analysis.frequency_grid`).
+        :func:`smartbeam.model.analysis.frequency_grid`).
     bandwidth : float, optional
         Slow closed-loop bandwidth [rad/s]: drawn as a vertical line and sets
         the lower end of the default grid.

@@ -1,7 +1,7 @@
 """Export the discrete controller for an embedded implementation.
 
 :func:`export_controller` writes everything a microcontroller needs to run the
-composite controller (or a :class:`~smartbeam.alternatives.CompensatorLoop`
+composite controller (or a :class:`~smartbeam.loop.compensator.CompensatorLoop`
 compensator) at a given sample rate: the observers' zero-order-hold
 matrices, the gains, limits and boundary layers, and the order of the
 operations of one sample, as a plain JSON-serialisable dict (numbers as
@@ -37,7 +37,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .simulate import CompositeLoop, _zoh
+from .base import _zoh
+from .compensator import CompensatorLoop
+from .composite import CompositeLoop
 
 __all__ = [
     "FORMAT",
@@ -119,7 +121,7 @@ def export_controller(loop, *, sample_rate=None):
 
     Parameters
     ----------
-    loop : CompositeLoop or smartbeam.alternatives.CompensatorLoop
+    loop : CompositeLoop or smartbeam.loop.compensator.CompensatorLoop
         The designed closed loop (only its controller and observers are exported).
     sample_rate : float, optional
         Rate [Hz] to discretise for (default the loop's own rate). The
@@ -143,14 +145,13 @@ def export_controller(loop, *, sample_rate=None):
     Examples
     --------
     >>> import json
-    >>> from smartbeam.paper import paper_loop
+    >>> from smartbeam.report.paper import paper_loop
     >>> data = export_controller(paper_loop(plant_modes=4, sample_rate=2000.0))
     >>> data["kind"], data["sample_time"], len(data["fast_law"]["gain"])
     ('composite', 0.0005, 6)
     >>> json.loads(json.dumps(data)) == data
     True
     """
-    from .alternatives import CompensatorLoop
 
     if not isinstance(loop, (CompositeLoop, CompensatorLoop)):
         raise ValueError(f"loop must be a CompositeLoop or a CompensatorLoop, got "
@@ -210,7 +211,7 @@ def write_controller(loop, path, *, sample_rate=None):
     Examples
     --------
     >>> import tempfile, pathlib
-    >>> from smartbeam.paper import paper_loop
+    >>> from smartbeam.report.paper import paper_loop
     >>> with tempfile.TemporaryDirectory() as tmp:
     ...     p = write_controller(paper_loop(plant_modes=4, sample_rate=2000.0),
     ...                          pathlib.Path(tmp) / "controller.json")
@@ -278,7 +279,7 @@ def reference_step(data, state, theta_m, v_ps_m, theta_d, theta_d_dot, theta_d_d
 
     Examples
     --------
-    >>> from smartbeam.paper import paper_loop
+    >>> from smartbeam.report.paper import paper_loop
     >>> data = export_controller(paper_loop(plant_modes=4, sample_rate=2000.0))
     >>> tau, v, state = reference_step(data, None, 0.0, 0.0, 0.0, 0.0, 0.0)
     >>> tau, v

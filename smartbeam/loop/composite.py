@@ -19,119 +19,19 @@ The same closed loop is available as a python-control interconnection
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import control
 import numpy as np
-import scipy.linalg
 
-from .controllers import CompositeController
-from .exceptions import SimulationDivergedError
+from ..exceptions import SimulationDivergedError
+from ..trajectory import QuinticTrajectory
+from .base import _run_setup, _zoh
+from .laws import CompositeController
 from .observers import SlidingModeObserver
-from .trajectory import QuinticTrajectory
 
-__all__ = ["CompositeLoop", "Disturbances"]
-
-
-@dataclass(frozen=True)
-class Disturbances:
-    """Measurement imperfections and disturbance torque, reproducible from a seed.
-
-    Parameters
-    ----------
-    sensor_noise : float, optional
-        RMS white noise added to the sensor voltage at every sample [V].
-    encoder_resolution : float, optional
-        Quantisation step of the hub-angle encoder [rad] (0: ideal).
-    torque : float, optional
-        Constant disturbance torque on the hub from ``torque_start`` on [N m].
-    torque_start : float, optional
-        Time the constant disturbance starts [s].
-    torque_noise : float, optional
-        RMS white torque noise, held over each sample [N m].
-    seed : int, optional
-        Seed of the random generator (numpy ``default_rng``).
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> dist = Disturbances(sensor_noise=0.01, encoder_resolution=2 * np.pi / 16384, seed=1)
-    >>> noise, torque = dist.sample(np.linspace(0.0, 1.0, 5))
-    >>> noise.shape, float(dist.quantise(0.001) / dist.encoder_resolution)
-    ((5,), 3.0)
-    """
-
-    sensor_noise: float = 0.0
-    encoder_resolution: float = 0.0
-    torque: float = 0.0
-    torque_start: float = 0.0
-    torque_noise: float = 0.0
-    seed: int = 0
-
-    def __post_init__(self):
-        for name in ("sensor_noise", "encoder_resolution", "torque_noise", "torque_start"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise ValueError(f"Disturbances.{name} must be a finite number >= 0, "
-                                 f"got {value!r}")
-        if not (isinstance(self.torque, (int, float)) and math.isfinite(self.torque)):
-            raise ValueError(f"Disturbances.torque must be finite, got {self.torque!r}")
-
-    def sample(self, t):
-        """(sensor noise, disturbance torque) arrays on the sample grid ``t``."""
-        rng = np.random.default_rng(self.seed)
-        noise = self.sensor_noise * rng.standard_normal(t.size)
-        torque = np.where(t >= self.torque_start, self.torque, 0.0)
-        torque = torque + self.torque_noise * rng.standard_normal(t.size)
-        return noise, torque
-
-    def quantise(self, theta):
-        """Encoder reading of ``theta``."""
-        if self.encoder_resolution == 0:
-            return theta
-        return np.round(np.asarray(theta) / self.encoder_resolution) * self.encoder_resolution
-
-
-@dataclass(frozen=True)
-class _Run:
-    t: np.ndarray
-    n_steps: int
-    disturbances: Disturbances
-    reference: tuple
-    noise: np.ndarray
-    torque: np.ndarray
-    history: np.ndarray
-
-
-def _run_setup(loop, trajectory, t_end, disturbances, initial_state, *, n_scalars):
-    """Checks, sample grid, reference, seeded disturbances and the history buffer
-    (first row: plant at ``initial_state`` or at rest at ``theta_0``, observer at rest at
-    the initial hub angle) shared by the sampled loops."""
-    if t_end is None:
-        t_end = trajectory.t_f + 3.0
-    if not (math.isfinite(t_end) and t_end > 0):
-        raise ValueError(f"t_end must be a finite number > 0 [s], got {t_end!r}")
-    dist = Disturbances() if disturbances is None else disturbances
-    n_steps = round(t_end * loop.sample_rate)
-    t = np.arange(n_steps + 1) * loop.dt
-    noise, torque = dist.sample(t)
-    n_x, n_p = loop._n_x, loop._n_p
-    history = np.zeros((n_steps + 1, n_x + n_scalars))
-    if initial_state is None:
-        history[0, 0] = trajectory.theta_0
-    else:
-        history[0, :n_p] = np.asarray(initial_state, dtype=float)
-    history[0, n_p] = history[0, 0]
-    return _Run(t, n_steps, dist, trajectory.sample(t), noise, torque, history)
-
-
-def _zoh(a, b, dt):
-    n, m = a.shape[0], b.shape[1]
-    block = np.zeros((n + m, n + m))
-    block[:n, :n] = a * dt
-    block[:n, n:] = b * dt
-    expm = scipy.linalg.expm(block)
-    return expm[:n, :n], expm[:n, n:]
+__all__ = [
+    "CompositeLoop",
+]
 
 
 class CompositeLoop:

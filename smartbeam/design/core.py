@@ -70,9 +70,11 @@ import control
 import cvxpy as cp
 import numpy as np
 
-from .exceptions import DesignInfeasibleError, SeparationWarning, SplitError
+from .._compat import renamed_keywords
+from ..exceptions import DesignInfeasibleError, SeparationWarning, SplitError
 
 __all__ = [
+    "DEFAULT_REQUIREMENTS",
     "OBJECTIVES",
     "SEPARATION_THRESHOLD",
     "SOLVERS",
@@ -81,6 +83,7 @@ __all__ = [
     "FastFeedbackProblem",
     "ObserverDesign",
     "SlidingModeDesign",
+    "default_design",
     "design_all",
     "design_fast_feedback",
     "design_fast_observer",
@@ -105,7 +108,7 @@ SOLVERS = ("CLARABEL", "SCS")
 
 #: Largest ratio of a slow-loop frequency to the slowest fast frequency for
 #: which the two-time-scale split is taken to hold (fallback; the value of
-#: ``smartbeam.split.SEPARATION_THRESHOLDS['ratio'][0]`` is used when available).
+#: ``smartbeam.model.timescale.SEPARATION_THRESHOLDS['ratio'][0]`` is used when available).
 SEPARATION_THRESHOLD = 0.2
 
 #: Peak of the quintic profile's normalised acceleration, max |s''(t)| t_f^2 /
@@ -214,7 +217,7 @@ def _separation(model, bandwidth):
     omega_fast = _slowest_fast_frequency(model)
     ratio = bandwidth / omega_fast
     try:
-        from .split import SEPARATION_THRESHOLDS
+        from ..model.timescale import SEPARATION_THRESHOLDS
         threshold = float(SEPARATION_THRESHOLDS["ratio"][0])
     except (ImportError, KeyError, TypeError):  # pragma: no cover - stand-in models
         threshold = SEPARATION_THRESHOLD
@@ -1871,7 +1874,7 @@ class DesignSet:
     --------
     >>> import json, smartbeam
     >>> model = smartbeam.split(smartbeam.FlexibleArm(smartbeam.ArmParameters.paper(), 2))
-    >>> gains = smartbeam.design_all(model, decay=2.0, damping=0.05, bandwidth=6.0)
+    >>> gains = smartbeam.design_all(model, decay_rate=2.0, min_damping=0.05, bandwidth=6.0)
     >>> again = smartbeam.DesignSet.from_dict(json.loads(json.dumps(gains.to_dict())))
     >>> bool((again.fast_feedback.gain == gains.fast_feedback.gain).all())
     True
@@ -1907,7 +1910,8 @@ class DesignSet:
         )
 
 
-def design_all(model, *, decay=1.0, damping=0.02, v_max=None, bandwidth=4.0,
+@renamed_keywords(decay="decay_rate", damping="min_damping")
+def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth=4.0,
                disturbance_bound=0.0, inertia_uncertainty=0.0, slow_observer_decay=None,
                fast_observer_decay=None, solver="CLARABEL"):
     """Design the fast feedback, both observers and the sliding surface in one call.
@@ -1916,10 +1920,12 @@ def design_all(model, *, decay=1.0, damping=0.02, v_max=None, bandwidth=4.0,
     ----------
     model : TwoTimeScaleModel
         The result of :func:`smartbeam.split`.
-    decay : float, optional
+    decay_rate : float, optional
         Fast-loop decay rate [1/s] (default 1, against about 0.2 open loop).
-    damping : float, optional
+        (Old name ``decay``: deprecated alias.)
+    min_damping : float, optional
         Fast-loop minimum damping ratio (default 0.02, against 0.005 open loop).
+        (Old name ``damping``: deprecated alias.)
     v_max : float, optional
         PZT voltage limit [V]; default the arm's ``voltage_limit``.
     bandwidth : float, optional
@@ -1930,8 +1936,8 @@ def design_all(model, *, decay=1.0, damping=0.02, v_max=None, bandwidth=4.0,
         Decay rate of the slow observer error [1/s]; default ``2 * bandwidth``
         (damping 0.7).
     fast_observer_decay : float, optional
-        Decay rate of the fast observer error [1/s]; default ``3 * decay``
-        (damping at least ``damping``).
+        Decay rate of the fast observer error [1/s]; default ``3 * decay_rate``
+        (damping at least ``min_damping``).
     solver : {'CLARABEL', 'SCS'}, optional
         Conic solver.
 
@@ -1958,8 +1964,8 @@ def design_all(model, *, decay=1.0, damping=0.02, v_max=None, bandwidth=4.0,
     >>> DesignSet.from_dict(json.loads(json.dumps(gains.to_dict()))).sliding_mode.slope
     4.0
     """
-    decay = _positive("decay", decay, allow_none=False)
-    damping = _damping("damping", damping)
+    decay = _positive("decay_rate", decay_rate, allow_none=False)
+    damping = _damping("min_damping", min_damping)
     bandwidth = _positive("bandwidth", bandwidth, allow_none=False)
     if slow_observer_decay is None:
         slow_observer_decay = 2.0 * bandwidth
@@ -1976,10 +1982,72 @@ def design_all(model, *, decay=1.0, damping=0.02, v_max=None, bandwidth=4.0,
     metadata = {
         "n_modes": int(getattr(model, "n_modes", fast.n_modes)),
         "epsilon": float(getattr(model, "epsilon", float("nan"))),
-        "decay": decay, "damping": damping, "v_max": fast.requirements["v_max"],
+        "decay_rate": decay, "min_damping": damping, "v_max": fast.requirements["v_max"],
         "bandwidth": bandwidth, "disturbance_bound": disturbance_bound,
         "inertia_uncertainty": inertia_uncertainty,
         "slow_observer_decay": slow_observer_decay, "fast_observer_decay": fast_observer_decay,
     }
     return DesignSet(fast_feedback=fast, slow_observer=slow_obs, fast_observer=fast_obs,
                      sliding_mode=smc, metadata=metadata)
+
+
+#: Default design requirements: those of the paper case (the paper tunes by hand and
+#: gives no numbers; these are documented choices). Fast loop: decay rate 4 1/s (the
+#: first flexible mode's vibration falls by e in 0.25 s, against 4.8 s open
+#: loop) and damping ratio >= 0.1 within the 200 V limit for the initial set of
+#: :func:`smartbeam.design.maneuver_initial_set` (the LMI design reports that a
+#: damping of 0.15 would need 270 V); observers: decay rates above the loops
+#: they serve; slow loop: 1 Hz tracking bandwidth, a disturbance bound of
+#: 0.05 N m and 10 % inertia uncertainty. The fast observer is kept at 20 1/s
+#: because spillover into the 10-mode plant's fourth mode (117 Hz), which the
+#: 3-mode design model leaves out, grows with observer speed: the slowest pole
+#: of the linearised loop (:meth:`CompositeLoop.linearized_poles`) is -3.6,
+#: -3.3, -2.9 and -2.5 1/s for observer decay rates of 10, 20, 30 and 40 1/s.
+DEFAULT_REQUIREMENTS = {
+    "fast_decay_rate": 4.0,
+    "fast_min_damping": 0.1,
+    "slow_bandwidth": 2 * math.pi * 1.0,
+    "disturbance_bound": 0.05,
+    "inertia_uncertainty": 0.1,
+    "slow_observer_decay": 40.0,
+    "fast_observer_decay": 20.0,
+}
+
+
+def default_design(model, *, v_max=None, **requirements):
+    """All gains from :data:`DEFAULT_REQUIREMENTS` (the paper case's documented choices).
+
+    Parameters
+    ----------
+    model : TwoTimeScaleModel
+    v_max : float, optional
+        PZT voltage limit of the fast design [V] (default the arm's ``voltage_limit``).
+    **requirements
+        Overrides of :data:`DEFAULT_REQUIREMENTS` entries (same keys).
+
+    Returns
+    -------
+    smartbeam.design.DesignSet
+
+    Examples
+    --------
+    >>> import smartbeam
+    >>> model = smartbeam.split(smartbeam.FlexibleArm(smartbeam.ArmParameters.paper(), 3))
+    >>> gains = default_design(model)
+    >>> bool(gains.fast_feedback.achieved["decay_rate"] >= 4.0 * (1 - 1e-6))
+    True
+    """
+    unknown = set(requirements) - set(DEFAULT_REQUIREMENTS)
+    if unknown:
+        raise ValueError(f"unknown design requirement(s) {sorted(unknown)}; allowed: "
+                         f"{sorted(DEFAULT_REQUIREMENTS)}")
+    d = {**DEFAULT_REQUIREMENTS, **requirements}
+    return design_all(
+        model, decay_rate=d["fast_decay_rate"], min_damping=d["fast_min_damping"],
+        v_max=model.arm.params.voltage_limit if v_max is None else v_max,
+        bandwidth=d["slow_bandwidth"],
+        disturbance_bound=d["disturbance_bound"],
+        inertia_uncertainty=d["inertia_uncertainty"],
+        slow_observer_decay=d["slow_observer_decay"],
+        fast_observer_decay=d["fast_observer_decay"],
+    )

@@ -1,6 +1,6 @@
 """Uncertainty studies: Monte Carlo and grid sweeps of the designed loop on perturbed plants.
 
-The controller and observers stay the nominal design (:func:`smartbeam.paper.default_design`
+The controller and observers stay the nominal design (:func:`smartbeam.design.default_design`
 on the nominal parameters); only the plant, the measurement noise and the
 disturbance change from run to run -- the robustness question. (Two controller
 scalars of the slow law, ``boundary_layer`` and ``switching_gain``, can be
@@ -60,14 +60,17 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from .batch import METRIC_NAMES, simulate_batch
-from .controllers import CompositeController
-from .model import FlexibleArm
-from .paper import default_design, paper_loop
-from .parameters import ArmParameters
-from .simulate import CompositeLoop, Disturbances
-from .split import split
-from .trajectory import QuinticTrajectory
+from ..design.core import default_design
+from ..loop.batch import simulate_batch
+from ..loop.composite import CompositeLoop
+from ..loop.disturbances import Disturbances
+from ..loop.factory import build_loop
+from ..loop.laws import CompositeController
+from ..loop.metrics import METRIC_NAMES
+from ..model.arm import FlexibleArm
+from ..model.parameters import ArmParameters
+from ..model.timescale import split
+from ..trajectory import QuinticTrajectory
 
 __all__ = [
     "DEFAULT_DISTRIBUTIONS",
@@ -93,7 +96,7 @@ _FORMAT = 1
 
 #: Parameters a study can vary: name -> (what it changes, unit). ``d31`` and
 #: ``permittivity`` change both PZT patches; ``disturbance_torque`` is the
-#: constant hub torque of :class:`~smartbeam.simulate.Disturbances` (from
+#: constant hub torque of :class:`~smartbeam.loop.disturbances.Disturbances` (from
 #: ``torque_start`` on); ``boundary_layer`` and ``switching_gain`` are the slow
 #: sliding-mode law's alpha and k (controller, not plant).
 PARAMETERS = {
@@ -358,9 +361,8 @@ def _run_chunk(spec: _Spec, runs):
 
     Returns (records, traces or None). Top level, so that process pools can pickle it.
     """
-    nominal = paper_loop(spec.params, design_modes=spec.design_modes,
-                         plant_modes=spec.plant_modes, pzt=spec.pzt,
-                         sample_rate=spec.sample_rate, design=spec.design)
+    nominal = build_loop(spec.design, spec.params, plant_modes=spec.plant_modes,
+                         pzt=spec.pzt, sample_rate=spec.sample_rate)
     traj = QuinticTrajectory.from_degrees(0.0, spec.theta_f_deg, spec.t_f)
     loops, dists, ok, records = [], [], [], []
     for index, values, noise_seed in runs:
@@ -418,7 +420,7 @@ class StudyResult:
     records : list of dict
         One per run, sorted by ``index``: ``parameters`` (the varied values),
         ``seed`` (noise seed), ``diverged``, ``diverged_at``, ``metrics``
-        (:data:`~smartbeam.batch.METRIC_NAMES`) and ``error`` if the plant could
+        (:data:`~smartbeam.loop.metrics.METRIC_NAMES`) and ``error`` if the plant could
         not be built.
     info : dict
         The study's settings (as in ``study.json``).
@@ -769,7 +771,7 @@ def monte_carlo(n_runs, *, distributions=None, fixed=None, seed=0, executor=None
     params : ArmParameters, optional
         Nominal parameters (default :meth:`ArmParameters.paper`).
     design : smartbeam.design.DesignSet, optional
-        Gains (default :func:`smartbeam.paper.default_design` on the nominal model).
+        Gains (default :func:`smartbeam.design.default_design` on the nominal model).
     design_modes, plant_modes : int, optional
         Modes of the design model and of the simulated plants (defaults 3 and 10).
     sample_rate : float, optional
@@ -1152,8 +1154,7 @@ def sliding_mode_study(*, boundary_factors=(0.25, 0.5, 1.0, 2.0, 4.0),
     params = ArmParameters.paper() if params is None else params
     model = split(FlexibleArm(params, design_modes))
     design = default_design(model) if design is None else design
-    nominal = paper_loop(params, design_modes=design_modes, plant_modes=plant_modes,
-                         sample_rate=sample_rate, design=design)
+    nominal = build_loop(design, params, plant_modes=plant_modes, sample_rate=sample_rate)
     smc = design.sliding_mode
     slow = nominal.controller.slow
     delta, bound_d = smc.inertia_uncertainty, smc.disturbance_bound

@@ -1,0 +1,115 @@
+"""Loops from designs: :func:`build_loop` closes any :class:`~smartbeam.design.DesignSet`
+around a validation plant."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..model.arm import FlexibleArm
+from ..model.parameters import ArmParameters
+from ..model.timescale import split
+from .composite import CompositeLoop
+from .laws import CompositeController, FastFeedback, SlidingModeController
+from .observers import fast_observer, slow_observer
+
+__all__ = ["build_loop", "design_model"]
+
+
+def design_model(design, params):
+    """The two-time-scale model a design was made for, rebuilt from ``params``.
+
+    Parameters
+    ----------
+    design : DesignSet
+    params : ArmParameters
+        The design (nominal) arm.
+
+    Returns
+    -------
+    TwoTimeScaleModel
+        ``split(FlexibleArm(params, n))`` with the design's own mode count ``n``.
+
+    Raises
+    ------
+    ValueError
+        If the design was made for another arm: its recorded ``epsilon`` (the
+        slowest flexible time constant) differs from the rebuilt model's.
+    """
+    n_modes = int(design.fast_feedback.n_modes)
+    model = split(FlexibleArm(params, n_modes))
+    eps = design.metadata.get("epsilon") if design.metadata else None
+    if eps is not None and math.isfinite(eps) and not math.isclose(eps, model.epsilon,
+                                                                    rel_tol=1e-6):
+        raise ValueError(
+            f"design was made for another arm: its epsilon is {eps:.6g} s, the {n_modes}-mode "
+            f"model of params has {model.epsilon:.6g} s; pass the design's own params"
+        )
+    return model
+
+
+def build_loop(design, params=None, *, plant_modes=10, plant_params=None,
+               sample_rate=10_000.0, pzt=True):
+    """Close the loop of a design around a validation plant.
+
+    Parameters
+    ----------
+    design : DesignSet
+        Gains from :func:`smartbeam.design_all` (any number of design modes: the
+        loop uses the design's own mode count and model).
+    params : ArmParameters, optional
+        The arm the design was made for (default :meth:`ArmParameters.paper`).
+    plant_modes : int, optional
+        Modes of the validation plant (default 10; at least the design's).
+    plant_params : ArmParameters, optional
+        Parameters of the plant if they differ from ``params`` (robustness studies).
+    sample_rate : float, optional
+        Controller and observer rate [Hz] (default 10 kHz).
+    pzt : bool, optional
+        False for the motor-only loop (``v_pa = 0``; the fast observer still runs).
+
+    Returns
+    -------
+    CompositeLoop
+
+    Raises
+    ------
+    ValueError
+        If the design does not belong to ``params`` or the plant has fewer modes
+        than the design.
+
+    See Also
+    --------
+    smartbeam.design_all, smartbeam.paper_loop
+
+    Examples
+    --------
+    >>> from smartbeam import ArmParameters, FlexibleArm, build_loop, design_all, split
+    >>> params = ArmParameters.paper()
+    >>> gains = design_all(split(FlexibleArm(params, 2)), decay_rate=2.0, min_damping=0.05,
+    ...                    bandwidth=6.0)
+    >>> loop = build_loop(gains, params, plant_modes=6)
+    >>> loop.model.n_modes, loop.plant.n_modes
+    (2, 6)
+    """
+    params = ArmParameters.paper() if params is None else params
+    model = design_model(design, params)
+    if isinstance(plant_modes, bool) or not isinstance(plant_modes, (int, np.integer)) \
+            or plant_modes < model.n_modes:
+        raise ValueError(f"plant_modes must be an integer >= the design's {model.n_modes} "
+                         f"modes, got {plant_modes!r}")
+    plant = FlexibleArm(params if plant_params is None else plant_params, int(plant_modes))
+    smc = design.sliding_mode
+    slow = SlidingModeController(
+        slope=smc.slope, switching_gain=smc.switching_gain, boundary_layer=smc.boundary_layer,
+        inertia=model.slow_inertia, torque_limit=params.torque_limit,
+    )
+    fast = FastFeedback(np.ravel(design.fast_feedback.gain), model.quasi_steady_gain,
+                        params.voltage_limit) if pzt else None
+    return CompositeLoop(
+        plant, model, CompositeController(slow, fast),
+        slow_observer(model, np.ravel(design.slow_observer.gain)),
+        fast_observer(model, np.ravel(design.fast_observer.gain)),
+        sample_rate=sample_rate,
+    )

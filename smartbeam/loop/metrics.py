@@ -1,0 +1,181 @@
+"""Response metrics of one simulated maneuver: the one definition.
+
+Every loop's :meth:`simulate` result has the outputs ``theta``, ``theta_d``,
+``tip``, ``tau`` and ``v_pa``; :func:`response_metrics` reads only those, so it
+serves every loop. :func:`run_metrics` adds the observer errors where the loop
+has observers; the batched kernel (:mod:`smartbeam.loop.batch`) accumulates the
+same quantities block by block and is tested equal to these definitions.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = [
+    "METRIC_NAMES",
+    "response_metrics",
+    "run_metrics",
+    "tip_settling_time",
+]
+
+#: Names of the per-run metrics (the per-run entries of ``metrics.json``, see
+#: :func:`smartbeam.report.paper.maneuver_metrics`), in order.
+METRIC_NAMES = (
+    "final_angle_error_deg",
+    "max_tracking_error_deg",
+    "tip_settling_time_s",
+    "tip_settling_time_fine_s",
+    "tip_rms_after_tf_mm",
+    "tip_rms_late_mm",
+    "tip_peak_final_window_mm",
+    "tip_peak_after_tf_mm",
+    "tip_peak_mm",
+    "tip_decay_rate_per_s",
+    "peak_torque_Nm",
+    "peak_voltage_V",
+    "slow_observer_rms_theta_rad",
+    "slow_observer_rms_theta_dot_rad_s",
+    "fast_observer_rms_z_f1",
+    "fast_observer_rms_eps_dz_f1",
+    "fast_observer_relative_rms_z_f1",
+)
+
+def tip_settling_time(time, tip, t_f, threshold):
+    """Time after ``t_f`` from which ``|tip|`` stays below ``threshold``.
+
+    Returns 0 if it never exceeds the threshold after ``t_f`` and ``inf`` if it
+    is still above it at the end of the record.
+    """
+    after = time >= t_f
+    above = np.nonzero(np.abs(tip[after]) >= threshold)[0]
+    if above.size == 0:
+        return 0.0
+    last = above[-1]
+    if last == after.sum() - 1:
+        return math.inf
+    return float(time[after][last + 1] - t_f)
+
+
+def _signals(response):
+    return dict(zip(response.output_labels, response.outputs, strict=True))
+
+
+def _rms(x):
+    return float(np.sqrt(np.mean(np.square(x))))
+
+
+def _decay_rate(time, tip, t_f):
+    """Exponential decay rate [1/s] of the tip-vibration envelope after t_f.
+
+    Least-squares line through log of the per-window peaks (windows of 0.25 s).
+    """
+    after = time >= t_f
+    t, y = time[after], np.abs(tip[after])
+    edges = np.arange(t[0], t[-1], 0.25)
+    mids, peaks = [], []
+    for a in edges[:-1]:
+        window = (t >= a) & (t < a + 0.25)
+        peak = y[window].max()
+        if peak > 0:
+            mids.append(a + 0.125)
+            peaks.append(peak)
+    if len(peaks) < 3:
+        return math.nan
+    slope = np.polyfit(mids, np.log(peaks), 1)[0]
+    return float(-slope)
+
+
+def response_metrics(response, t_f, *, settle_threshold=1e-3, fine_threshold=5e-5,
+                     late_window=0.5):
+    """Tracking, residual-vibration and effort metrics of one simulated maneuver.
+
+    Needs only the outputs ``theta``, ``theta_d``, ``tip``, ``tau`` and
+    ``v_pa``, so it serves every loop (composite or compensator). Thresholds
+    and window as in :func:`maneuver_metrics`.
+
+    Returns
+    -------
+    dict
+        ``final_angle_error_deg``, ``max_tracking_error_deg``, the tip
+        settling times, RMS and peaks, ``tip_decay_rate_per_s``,
+        ``peak_torque_Nm`` and ``peak_voltage_V``.
+
+    Examples
+    --------
+    >>> from smartbeam import QuinticTrajectory, paper_loop
+    >>> response = paper_loop(plant_modes=4, sample_rate=2000.0).simulate(
+    ...     QuinticTrajectory.paper(), 2.5)
+    >>> bool(response_metrics(response, 2.0)["max_tracking_error_deg"] < 0.1)
+    True
+    """
+    s = _signals(response)
+    t = response.time
+    after = t >= t_f
+    tip = s["tip"]
+    error = s["theta"] - s["theta_d"]
+    return {
+        "final_angle_error_deg": float(np.degrees(error[-1])),
+        "max_tracking_error_deg": float(np.degrees(np.max(np.abs(error)))),
+        "tip_settling_time_s": tip_settling_time(t, tip, t_f, settle_threshold),
+        "tip_settling_time_fine_s": tip_settling_time(t, tip, t_f, fine_threshold),
+        "tip_rms_after_tf_mm": 1e3 * _rms(tip[after]),
+        "tip_rms_late_mm": 1e3 * _rms(tip[t >= t_f + late_window]),
+        "tip_peak_final_window_mm": 1e3 * float(np.max(np.abs(tip[t >= t[-1] - late_window]))),
+        "tip_peak_after_tf_mm": 1e3 * float(np.max(np.abs(tip[after]))),
+        "tip_peak_mm": 1e3 * float(np.max(np.abs(tip))),
+        "tip_decay_rate_per_s": _decay_rate(t, tip, t_f),
+        "peak_torque_Nm": float(np.max(np.abs(s["tau"]))),
+        "peak_voltage_V": float(np.max(np.abs(s["v_pa"]))),
+    }
+
+
+def run_metrics(response, trajectory, *, settle_threshold=1e-3, fine_threshold=5e-5,
+                late_window=0.5):
+    """Per-run metrics of one simulated maneuver (the entries of :data:`METRIC_NAMES`).
+
+    :func:`response_metrics` plus the observers' RMS errors; a loop without a
+    fast observer (motor-only or a compensator) gets NaN for the fast-observer
+    entries, one without any observer NaN for all observer entries.
+
+    Parameters
+    ----------
+    response : control.TimeResponseData
+        Result of a loop's ``simulate``.
+    trajectory : QuinticTrajectory
+        The maneuver (its ``t_f`` starts the residual-vibration window).
+    settle_threshold, fine_threshold, late_window : float, optional
+        As in :func:`response_metrics`.
+
+    Returns
+    -------
+    dict
+        Keys :data:`METRIC_NAMES`, in that order.
+
+    Examples
+    --------
+    >>> from smartbeam import paper_loop
+    >>> from smartbeam.trajectory import QuinticTrajectory
+    >>> loop = paper_loop(plant_modes=4, sample_rate=2000.0)
+    >>> traj = QuinticTrajectory.paper()
+    >>> m = run_metrics(loop.simulate(traj, 2.5), traj)
+    >>> list(m) == list(METRIC_NAMES)
+    True
+    """
+    s = _signals(response)
+    out = response_metrics(response, trajectory.t_f, settle_threshold=settle_threshold,
+                           fine_threshold=fine_threshold, late_window=late_window)
+
+    def error_rms(true, estimate):
+        if true in s and estimate in s and np.all(np.isfinite(s[estimate])):
+            return _rms(s[true] - s[estimate])
+        return math.nan
+
+    out["slow_observer_rms_theta_rad"] = error_rms("theta", "theta_hat")
+    out["slow_observer_rms_theta_dot_rad_s"] = error_rms("theta_dot", "theta_dot_hat")
+    out["fast_observer_rms_z_f1"] = error_rms("z_f1", "z_f_hat1")
+    out["fast_observer_rms_eps_dz_f1"] = error_rms("eps_dz_f1", "eps_dz_f_hat1")
+    z_rms = _rms(s["z_f1"]) if "z_f1" in s else math.nan
+    out["fast_observer_relative_rms_z_f1"] = out["fast_observer_rms_z_f1"] / max(z_rms, 1e-300)
+    return {name: out[name] for name in METRIC_NAMES}

@@ -1,0 +1,15 @@
+"""Stage 1, the model: parameters, assumed-mode shapes, the arm, the two-time-scale split
+and the linear analysis of both subsystems."""
+
+from .analysis import *  # noqa: F403
+from .analysis import __all__ as _analysis
+from .arm import *  # noqa: F403
+from .arm import __all__ as _arm
+from .parameters import *  # noqa: F403
+from .parameters import __all__ as _parameters
+from .shapes import *  # noqa: F403
+from .shapes import __all__ as _shapes
+from .timescale import *  # noqa: F403
+from .timescale import __all__ as _timescale
+
+__all__ = [*_parameters, *_shapes, *_arm, *_timescale, *_analysis]

@@ -1,0 +1,543 @@
+"""Alternative fast-loop (PZT) controllers, compared on the paper's maneuver and plant.
+
+The slow loop stays the paper's sliding-mode law with its sliding-mode
+observer; only the vibration controller on the PZT changes:
+
+``none``
+    No PZT control (``v_pa = 0``).
+``pd``
+    The paper's PD on the fast state ``[z_f, eps dz_f/dt]`` estimated by the
+    fast sliding-mode observer (:class:`~smartbeam.loop.composite.CompositeLoop`
+    with the LMI gains of :func:`smartbeam.design.default_design`).
+``lqr``
+    The same observer-based structure with an LQR gain on the fast model
+    (:func:`control.lqr`; state weight: the mechanical energy of the fast
+    modes; the input weight is set so that the first mode decays as fast as
+    with the PD design -- equal performance, compare the rest).
+``ppf``
+    Positive position feedback on the sensor voltage: a second-order filter
+    tuned to the first flexible mode, ``xi'' + 2 zeta_f w_f xi' + w_f^2 xi =
+    w_f^2 v_ps``, ``v_pa = s g xi`` (``s`` the sign of the static gain
+    v_pa -> v_ps, so the loop is positive feedback).
+``srf``
+    Strain-rate feedback: ``v_pa = -s g d(v_ps)/dt`` through a second-order
+    roll-off at ``w_c`` (default ten times the first mode).
+
+PPF and SRF are output-feedback dynamic compensators: :class:`CompensatorLoop`
+runs them (discretised exactly at the loop rate, zero-order hold on the
+measured ``v_ps``) around the same plant discretisation and slow loop as
+:class:`~smartbeam.loop.composite.CompositeLoop`. Their gains (and the PPF filter's
+frequency and damping) are tuned on the design model's fast subsystem for the
+largest damping of the poles near the first mode.
+
+:func:`compare_controllers` runs all five on the nominal plant and on plants
+with a perturbed beam modulus (the controllers stay tuned to the nominal
+model) and tabulates residual settling, RMS tip after ``t_f``, peak voltage and
+the linearised closed loop's stability and first-mode damping.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ..design.compensators import (
+    first_mode_summary,
+    lqr_fast_feedback,
+    ppf_compensator,
+    srf_compensator,
+    tune_ppf,
+    tune_srf,
+)
+from ..design.core import default_design
+from ..exceptions import SimulationDivergedError
+from ..loop.compensator import CompensatorLoop
+from ..loop.composite import CompositeLoop
+from ..loop.factory import build_loop
+from ..loop.laws import CompositeController, FastFeedback
+from ..loop.metrics import response_metrics
+from ..model.arm import FlexibleArm
+from ..model.parameters import ArmParameters
+from ..model.timescale import split
+from ..trajectory import QuinticTrajectory
+
+__all__ = [
+    "CONTROLLERS",
+    "ComparisonResult",
+    "compare_controllers",
+    "comparison_table",
+    "controller_loops",
+    "plot_comparison",
+    "plot_sensitivity",
+    "tune_alternatives",
+    "write_comparison",
+]
+
+#: Names of the compared fast-loop controllers, in table order.
+CONTROLLERS = ("none", "pd", "lqr", "ppf", "srf")
+
+
+# ------------------------------------------------------------------- the comparison
+def _backed_off(tuning, nominal, make, *, factor=0.8, max_steps=60):
+    """Scale a tuned gain down until the linearised loop on the nominal validation plant is
+    stable with no mode below half the plant's modal damping (spillover check)."""
+    floor = 0.5 * nominal.plant.params.modal_damping
+    w1 = 2 * math.pi * float(nominal.plant.natural_frequencies()[0])
+    gain = tuning["gain"]
+    for step in range(max_steps + 1):
+        comp = make(gain)
+        loop = CompensatorLoop(nominal.plant, nominal.model, nominal.controller.slow,
+                               nominal.slow_observer, comp,
+                               voltage_limit=nominal.plant.params.voltage_limit,
+                               sample_rate=nominal.sample_rate)
+        summary = first_mode_summary(loop.linearized_poles(), w1)
+        if summary["max_real_part_per_s"] < 0 and summary["min_damping"] >= floor:
+            out = dict(tuning, gain=gain, compensator=comp, design_gain=tuning["gain"],
+                       back_off=gain / tuning["gain"], back_off_steps=step,
+                       validation_first_mode_damping=summary["first_mode_damping"])
+            return out
+        gain *= factor
+    raise ValueError("no gain of the tuned compensator keeps the validation plant stable; "
+                     "retune it (lower roll-off, other filter)")
+
+
+def tune_alternatives(nominal, *, controllers=("ppf", "srf", "lqr")):
+    """Tune PPF, SRF and LQR for a nominal paper loop.
+
+    PPF and SRF are tuned on the design model (:func:`tune_ppf`, :func:`tune_srf`)
+    and then backed off (gain times 0.8 per step) until the linearised loop on the
+    nominal validation plant -- the modes the design model leaves out included --
+    is stable with every mode keeping at least half the plant's modal damping: the
+    same spillover check that set the paper design's fast-observer decay. LQR
+    matches the PD design's first-mode decay (:func:`lqr_fast_feedback`).
+
+    Parameters
+    ----------
+    nominal : CompositeLoop
+        The paper loop on the nominal plant (:func:`smartbeam.report.paper.paper_loop`).
+    controllers : sequence of {'ppf', 'srf', 'lqr'}, optional
+
+    Returns
+    -------
+    dict
+        Name -> tuning dict (with ``compensator`` for PPF and SRF, ``gain``, the
+        design-model ``damping``, ``back_off`` and ``validation_first_mode_damping``).
+
+    Examples
+    --------
+    >>> from smartbeam.report.paper import paper_loop
+    >>> tun = tune_alternatives(paper_loop(plant_modes=4, sample_rate=2000.0),
+    ...                         controllers=("srf",))
+    >>> 0 < tun["srf"]["back_off"] <= 1
+    True
+    """
+    model = nominal.model
+    out = {}
+    for name in controllers:
+        if name == "ppf":
+            t = tune_ppf(model)
+            out[name] = _backed_off(t, nominal, lambda g, t=t: ppf_compensator(
+                t["omega_f"], t["zeta_f"], g, sign=t["sign"]))
+        elif name == "srf":
+            t = tune_srf(model)
+            out[name] = _backed_off(t, nominal, lambda g, t=t: srf_compensator(
+                g, t["omega_c"], order=t["order"], sign=t["sign"]))
+        elif name == "lqr":
+            if nominal.controller.fast is None:
+                raise ValueError("nominal must have the PD law (pzt=True) for the LQR match")
+            out[name] = lqr_fast_feedback(model, reference_gain=nominal.controller.fast.gain)
+        else:
+            raise ValueError(f"controllers may only name 'ppf', 'srf', 'lqr', got {name!r}")
+    return out
+
+
+def controller_loops(params=None, *, plant_params=None, design_modes=3, plant_modes=10,
+                     sample_rate=10_000.0, design=None, tunings=None,
+                     controllers=CONTROLLERS):
+    """The five closed loops on one plant (controllers tuned on the nominal design model).
+
+    Parameters
+    ----------
+    params : ArmParameters, optional
+        Design (nominal) parameters (default :meth:`ArmParameters.paper`).
+    plant_params : ArmParameters, optional
+        Parameters of the simulated plant (default ``params``).
+    design_modes, plant_modes, sample_rate : optional
+        As in :func:`smartbeam.report.paper.paper_loop`.
+    design : DesignSet, optional
+        Gains of the paper's design (default :func:`~smartbeam.design.default_design`).
+    tunings : dict, optional
+        Result of a previous call's ``tunings`` (skips the PPF/SRF/LQR tuning).
+    controllers : sequence of str, optional
+        Subset of :data:`CONTROLLERS`.
+
+    Returns
+    -------
+    loops : dict
+        Name -> :class:`CompositeLoop` (none, pd, lqr) or :class:`CompensatorLoop`.
+    tunings : dict
+        ``ppf``, ``srf``, ``lqr`` tuning results (see :func:`tune_ppf` etc.).
+
+    Examples
+    --------
+    >>> loops, tun = controller_loops(plant_modes=4, sample_rate=2000.0,
+    ...                               controllers=("none", "ppf"))
+    >>> sorted(loops), type(loops["ppf"]).__name__
+    (['none', 'ppf'], 'CompensatorLoop')
+    """
+    for c in controllers:
+        if c not in CONTROLLERS:
+            raise ValueError(f"controllers may only name {CONTROLLERS}, got {c!r}")
+    params = ArmParameters.paper() if params is None else params
+    model = split(FlexibleArm(params, design_modes))
+    design = default_design(model) if design is None else design
+    base = build_loop(design, params, plant_modes=plant_modes, sample_rate=sample_rate,
+                      plant_params=plant_params)
+    tunings = dict(tunings or {})
+    missing = [c for c in ("ppf", "srf", "lqr") if c in controllers and c not in tunings]
+    if missing:
+        nominal = base if plant_params is None else build_loop(
+            design, params, plant_modes=plant_modes, sample_rate=sample_rate)
+        tunings.update(tune_alternatives(nominal, controllers=missing))
+    slow = base.controller.slow
+    loops = {}
+    for name in controllers:
+        if name == "pd":
+            loops[name] = base
+        elif name == "none":
+            loops[name] = CompositeLoop(base.plant, base.model, CompositeController(slow, None),
+                                        base.slow_observer, base.fast_observer,
+                                        sample_rate=sample_rate)
+        elif name == "lqr":
+            law = FastFeedback(tunings["lqr"]["gain"], base.model.quasi_steady_gain,
+                               params.voltage_limit)
+            loops[name] = CompositeLoop(base.plant, base.model, CompositeController(slow, law),
+                                        base.slow_observer, base.fast_observer,
+                                        sample_rate=sample_rate)
+        else:
+            loops[name] = CompensatorLoop(base.plant, base.model, slow, base.slow_observer,
+                                          tunings[name]["compensator"],
+                                          voltage_limit=params.voltage_limit,
+                                          sample_rate=sample_rate)
+    return loops, tunings
+
+
+#: The response metrics a comparison row carries (see :func:`smartbeam.response_metrics`).
+_ROW_METRICS = ("tip_settling_time_s", "tip_settling_time_fine_s", "tip_rms_after_tf_mm",
+                "tip_peak_after_tf_mm", "peak_voltage_V", "max_tracking_error_deg")
+
+
+def _response_metrics(resp, t_f, settle_threshold, fine_threshold):
+    metrics = response_metrics(resp, t_f, settle_threshold=settle_threshold,
+                               fine_threshold=fine_threshold)
+    return {key: metrics[key] for key in _ROW_METRICS}
+
+
+@dataclass
+class ComparisonResult:
+    """Rows of the controller comparison and the nominal responses.
+
+    Attributes
+    ----------
+    rows : list of dict
+        One per (controller, modulus factor): ``controller``, ``modulus_factor``,
+        the response metrics (``tip_settling_time_s``, ``tip_settling_time_fine_s``,
+        ``tip_rms_after_tf_mm``, ``tip_peak_after_tf_mm``, ``peak_voltage_V``,
+        ``max_tracking_error_deg``; NaN if the run diverged, with ``diverged``
+        True) and the linearised loop's ``max_real_part_per_s``, ``min_damping``,
+        ``first_mode_damping``, ``first_mode_decay_per_s``.
+    responses : dict
+        Controller -> TimeResponseData on the nominal plant.
+    tunings : dict
+        Tuning results of PPF, SRF and LQR.
+    settings : dict
+
+    Examples
+    --------
+    >>> res = ComparisonResult([{"controller": "pd", "modulus_factor": 1.0,
+    ...                          "peak_voltage_V": 26.6}])
+    >>> res.row("pd")["peak_voltage_V"]
+    26.6
+    """
+
+    rows: list
+    responses: dict = field(default_factory=dict)
+    tunings: dict = field(default_factory=dict)
+    settings: dict = field(default_factory=dict)
+
+    def row(self, controller, modulus_factor=1.0):
+        """The row of ``controller`` at ``modulus_factor``."""
+        for r in self.rows:
+            if r["controller"] == controller and math.isclose(r["modulus_factor"],
+                                                               modulus_factor):
+                return r
+        raise ValueError(f"no row for controller={controller!r}, "
+                         f"modulus_factor={modulus_factor!r}")
+
+    def to_dict(self):
+        """JSON-serialisable form (rows, tunings without the compensator objects, settings)."""
+        tun = {}
+        for k, v in self.tunings.items():
+            tun[k] = {kk: (np.asarray(vv).tolist() if isinstance(vv, np.ndarray)
+                           and np.isrealobj(vv) else vv)
+                      for kk, vv in v.items() if kk not in ("compensator", "poles")}
+        return {"rows": self.rows, "tunings": tun, "settings": self.settings}
+
+
+def compare_controllers(params=None, *, modulus_factors=(0.8, 1.0, 1.2), controllers=CONTROLLERS,
+                        design_modes=3, plant_modes=10, sample_rate=10_000.0, theta_f_deg=60.0,
+                        t_f=2.0, t_end=5.0, disturbances=None, settle_threshold=5e-5,
+                        fine_threshold=1e-5):
+    """Run every fast-loop controller on the maneuver, nominal and with a perturbed modulus.
+
+    The controllers are designed/tuned on the nominal parameters; the plant's
+    beam modulus is scaled by each of ``modulus_factors``.
+
+    Parameters
+    ----------
+    params : ArmParameters, optional
+        Nominal parameters (default the paper's).
+    modulus_factors : sequence of float, optional
+        Plant beam modulus / nominal (default 0.8, 1, 1.2: the +-20 % study).
+    controllers : sequence of str, optional
+        Subset of :data:`CONTROLLERS`.
+    design_modes, plant_modes, sample_rate, theta_f_deg, t_f, t_end : optional
+        As for the paper case.
+    disturbances : Disturbances, optional
+    settle_threshold, fine_threshold : float, optional
+        Tip thresholds of the settling times [m] (default 0.05 and 0.01 mm: the
+        residual vibration of this maneuver stays below 1 mm).
+
+    Returns
+    -------
+    ComparisonResult
+
+    Examples
+    --------
+    >>> res = compare_controllers(modulus_factors=(1.0,), controllers=("none", "srf"),
+    ...                           plant_modes=4, sample_rate=2000.0, t_end=3.0)
+    >>> r = res.row("srf")
+    >>> bool(r["tip_rms_after_tf_mm"] < res.row("none")["tip_rms_after_tf_mm"])
+    True
+    """
+    params = ArmParameters.paper() if params is None else params
+    factors = [float(f) for f in modulus_factors]
+    if not factors or not all(math.isfinite(f) and f > 0 for f in factors):
+        raise ValueError(f"modulus_factors must hold numbers > 0, got {modulus_factors!r}")
+    traj = QuinticTrajectory.from_degrees(0.0, theta_f_deg, t_f)
+    design = default_design(split(FlexibleArm(params, design_modes)))
+    tunings = None
+    rows, responses = [], {}
+    for factor in factors:
+        plant_params = dataclasses.replace(params, beam=dataclasses.replace(
+            params.beam, youngs_modulus=params.beam.youngs_modulus * factor))
+        loops, tunings = controller_loops(params, plant_params=plant_params,
+                                          design_modes=design_modes, plant_modes=plant_modes,
+                                          sample_rate=sample_rate, design=design,
+                                          tunings=tunings, controllers=controllers)
+        w1 = 2 * math.pi * float(loops[controllers[0]].plant.natural_frequencies()[0])
+        for name in controllers:
+            loop = loops[name]
+            row = {"controller": name, "modulus_factor": factor}
+            try:
+                resp = loop.simulate(traj, t_end, disturbances=disturbances)
+                row.update(_response_metrics(resp, t_f, settle_threshold, fine_threshold))
+                row["diverged"] = False
+                if math.isclose(factor, 1.0):
+                    responses[name] = resp
+            except SimulationDivergedError:
+                row.update(dict.fromkeys(_ROW_METRICS, math.nan))
+                row["diverged"] = True
+            lin = first_mode_summary(loop.linearized_poles(), w1)
+            row.update(max_real_part_per_s=lin["max_real_part_per_s"],
+                       min_damping=lin["min_damping"],
+                       first_mode_damping=lin["first_mode_damping"],
+                       first_mode_decay_per_s=lin["first_mode_decay_per_s"])
+            rows.append(row)
+    settings = {"modulus_factors": factors, "controllers": list(controllers),
+                "design_modes": design_modes, "plant_modes": plant_modes,
+                "sample_rate_Hz": sample_rate, "theta_f_deg": theta_f_deg, "t_f": t_f,
+                "t_end": t_end, "settle_threshold_m": settle_threshold,
+                "fine_threshold_m": fine_threshold}
+    return ComparisonResult(rows=rows, responses=responses, tunings=tunings or {},
+                            settings=settings)
+
+
+_TABLE_COLUMNS = (
+    ("controller", "controller", "{}"),
+    ("modulus_factor", "E/E0", "{:.2f}"),
+    ("tip_settling_time_s", "settle 0.05 mm [s]", "{:.3f}"),
+    ("tip_settling_time_fine_s", "settle 0.01 mm [s]", "{:.3f}"),
+    ("tip_rms_after_tf_mm", "RMS tip after t_f [mm]", "{:.4f}"),
+    ("peak_voltage_V", "peak |v_pa| [V]", "{:.1f}"),
+    ("max_real_part_per_s", "max Re(pole) [1/s]", "{:.3f}"),
+    ("first_mode_damping", "mode-1 damping", "{:.4f}"),
+    ("min_damping", "min damping", "{:.4f}"),
+)
+
+
+def comparison_table(result: ComparisonResult, *, fmt="markdown"):
+    """The comparison as a text table.
+
+    Parameters
+    ----------
+    result : ComparisonResult
+    fmt : {'markdown', 'rst'}, optional
+        Markdown pipe table or reStructuredText simple table.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> rows = [{"controller": "none", "modulus_factor": 1.0, "tip_settling_time_s": 1.0,
+    ...          "tip_settling_time_fine_s": 2.0, "tip_rms_after_tf_mm": 0.1,
+    ...          "peak_voltage_V": 0.0, "max_real_part_per_s": -0.1,
+    ...          "first_mode_damping": 0.1, "min_damping": 0.005}]
+    >>> print(comparison_table(ComparisonResult(rows)).splitlines()[2])
+    | none | 1.00 | 1.000 | 2.000 | 0.1000 | 0.0 | -0.100 | 0.1000 | 0.0050 |
+    """
+    if fmt not in ("markdown", "rst"):
+        raise ValueError(f"fmt must be 'markdown' or 'rst', got {fmt!r}")
+    head = [h for _, h, _ in _TABLE_COLUMNS]
+    body = []
+    for r in result.rows:
+        cells = []
+        for key, _, f in _TABLE_COLUMNS:
+            v = r.get(key, math.nan)
+            if isinstance(v, float) and not math.isfinite(v):
+                cells.append("diverged" if r.get("diverged") else str(v))
+            else:
+                cells.append(f.format(v))
+        body.append(cells)
+    if fmt == "markdown":
+        lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+        lines += ["| " + " | ".join(c) + " |" for c in body]
+        return "\n".join(lines)
+    widths = [max(len(h), *(len(c[i]) for c in body)) for i, h in enumerate(head)]
+    rule = "  ".join("=" * w for w in widths)
+    lines = [rule, "  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True)), rule]
+    lines += ["  ".join(c.ljust(w) for c, w in zip(cells, widths, strict=True))
+              for cells in body]
+    lines.append(rule)
+    return "\n".join(lines)
+
+
+_COLORS = {"none": "#999999", "pd": "#222222", "lqr": "#7570b3", "ppf": "#d95f02",
+           "srf": "#1b9e77"}
+
+
+def plot_comparison(result: ComparisonResult):
+    """Tip deflection and PZT voltage of every controller on the nominal plant.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> res = compare_controllers(modulus_factors=(1.0,), controllers=("none",),
+    ...                           plant_modes=4, sample_rate=2000.0, t_end=2.5)
+    >>> len(plot_comparison(res).axes)
+    2
+    """
+    if not result.responses:
+        raise ValueError("result holds no nominal responses (modulus factor 1 not run)")
+    fig = Figure(figsize=(7.0, 5.0), layout="constrained")
+    ax_tip, ax_v = fig.subplots(2, 1, sharex=True)
+    t_f = result.settings.get("t_f", 2.0)
+    for name, resp in result.responses.items():
+        s = dict(zip(resp.output_labels, resp.outputs, strict=True))
+        style = {"color": _COLORS.get(name), "linewidth": 1.0}
+        ax_tip.plot(resp.time, 1e3 * s["tip"], label=name, **style)
+        ax_v.plot(resp.time, s["v_pa"], label=name, **style)
+    for ax in (ax_tip, ax_v):
+        ax.axvline(t_f, color="#bbbbbb", linewidth=0.8, linestyle=(0, (4, 2)))
+    ax_tip.set_ylabel("tip deflection [mm]")
+    ax_v.set_ylabel("v_pa [V]")
+    ax_v.set_xlabel("time [s]")
+    ax_tip.legend(ncols=len(result.responses), fontsize=7, loc="upper right")
+    ax_tip.set_title("fast-loop controllers on the paper's maneuver (nominal plant)")
+    return fig
+
+
+def plot_sensitivity(result: ComparisonResult, metric="tip_rms_after_tf_mm"):
+    """A metric of every controller against the plant's modulus factor.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> rows = [{"controller": "pd", "modulus_factor": f, "tip_rms_after_tf_mm": 0.03 * f}
+    ...         for f in (0.8, 1.0, 1.2)]
+    >>> len(plot_sensitivity(ComparisonResult(rows)).axes[0].get_lines())
+    1
+    """
+    fig = Figure(figsize=(4.8, 3.4), layout="constrained")
+    ax = fig.add_subplot()
+    names = list(dict.fromkeys(r["controller"] for r in result.rows))
+    for name in names:
+        rows = sorted((r for r in result.rows if r["controller"] == name),
+                      key=lambda r: r["modulus_factor"])
+        ax.plot([r["modulus_factor"] for r in rows], [r.get(metric, math.nan) for r in rows],
+                marker="o", markersize=3, color=_COLORS.get(name), label=name)
+    ax.set_xlabel("plant beam modulus / design modulus")
+    ax.set_ylabel(metric)
+    ax.legend(fontsize=7)
+    return fig
+
+
+def _jsonable(value):
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, (np.floating, float)):
+        v = float(value)
+        return v if math.isfinite(v) else ("nan" if math.isnan(v) else
+                                           ("inf" if v > 0 else "-inf"))
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, complex):
+        return [value.real, value.imag]
+    return value
+
+
+def write_comparison(result: ComparisonResult, out, *, dpi=150):
+    """Write the comparison into ``out``; returns ``{name: path}``.
+
+    ``comparison.json`` (rows, tunings, settings; strict JSON, non-finite numbers
+    as strings), ``comparison.md`` (:func:`comparison_table`), ``comparison.png``
+    (:func:`plot_comparison`) and ``sensitivity.png`` (:func:`plot_sensitivity`).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> rows = [{"controller": "none", "modulus_factor": 1.0, "tip_rms_after_tf_mm": 0.1}]
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     sorted(write_comparison(ComparisonResult(rows), tmp))
+    ['json', 'sensitivity', 'table']
+    """
+    import json
+    from pathlib import Path
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"json": out / "comparison.json", "table": out / "comparison.md"}
+    paths["json"].write_text(json.dumps(_jsonable(result.to_dict()), indent=2))
+    paths["table"].write_text(comparison_table(result) + "\n")
+    if result.responses:
+        paths["figure"] = out / "comparison.png"
+        plot_comparison(result).savefig(paths["figure"], dpi=dpi)
+    paths["sensitivity"] = out / "sensitivity.png"
+    plot_sensitivity(result).savefig(paths["sensitivity"], dpi=dpi)
+    return paths
