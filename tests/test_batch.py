@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from smartbeam import ArmParameters, FlexibleArm, SimulationDivergedError
+from smartbeam import FlexibleArm, SimulationDivergedError
 from smartbeam.loop import CompositeLoop, Disturbances
 from smartbeam.loop.batch import BatchResult, simulate_batch
 from smartbeam.loop.laws import CompositeController
@@ -100,14 +100,30 @@ def test_batch_rows_equal_single_runs(cases, singles, method):
         _assert_metrics_match(res.run(i), run_metrics(single, traj))
 
 
-def test_run_metrics_are_the_paper_metrics(nominal, singles):
-    from smartbeam.report.paper import maneuver_metrics
-
+def test_run_metrics_against_direct_numpy(singles):
+    """run_metrics checked against the metrics' definitions written out here with numpy
+    (not through smartbeam's metric code)."""
     traj = QuinticTrajectory.paper()
-    ref = maneuver_metrics(singles[0], singles[2], traj)["runs"]
-    assert run_metrics(singles[0], traj) == ref["with_pzt"]
-    assert run_metrics(singles[2], traj) == ref["without_pzt"]
-    assert set(ref["with_pzt"]) == set(METRIC_NAMES)
+    resp = singles[1]
+    m = run_metrics(resp, traj)
+    t = resp.time
+    theta, theta_d, tip = (np.asarray(resp.outputs[k]) for k in ("theta", "theta_d", "tip"))
+    assert m["max_tracking_error_deg"] == pytest.approx(
+        np.degrees(np.max(np.abs(theta - theta_d))), rel=1e-12)
+    assert m["peak_torque_Nm"] == pytest.approx(np.max(np.abs(resp.outputs["tau"])), rel=1e-12)
+    assert m["peak_voltage_V"] == pytest.approx(np.max(np.abs(resp.outputs["v_pa"])), rel=1e-12)
+    after = t >= traj.t_f
+    assert m["tip_rms_after_tf_mm"] == pytest.approx(
+        1e3 * np.sqrt(np.mean(tip[after] ** 2)), rel=1e-12)
+    # settling: the first sample after t_f from which |tip| stays below the band, by a scan
+    for key, band in (("tip_settling_time_s", 1e-3), ("tip_settling_time_fine_s", 5e-5)):
+        idx = np.nonzero(after)[0]
+        settled = next((i for i in idx if np.all(np.abs(tip[i:]) < band)), None)
+        expected = np.inf if settled is None else max(t[settled] - traj.t_f, 0.0)
+        assert m[key] == pytest.approx(expected, abs=1e-12), key
+    assert m["slow_observer_rms_theta_rad"] == pytest.approx(
+        np.sqrt(np.mean((theta - np.asarray(resp.outputs["theta_hat"])) ** 2)), rel=1e-12)
+    assert list(m) == list(METRIC_NAMES)
 
 
 def test_chunking_does_not_change_results(cases):
@@ -122,9 +138,9 @@ def test_chunking_does_not_change_results(cases):
 
 def test_divergence_is_flagged_per_run(nominal):
     traj = QuinticTrajectory.paper()
-    start = np.zeros(nominal._n_p)
+    start = np.zeros(nominal.step_layout.n_plant)
     start[0] = 2.5  # beyond the divergence angle below: flagged after the first step
-    rest = np.zeros(nominal._n_p)
+    rest = np.zeros(nominal.step_layout.n_plant)
     with pytest.raises(SimulationDivergedError) as info:
         nominal.simulate(traj, 2.6, initial_state=start, divergence_angle=2.0)
     res = simulate_batch([nominal, nominal], traj, 2.6, initial_states=[rest, start],
@@ -143,7 +159,7 @@ def test_round_off_floor(nominal, singles):
     """Why the batch is compared to 1e-10 of the peak: the single-run loop itself amplifies
     round-off. A 1e-19 change of q1 (1e-16 of its scale) moves v_pa by more than 1e-13 of its
     peak, the same order as the batch-vs-single differences."""
-    start = np.zeros(nominal._n_p)
+    start = np.zeros(nominal.step_layout.n_plant)
     start[1] = 1e-19
     other = nominal.simulate(QuinticTrajectory.paper(), T_END, initial_state=start)
     ref = _signal(singles[0], "v_pa")
@@ -164,24 +180,11 @@ def test_result_records_and_concatenate(cases):
     assert len(both) == 4 and both.traces["tip"].shape[0] == 4
 
 
-def test_disturbance_streams_match_sample():
-    from smartbeam.loop.batch import _NoiseStreams
-
-    d = Disturbances(sensor_noise=0.1, torque=0.2, torque_start=0.05, torque_noise=0.3,
-                     seed=7)
-    t = np.arange(1001) * 1e-4
-    noise, torque = d.sample(t)
-    streams = _NoiseStreams([d], t.size)
-    got = [streams.block(t[a:b]) for a, b in ((0, 10), (10, 600), (600, 1001))]
-    assert np.array_equal(np.concatenate([g[0][:, 0] for g in got]), noise)
-    assert np.array_equal(np.concatenate([g[1][:, 0] for g in got]), torque)
-
-
 def test_bad_arguments(nominal):
     traj = QuinticTrajectory.paper()
     with pytest.raises(ValueError, match="at least one"):
         simulate_batch([], traj, 0.1)
-    with pytest.raises(ValueError, match=r"loops\[1\] must be a CompositeLoop"):
+    with pytest.raises(ValueError, match=r"loops\[1\] must be a loop"):
         simulate_batch([nominal, "x"], traj, 0.1)
     with pytest.raises(ValueError, match="disturbances must be"):
         simulate_batch([nominal], traj, 0.1, [Disturbances(), Disturbances()])
@@ -196,26 +199,3 @@ def test_bad_arguments(nominal):
         simulate_batch([nominal, small], traj, 0.1)
     with pytest.raises(ValueError, match="initial_states"):
         simulate_batch([nominal], traj, 0.1, initial_states=np.zeros((2, 3)))
-
-
-def test_modal_form_reproduces_the_discrete_plant(nominal):
-    """One step of the modal plant equals Phi x + Gamma u of the loop's own ZOH."""
-    from smartbeam.loop.batch import _modal_data, _ModalPlant, _output_rows
-
-    loop = _variant(nominal, tip_mass=0.1, modal_damping=0.02)
-    n_p, n_x = loop._n_p, loop._n_x
-    phi = loop._step_matrix[:n_p, :n_p]
-    gamma = loop._step_matrix[:n_p, [n_x, n_x + 2]]
-    rng = np.random.default_rng(0)
-    x = rng.standard_normal((1, n_p)) * 1e-3
-    u = rng.standard_normal(2)
-    plant = _ModalPlant([_modal_data(loop)], loop.dt)
-    plant.set_state(x)
-    plant.step(np.array([u[0]]), np.array([u[1]]))
-    raw = np.empty((1, 6, 2))
-    plant.outputs_raw(raw[0])
-    y = plant.finish(raw)[0]
-    plant.first_two(raw[0], y[:2])  # theta and v_ps, as the step uses them
-    ref = _output_rows(loop) @ (phi @ x[0] + gamma @ u)
-    np.testing.assert_allclose(y[:, 0], ref, rtol=1e-10, atol=1e-13 * np.max(np.abs(ref)))
-    assert ArmParameters.paper().modal_damping < 1

@@ -32,16 +32,22 @@ def _sig(resp, name):
     return resp.outputs[resp.output_labels.index(name)]
 
 
-def _plain_composite(path, theta_m, v_ps_m, ref):
+def _plain(path, theta_m, v_ps_m, ref):
     """Written from the JSON's algorithm text only: no smartbeam import."""
     with open(path) as f:
         c = json.load(f)
-    law, so, fo, fl = c["slow_law"], c["slow_observer"], c["fast_observer"], c["fast_law"]
+
+    def num(x):  # the file's convention for non-finite numbers
+        return float(x) if isinstance(x, str) else x
+
+    law, so, fc = c["slow_law"], c["slow_observer"], c["fast_channel"]
     phi_s, gam_s, c_s = np.array(so["Phi"]), np.array(so["Gamma"]), np.array(so["C"])
-    phi_f, gam_f, c_f = np.array(fo["Phi"]), np.array(fo["Gamma"]), np.array(fo["C"])
-    gain = np.array(fl["gain"])
+    a_f, b_f = np.array(fc["A"]).reshape(len(fc["states"]), -1), np.array(fc["B"])
+    c_f, row_f = np.array(fc["C"]), np.array(fc["output_row"])
+    tau_max, v_max, delta_f = (num(law["torque_limit"]), num(fc["voltage_limit"]),
+                               num(fc["boundary"]))
     x_s = np.array([theta_m[0], 0.0])
-    x_f = np.zeros(phi_f.shape[0])
+    x_f = np.zeros(a_f.shape[0])
     tau_out, v_out = [], []
     for k in range(theta_m.size):
         td, tdd, tddd = ref[0][k], ref[1][k], ref[2][k]
@@ -50,14 +56,13 @@ def _plain_composite(path, theta_m, v_ps_m, ref):
         sigma = law["slope"] * e + e_dot
         tau = law["inertia"] * (tddd - law["slope"] * e_dot) - law["switching_gain"] * np.clip(
             sigma / law["boundary_layer"], -1, 1)
-        tau = float(np.clip(tau, -law["torque_limit"], law["torque_limit"]))
-        v = float(np.clip(fl["kpg"] * tau - gain @ x_f, -fl["voltage_limit"],
-                          fl["voltage_limit"]))
+        tau = float(np.clip(tau, -tau_max, tau_max))
+        v = float(np.clip(c_f @ x_f + fc["tau_gain"] * tau + fc["measurement_gain"] * v_ps_m[k],
+                          -v_max, v_max))
         sw_s = np.clip((theta_m[k] - c_s @ x_s) / so["boundary"], -1, 1)
-        sw_f = np.clip((v_ps_m[k] - c_f @ x_f) / fo["boundary"], -1, 1)
+        sw_f = np.clip((v_ps_m[k] - row_f @ x_f) / delta_f, -1, 1)
         x_s = phi_s @ x_s + gam_s @ np.array([tau, theta_m[k], sw_s])
-        u_f = ([v] if fo["inputs"][0] == "v_pa" else []) + [tau, v_ps_m[k], sw_f]
-        x_f = phi_f @ x_f + gam_f @ np.array(u_f)
+        x_f = a_f @ x_f + b_f.reshape(a_f.shape[0], 4) @ np.array([tau, v, v_ps_m[k], sw_f])
         tau_out.append(tau)
         v_out.append(v)
     return np.array(tau_out), np.array(v_out)
@@ -68,7 +73,7 @@ def test_plain_reimplementation_reproduces_the_composite_controller(loop, tmp_pa
     resp = loop.simulate(traj, 2.5, disturbances=DIST)
     path = write_controller(loop, tmp_path / "controller.json")
     ref = traj.sample(resp.time)
-    tau, v = _plain_composite(path, _sig(resp, "theta_m"), _sig(resp, "v_ps_m"), ref)
+    tau, v = _plain(path, _sig(resp, "theta_m"), _sig(resp, "v_ps_m"), ref)
     for name, ours in (("tau", tau), ("v_pa", v)):
         sim = _sig(resp, name)
         assert np.max(np.abs(ours - sim)) <= 1e-9 * np.max(np.abs(sim)), name
@@ -81,8 +86,9 @@ def test_compensator_export_and_reference_step(loop, comp, tmp_path):
                          sample_rate=RATE)
     traj = QuinticTrajectory.paper()
     resp = cl.simulate(traj, 2.2, disturbances=DIST)
-    data = load_controller(write_controller(cl, tmp_path / "c.json"))
-    assert data["kind"] == "compensator"
+    path = write_controller(cl, tmp_path / "c.json")
+    data = load_controller(path)
+    assert data["kind"] == "compensator_loop"
     state = None
     tau, v = [], []
     td, tdd, tddd = traj.sample(resp.time)
@@ -90,9 +96,12 @@ def test_compensator_export_and_reference_step(loop, comp, tmp_path):
         a, b, state = reference_step(data, state, th, vp, td[k], tdd[k], tddd[k])
         tau.append(a)
         v.append(b)
-    for name, ours in (("tau", tau), ("v_pa", v)):
+    plain_tau, plain_v = _plain(path, _sig(resp, "theta_m"), _sig(resp, "v_ps_m"),
+                                (td, tdd, tddd))
+    for name, ours, plain in (("tau", tau, plain_tau), ("v_pa", v, plain_v)):
         sim = _sig(resp, name)
         assert np.max(np.abs(np.array(ours) - sim)) <= 1e-9 * np.max(np.abs(sim)), name
+        assert np.max(np.abs(plain - sim)) <= 1e-9 * np.max(np.abs(sim)), name
 
 
 def test_reference_step_matches_the_composite_loop(loop):
@@ -113,9 +122,9 @@ def test_other_sample_rate_is_an_exact_zoh(loop):
     slow = export_controller(loop)
     fine = export_controller(loop, sample_rate=2 * RATE)
     assert fine["sample_time"] == pytest.approx(slow["sample_time"] / 2)
-    for block in ("slow_observer", "fast_observer"):
-        phi_h, gam_h = np.array(fine[block]["Phi"]), np.array(fine[block]["Gamma"])
-        phi, gam = np.array(slow[block]["Phi"]), np.array(slow[block]["Gamma"])
+    for block, (p, g) in (("slow_observer", ("Phi", "Gamma")), ("fast_channel", ("A", "B"))):
+        phi_h, gam_h = np.array(fine[block][p]), np.array(fine[block][g])
+        phi, gam = np.array(slow[block][p]), np.array(slow[block][g])
         np.testing.assert_allclose(phi_h @ phi_h, phi, rtol=1e-10, atol=1e-12)
         np.testing.assert_allclose(phi_h @ gam_h + gam_h, gam, rtol=1e-10, atol=1e-12)
 
@@ -127,10 +136,27 @@ def test_bad_input(loop, tmp_path):
         export_controller("loop")
     bad = tmp_path / "x.json"
     bad.write_text(json.dumps({"format": {"name": "other"}}))
-    with pytest.raises(ValueError, match="not a smartbeam-discrete-controller"):
+    with pytest.raises(ValueError, match="not a 'smartbeam-discrete-controller' document"):
         load_controller(bad)
 
 
 def test_export_refuses_a_rate_the_loop_cannot_run_at():
     with pytest.raises(ValueError, match="too slow"):
         export_controller(paper_loop(), sample_rate=300.0)
+
+
+def test_truncated_or_unknown_version_files_are_refused(loop, tmp_path):
+    from smartbeam._json import FileFormatError
+
+    path = write_controller(loop, tmp_path / "c.json")
+    data = json.loads(path.read_text())
+    data["format"]["version"] = 999
+    (tmp_path / "v.json").write_text(json.dumps(data))
+    with pytest.raises(FileFormatError, match="version 999"):
+        load_controller(tmp_path / "v.json")
+    (tmp_path / "h.json").write_text(json.dumps({"format": data["format"] | {"version": 2}}))
+    with pytest.raises(FileFormatError, match="slow_observer"):
+        load_controller(tmp_path / "h.json")
+    (tmp_path / "t.json").write_text(path.read_text()[:200])
+    with pytest.raises(FileFormatError, match="not valid JSON"):
+        load_controller(tmp_path / "t.json")

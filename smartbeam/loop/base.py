@@ -1,54 +1,608 @@
-"""What every sampled-data loop shares."""
+"""The sampled-data loop every controller shares.
+
+Every closed loop of smartbeam -- the paper's composite controller (sliding-mode
+torque + PD on the PZT through the fast observer), the motor-only loop, an LQR gain
+on the same observer, or a PPF / SRF compensator on the sensor voltage -- is a
+:class:`SampledLoop`:
+
+* **plant**: the validation arm (linear, modal damping; usually more modes than the
+  design model), propagated exactly between samples (zero-order hold);
+* **slow channel**: the sliding-mode law (:class:`~smartbeam.loop.laws.SlidingModeController`)
+  on the encoder angle and the slow observer's rate estimate;
+* **fast channel** (:class:`FastChannel`): a discrete linear block that produces the
+  PZT voltage, ``v_pa = sat(C x_f + tau_gain tau + measurement_gain v_ps_m)``, driven
+  by ``[tau, v_pa, v_ps_m, sw_f]`` -- the fast observer with the PD law, a compensator,
+  or nothing. A subclass says only what its fast channel is.
+
+One sample is the same for all of them. Plant, observers and the fast channel are
+stacked into one discrete linear system (:class:`StepLayout`)::
+
+    X[k+1] = A X[k] + B n[k],     y[k] = C X[k],
+
+``X = [x_plant, x_slow_observer, x_fast]``, with the seven nonlinear scalars
+``n = [tau, d, v_pa, theta_m, v_ps_m, sw_s, sw_f]`` (saturated torque, disturbance,
+saturated voltage, quantised encoder angle, noisy sensor voltage, the observers'
+switching values) and the signals ``y = [theta, v_ps, theta_hat, theta_dot_hat, u_f,
+v_ps_hat, tip]`` they are computed from (``u_f = C x_f``). :meth:`SampledLoop.simulate`
+evaluates only those scalars in Python; :func:`~smartbeam.loop.batch.simulate_batch`
+evaluates them for many loops at once; :meth:`SampledLoop.linearized_system` replaces
+them by their linear form inside every boundary layer, read from the law objects.
+
+Timing: the control computed from the sample at ``t_k`` is applied at ``t_k`` (no
+computation delay) and held until ``t_{k+1}``; the observers are in predictor form
+(the estimate used at ``t_k`` holds the measurements up to ``t_{k-1}``).
+"""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
+import control
 import numpy as np
-import scipy.linalg
 
-from ..trajectory import QuinticTrajectory  # noqa: F401
+from ..exceptions import SimulationDivergedError
+from ..trajectory import QuinticTrajectory
+from .discretize import zoh
 from .disturbances import Disturbances
+from .laws import affine_coefficients
+
+__all__ = ["FastChannel", "SampledLoop", "StepLayout"]
+
+#: Names of the nonlinear scalars of one sample, in the order of :attr:`StepLayout.B`.
+SCALARS = ("tau", "d", "v_pa", "theta_m", "v_ps_m", "sw_s", "sw_f")
+#: Names of the signal rows :attr:`StepLayout.C`.
+SIGNALS = ("theta", "v_ps", "theta_hat", "theta_dot_hat", "u_f", "v_ps_hat", "tip")
+#: External inputs of the linearised loop and of :meth:`SampledLoop.interconnect`.
+EXTERNAL_INPUTS = ("theta_d", "theta_d_dot", "theta_d_ddot", "d", "n_v")
+#: Outputs of every loop's simulation (a loop may add its own after these).
+BASE_OUTPUTS = ("theta", "theta_d", "theta_dot", "theta_dot_d", "theta_hat", "theta_dot_hat",
+                "theta_m", "tip", "v_ps", "v_ps_m", "tau", "v_pa", "sigma", "disturbance")
 
 
 @dataclass(frozen=True)
-class _Run:
-    t: np.ndarray
-    n_steps: int
-    disturbances: Disturbances
-    reference: tuple
-    noise: np.ndarray
-    torque: np.ndarray
-    history: np.ndarray
+class FastChannel:
+    """The discrete linear block of a loop that produces the PZT voltage.
+
+    ``x_f[k+1] = A x_f[k] + B [tau, v_pa, v_ps_m, sw_f]`` and
+    ``v_pa = sat(C x_f + tau_gain tau + measurement_gain v_ps_m, voltage_limit)``, with
+    the switching value ``sw_f = sat((v_ps_m - output_row x_f) / boundary)`` (zero
+    when ``boundary`` is infinite: no switching).
+
+    Attributes
+    ----------
+    A : ndarray, shape (n_f, n_f)
+    B : ndarray, shape (n_f, 4)
+    C : ndarray, shape (n_f,)
+    tau_gain, measurement_gain : float
+    voltage_limit : float
+        [V]; 0 when the PZT is off.
+    output_row : ndarray, shape (n_f,)
+        Predicted sensor voltage of a fast observer (zeros without one).
+    boundary : float
+        Fast observer's boundary layer [V] (``inf`` without one).
+    poles : ndarray
+        Continuous-time poles [1/s] the sample rate must resolve.
+    state_labels : tuple of str
+    estimates_fast_state : bool
+        True if ``x_f`` is the fast observer's ``[z_hat, eps_dz_hat]``.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    tau_gain: float = 0.0
+    measurement_gain: float = 0.0
+    voltage_limit: float = 0.0
+    output_row: np.ndarray | None = None
+    boundary: float = math.inf
+    poles: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    state_labels: tuple = ()
+    estimates_fast_state: bool = False
+
+    def __post_init__(self):
+        a = np.asarray(self.A, dtype=float).reshape(len(self.state_labels), -1) \
+            if self.state_labels else np.asarray(self.A, dtype=float)
+        n = a.shape[0]
+        object.__setattr__(self, "A", a.reshape(n, n))
+        object.__setattr__(self, "B", np.asarray(self.B, dtype=float).reshape(n, 4))
+        object.__setattr__(self, "C", np.asarray(self.C, dtype=float).reshape(n))
+        row = np.zeros(n) if self.output_row is None else self.output_row
+        object.__setattr__(self, "output_row", np.asarray(row, dtype=float).reshape(n))
+        object.__setattr__(self, "poles", np.asarray(self.poles, dtype=complex).ravel())
+
+    @property
+    def n_states(self) -> int:
+        """Number of states of the block."""
+        return self.A.shape[0]
+
+    @classmethod
+    def empty(cls):
+        """No fast channel: ``v_pa = 0``."""
+        return cls(A=np.zeros((0, 0)), B=np.zeros((0, 4)), C=np.zeros(0))
 
 
-def _run_setup(loop, trajectory, t_end, disturbances, initial_state, *, n_scalars):
-    """Checks, sample grid, reference, seeded disturbances and the history buffer
-    (first row: plant at ``initial_state`` or at rest at ``theta_0``, observer at rest at
-    the initial hub angle) shared by the sampled loops."""
-    if t_end is None:
-        t_end = trajectory.t_f + 3.0
-    if not (math.isfinite(t_end) and t_end > 0):
-        raise ValueError(f"t_end must be a finite number > 0 [s], got {t_end!r}")
-    dist = Disturbances() if disturbances is None else disturbances
-    n_steps = round(t_end * loop.sample_rate)
-    t = np.arange(n_steps + 1) * loop.dt
-    noise, torque = dist.sample(t)
-    n_x, n_p = loop._n_x, loop._n_p
-    history = np.zeros((n_steps + 1, n_x + n_scalars))
-    if initial_state is None:
-        history[0, 0] = trajectory.theta_0
-    else:
-        history[0, :n_p] = np.asarray(initial_state, dtype=float)
-    history[0, n_p] = history[0, 0]
-    return _Run(t, n_steps, dist, trajectory.sample(t), noise, torque, history)
+@dataclass(frozen=True)
+class StepLayout:
+    """One sample of a loop as a discrete linear system in the nonlinear scalars.
+
+    ``X[k+1] = A X[k] + B n[k]`` and the signals ``y[k] = C X[k]``, with
+    ``n`` ordered as :data:`SCALARS` and ``y`` as :data:`SIGNALS`.
+
+    Attributes
+    ----------
+    A : ndarray, shape (n_states, n_states)
+    B : ndarray, shape (n_states, 7)
+    C : ndarray, shape (7, n_states)
+    n_plant : int
+        Plant states, first in ``X``; the slow observer's two states follow, then the
+        fast channel's.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    n_plant: int
+
+    scalars = SCALARS
+    signals = SIGNALS
+
+    @property
+    def n_states(self) -> int:
+        """Length of ``X``."""
+        return self.A.shape[0]
+
+    @property
+    def plant(self) -> slice:
+        """Plant states in ``X``."""
+        return slice(0, self.n_plant)
+
+    @property
+    def slow_observer(self) -> slice:
+        """Slow observer states ``[theta_hat, theta_dot_hat]`` in ``X``."""
+        return slice(self.n_plant, self.n_plant + 2)
+
+    @property
+    def fast(self) -> slice:
+        """Fast-channel states in ``X``."""
+        return slice(self.n_plant + 2, self.n_states)
+
+    @property
+    def step_matrix(self):
+        """``[[A, B], [C A, C B]]``: the next state and its signals from ``[X, n]``."""
+        return np.vstack([np.hstack([self.A, self.B]),
+                          np.hstack([self.C @ self.A, self.C @ self.B])])
 
 
-def _zoh(a, b, dt):
-    n, m = a.shape[0], b.shape[1]
-    block = np.zeros((n + m, n + m))
-    block[:n, :n] = a * dt
-    block[:n, n:] = b * dt
-    expm = scipy.linalg.expm(block)
-    return expm[:n, :n], expm[:n, n:]
+def _check_rate_value(sample_rate):
+    if isinstance(sample_rate, bool) or not isinstance(sample_rate, (int, float, np.integer,
+                                                                      np.floating)) \
+            or not math.isfinite(sample_rate) or sample_rate <= 0:
+        raise ValueError(f"sample_rate must be a finite number > 0 [Hz], got {sample_rate!r}")
+    return float(sample_rate)
+
+
+class SampledLoop:
+    """Base of every sampled-data closed loop (see the module notes).
+
+    Subclasses provide :meth:`_fast_channel` (and optionally extra outputs and
+    python-control blocks); everything else -- sample-rate checks, the step layout,
+    simulation, linearisation, the interconnection -- is shared.
+
+    Parameters
+    ----------
+    plant : FlexibleArm
+        Validation plant.
+    model : TwoTimeScaleModel
+        Design model of the laws and observers.
+    slow_law : SlidingModeController
+    slow_observer : SlidingModeObserver
+    sample_rate : float, optional
+        Control and observer rate [Hz] (default 10 kHz).
+    """
+
+    #: Name of the loop kind (``TimeResponseData.sysname`` of its runs).
+    kind = "sampled_loop"
+
+    def __init__(self, plant, model, slow_law, slow_observer, *, sample_rate=10_000.0):
+        self.sample_rate = _check_rate_value(sample_rate)
+        if plant.normalization != model.arm.normalization:
+            raise ValueError("plant and design model must use the same mode normalisation")
+        if plant.n_modes < model.n_modes:
+            raise ValueError(f"the plant needs at least the design model's {model.n_modes} "
+                             f"modes, got {plant.n_modes}")
+        self.plant = plant
+        self.model = model
+        self.slow_law = slow_law
+        self.slow_observer = slow_observer
+        self.dt = 1.0 / self.sample_rate
+        self.fast_channel = self._fast_channel()
+        self._check_rate()
+        self.step_layout = self._layout()
+
+    # ----------------------------------------------------------- subclass hooks
+    def _fast_channel(self) -> FastChannel:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _init_args(self) -> dict:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _extra_outputs(self, hist, tau):
+        """Labels and rows of outputs a loop adds to :data:`BASE_OUTPUTS`."""
+        return [], []
+
+    def _fast_blocks(self, dt, v_max):  # pragma: no cover - abstract
+        """python-control blocks from ``tau, v_ps_m`` (and ``v_pa``) to ``v_pa``."""
+        raise NotImplementedError
+
+    # ---------------------------------------------------------------- public
+    def replace(self, **changes):
+        """A loop of the same kind with some constructor arguments changed.
+
+        Examples
+        --------
+        >>> from smartbeam import FlexibleArm, paper_loop
+        >>> loop = paper_loop(plant_modes=4, sample_rate=2000.0)
+        >>> heavier = loop.replace(plant=FlexibleArm(loop.plant.params.replace(
+        ...     tip_mass=0.1), 4))
+        >>> type(heavier).__name__, heavier.plant.params.tip_mass
+        ('CompositeLoop', 0.1)
+        """
+        return type(self)(**{**self._init_args(), **changes})
+
+    @property
+    def torque_limit(self) -> float:
+        """Hub torque saturation [N m]: the law's and the plant's, whichever is lower."""
+        return min(self.slow_law.torque_limit, self.plant.params.torque_limit)
+
+    @property
+    def voltage_limit(self) -> float:
+        """PZT voltage saturation [V] (0 when the PZT is off)."""
+        return self.fast_channel.voltage_limit
+
+    @property
+    def pzt_on(self) -> bool:
+        """Whether the loop drives the PZT actuator."""
+        return self.fast_channel.voltage_limit > 0
+
+    def closed_loop_poles(self):
+        """Continuous poles the sampled loop must realise [1/s]: the slow observer's error
+        dynamics outside and inside its boundary layer and the fast channel's poles."""
+        so = self.slow_observer
+        return np.concatenate([so.error_poles, so.inner_error_poles, self.fast_channel.poles])
+
+    def _check_rate(self):
+        f_plant = float(self.plant.natural_frequencies()[-1])
+        f_loop = float(np.max(np.abs(self.closed_loop_poles()))) / (2 * math.pi)
+        needed = max(2.0 * f_plant, 10.0 * f_loop)
+        if self.sample_rate < needed:
+            raise ValueError(
+                f"sample_rate {self.sample_rate:g} Hz is too slow: it must be >= {needed:.4g} Hz "
+                f"(twice the plant's highest mode, {f_plant:.4g} Hz, so that no mode aliases, "
+                f"and ten times the fastest observer or fast-loop pole, {f_loop:.4g} Hz); raise "
+                "the rate, slow down the gains or use fewer plant modes"
+            )
+
+    # ------------------------------------------------------------ the layout
+    def plant_system(self):
+        """The validation plant's linear model with inputs ``[tau, v_pa]`` (a zero
+        ``v_pa`` column for a plant without actuator)."""
+        sys = self.plant.linear_system()
+        if sys.ninputs == 2:
+            return sys
+        b = np.column_stack([sys.B, np.zeros(sys.nstates)])
+        d = np.column_stack([sys.D, np.zeros(sys.noutputs)])
+        return control.ss(sys.A, b, sys.C, d, inputs=["tau", "v_pa"],
+                          outputs=sys.output_labels, states=sys.state_labels, name=sys.name)
+
+    def _layout(self):
+        sys = self.plant_system()
+        self._plant_sys = sys
+        n_p = sys.nstates
+        phi_p, gamma_p = zoh(sys.A, sys.B, self.dt)
+        phi_s, gamma_s = self.slow_observer.discretize(self.dt)  # [tau, theta_m, sw_s]
+        fc = self.fast_channel
+        n_f = fc.n_states
+        n_x = n_p + 2 + n_f
+        a = np.zeros((n_x, n_x))
+        bn = np.zeros((n_x, len(SCALARS)))
+        a[:n_p, :n_p] = phi_p
+        bn[:n_p, 0] = bn[:n_p, 1] = gamma_p[:, 0]  # tau + d acts on the hub
+        bn[:n_p, 2] = gamma_p[:, 1]
+        s = slice(n_p, n_p + 2)
+        a[s, s] = phi_s
+        bn[s, 0], bn[s, 3], bn[s, 5] = gamma_s[:, 0], gamma_s[:, 1], gamma_s[:, 2]
+        f = slice(n_p + 2, n_x)
+        a[f, f] = fc.A
+        bn[f, 0], bn[f, 2], bn[f, 4], bn[f, 6] = fc.B[:, 0], fc.B[:, 1], fc.B[:, 2], fc.B[:, 3]
+        c = np.zeros((len(SIGNALS), n_x))
+        labels = list(sys.output_labels)
+        c[0, :n_p] = sys.C[labels.index("theta")]
+        if "v_ps" in labels:
+            c[1, :n_p] = sys.C[labels.index("v_ps")]
+        c[2, n_p] = c[3, n_p + 1] = 1.0
+        c[4, f] = fc.C
+        c[5, f] = fc.output_row
+        c[6, :n_p] = sys.C[labels.index("tip")]
+        return StepLayout(A=a, B=bn, C=c, n_plant=n_p)
+
+    # ------------------------------------------------------------ simulation
+    def _setup(self, trajectory, t_end, disturbances, initial_state):
+        if not isinstance(trajectory, QuinticTrajectory):
+            raise ValueError(f"trajectory must be a QuinticTrajectory, got "
+                             f"{type(trajectory).__name__}")
+        if t_end is None:
+            t_end = trajectory.t_f + 3.0
+        if isinstance(t_end, bool) or not isinstance(t_end, (int, float, np.integer,
+                                                              np.floating)) \
+                or not (math.isfinite(t_end) and t_end > 0):
+            raise ValueError(f"t_end must be a finite number > 0 [s], got {t_end!r}")
+        dist = Disturbances() if disturbances is None else disturbances
+        if not isinstance(dist, Disturbances):
+            raise ValueError(f"disturbances must be a Disturbances, got {type(dist).__name__}")
+        n_steps = round(float(t_end) * self.sample_rate)
+        t = np.arange(n_steps + 1) * self.dt
+        lay = self.step_layout
+        history = np.zeros((n_steps + 1, lay.n_states + len(SCALARS)))
+        if initial_state is None:
+            history[0, 0] = trajectory.theta_0
+        else:
+            x0 = np.asarray(initial_state, dtype=float)
+            if x0.shape != (lay.n_plant,) or not np.all(np.isfinite(x0)):
+                raise ValueError(f"initial_state must hold the plant's {lay.n_plant} states "
+                                 f"(finite numbers), got shape {x0.shape}")
+            history[0, :lay.n_plant] = x0
+        history[0, lay.n_plant] = history[0, 0]  # the slow observer starts at the hub angle
+        return t, n_steps, dist, history
+
+    def simulate(self, trajectory: QuinticTrajectory, t_end=None, *, disturbances=None,
+                 initial_state=None, divergence_angle=100.0):
+        """Simulate the maneuver.
+
+        Parameters
+        ----------
+        trajectory : QuinticTrajectory
+            Reference hub angle.
+        t_end : float, optional
+            Final time [s] (default ``trajectory.t_f + 3``).
+        disturbances : Disturbances, optional
+            Noise, quantisation and disturbance torque (default none).
+        initial_state : array_like, optional
+            Plant state at t = 0 (default: at rest at ``theta_0``).
+        divergence_angle : float, optional
+            |theta| [rad] beyond which the run counts as diverged.
+
+        Returns
+        -------
+        control.TimeResponseData
+            Outputs (:attr:`output_labels`, index them by name:
+            ``response.outputs["tip"]``) and the plant states, on the sample grid.
+
+        Raises
+        ------
+        SimulationDivergedError
+            If the state becomes non-finite, |theta| exceeds ``divergence_angle`` or
+            the tip deflection exceeds the beam length (far outside the linear model).
+        """
+        t, n_steps, dist, hist = self._setup(trajectory, t_end, disturbances, initial_state)
+        theta_d, theta_d_dot, theta_d_ddot = trajectory.sample(t)
+        noise, torque_dist = dist.sample(t)
+        lay = self.step_layout
+        n_x, n_p = lay.n_states, lay.n_plant
+        sigma_hist = np.empty(n_steps + 1)
+        law, fc = self.slow_law, self.fast_channel
+        lam, k_sw, alpha, m_hat = law.slope, law.switching_gain, law.boundary_layer, law.inertia
+        tau_max, v_max = self.torque_limit, fc.voltage_limit
+        kpg, dv = fc.tau_gain, fc.measurement_gain
+        delta_s, delta_f = self.slow_observer.boundary, fc.boundary
+        res = dist.encoder_resolution
+        step = lay.step_matrix
+        top, bottom = step[:n_x], step[n_x:]
+        td, tdd, tddd = theta_d.tolist(), theta_d_dot.tolist(), theta_d_ddot.tolist()
+        noise_l, dist_l = noise.tolist(), torque_dist.tolist()
+        th, vps, th_hat, om_hat, uf, vps_hat, tip = (lay.C @ hist[0, :n_x]).tolist()
+        limit = divergence_angle
+        tip_limit = self.plant.params.beam.length
+        # The step is inlined scalar code (a function call per step would cost more than
+        # the step). It is the arithmetic of SlidingModeController.torque, the fast
+        # channel's voltage and SlidingModeObserver.switching_value; tests check the
+        # recorded tau, v_pa and switching values against those methods.
+        for k in range(n_steps + 1):
+            theta_m = round(th / res) * res if res else th
+            vps_m = vps + noise_l[k]
+            e = theta_m - td[k]
+            e_dot = om_hat - tdd[k]
+            sigma = lam * e + e_dot
+            s = sigma / alpha
+            s = 1.0 if s > 1.0 else (-1.0 if s < -1.0 else s)
+            tau = m_hat * (tddd[k] - lam * e_dot) - k_sw * s
+            tau = tau_max if tau > tau_max else (-tau_max if tau < -tau_max else tau)
+            v = uf + kpg * tau + dv * vps_m
+            v = v_max if v > v_max else (-v_max if v < -v_max else v)
+            sw_s = (theta_m - th_hat) / delta_s
+            sw_s = 1.0 if sw_s > 1.0 else (-1.0 if sw_s < -1.0 else sw_s)
+            sw_f = (vps_m - vps_hat) / delta_f
+            sw_f = 1.0 if sw_f > 1.0 else (-1.0 if sw_f < -1.0 else sw_f)
+            row = hist[k]
+            row[n_x:] = (tau, dist_l[k], v, theta_m, vps_m, sw_s, sw_f)
+            sigma_hist[k] = sigma
+            if k == n_steps:
+                break
+            np.dot(top, row, out=hist[k + 1, :n_x])
+            th, vps, th_hat, om_hat, uf, vps_hat, tip = (bottom @ row).tolist()
+            if not (-limit < th < limit and -tip_limit < tip < tip_limit):  # catches NaN too
+                self._diverged(t[k + 1], hist[k + 1, :n_p], th, tip, limit)
+        if not np.all(np.isfinite(hist)):
+            bad = int(np.argmax(~np.all(np.isfinite(hist), axis=1)))
+            self._diverged(t[bad], hist[bad, :n_p], math.nan, math.nan, limit)
+        return self._response(t, hist, sigma_hist, theta_d, theta_d_dot)
+
+    def _diverged(self, time, state, theta, tip, limit):
+        raise SimulationDivergedError(
+            f"simulation diverged at t = {time:.6g} s (hub angle {theta:.4g} rad, limit "
+            f"+/-{limit:g} rad; tip deflection {tip:.4g} m, limit +/- the beam length): the "
+            f"{self.kind.replace('_', ' ')} is unstable on this plant; reduce the gains, raise "
+            "the sample rate or check the design against the plant's modes "
+            "(linearized_poles())",
+            time=float(time), state=np.array(state),
+        )
+
+    @property
+    def output_labels(self):
+        """Names of the simulation outputs."""
+        hist = np.zeros((1, self.step_layout.n_states + len(SCALARS)))
+        labels, _ = self._extra_outputs(hist, np.zeros(1))
+        return list(BASE_OUTPUTS) + list(labels)
+
+    def _response(self, t, hist, sigma, theta_d, theta_d_dot):
+        lay = self.step_layout
+        n_x, n_p = lay.n_states, lay.n_plant
+        x_p = hist[:, :n_p]
+        sys = self._plant_sys
+        labels = list(sys.output_labels)
+        y = x_p @ sys.C.T
+        tau, dist_torque, v = hist[:, n_x], hist[:, n_x + 1], hist[:, n_x + 2]
+        theta_m, vps_m = hist[:, n_x + 3], hist[:, n_x + 4]
+        n_q = self.plant.n_modes
+        v_ps = y[:, labels.index("v_ps")] if "v_ps" in labels else np.zeros(t.size)
+        rows = [y[:, labels.index("theta")], theta_d, x_p[:, 1 + n_q], theta_d_dot,
+                hist[:, n_p], hist[:, n_p + 1], theta_m, y[:, labels.index("tip")], v_ps, vps_m,
+                tau, v, sigma, dist_torque]
+        extra_labels, extra_rows = self._extra_outputs(hist, tau)
+        outputs = np.vstack([np.vstack(rows), *([np.vstack(extra_rows)] if extra_rows else [])])
+        return control.TimeResponseData(
+            t, outputs, x_p.T, np.vstack([tau + dist_torque, v]),
+            output_labels=list(BASE_OUTPUTS) + list(extra_labels),
+            state_labels=sys.state_labels, input_labels=["tau_plant", "v_pa"],
+            sysname=self.kind, plot_inputs=False, title=self.kind.replace("_", " "),
+        )
+
+    # --------------------------------------------------------- linearisation
+    def _linear_scalars(self):
+        """``n = N X + R r`` inside every boundary layer, ``r`` = :data:`EXTERNAL_INPUTS`;
+        every coefficient is read from the law and observer objects."""
+        lay = self.step_layout
+        theta, v_ps, theta_hat, theta_dot_hat, u_f, v_ps_hat, _ = lay.C
+        c_e, c_edot, c_acc = self.slow_law.linear_coefficients()
+        fc = self.fast_channel
+        n = np.zeros((len(SCALARS), lay.n_states))
+        r = np.zeros((len(SCALARS), len(EXTERNAL_INPUTS)))
+        # tau = c_e (theta - theta_d) + c_edot (theta_dot_hat - theta_d_dot) + c_acc theta_d''
+        n[0] = c_e * theta + c_edot * theta_dot_hat
+        r[0] = [-c_e, -c_edot, c_acc, 0.0, 0.0]
+        r[1, 3] = 1.0
+        if self.pzt_on:
+            n[2] = u_f + fc.tau_gain * n[0] + fc.measurement_gain * v_ps
+            r[2] = fc.tau_gain * r[0]
+            r[2, 4] += fc.measurement_gain
+        n[3] = theta
+        n[4] = v_ps
+        r[4, 4] = 1.0
+        so = self.slow_observer
+        slope_s = affine_coefficients(so.switching_value, 1, step=1e-6 * so.boundary)[0][0]
+        n[5] = slope_s * (theta - theta_hat)
+        if math.isfinite(fc.boundary):
+            slope_f = 1.0 / fc.boundary
+            n[6] = slope_f * (v_ps - v_ps_hat)
+            r[6, 4] = slope_f
+        return n, r
+
+    def linearized_system(self, *, name=None):
+        """The sampled closed loop linearised inside every boundary layer.
+
+        With no saturation active (``|sigma| < alpha``, observer errors inside their
+        boundary layers, torque and voltage below their limits, no encoder
+        quantisation) the loop is exactly this discrete linear system.
+
+        Parameters
+        ----------
+        name : str, optional
+            Default ``kind + '_lin'``.
+
+        Returns
+        -------
+        control.StateSpace
+            Discrete time (``dt`` = the sample time); inputs ``theta_d``,
+            ``theta_d_dot``, ``theta_d_ddot``, ``d``, ``n_v`` (as :meth:`interconnect`);
+            outputs ``theta``, ``tip``, ``v_ps``, ``tau``, ``v_pa``.
+        """
+        lay = self.step_layout
+        n, r = self._linear_scalars()
+        theta, v_ps, *_, tip = lay.C
+        c = np.vstack([theta, tip, v_ps, n[0], n[2]])
+        d = np.vstack([np.zeros((3, len(EXTERNAL_INPUTS))), r[0], r[2]])
+        return control.ss(lay.A + lay.B @ n, lay.B @ r, c, d, self.dt,
+                          name=name or f"{self.kind}_lin", inputs=list(EXTERNAL_INPUTS),
+                          outputs=["theta", "tip", "v_ps", "tau", "v_pa"])
+
+    def linearized_poles(self):
+        """Continuous-time equivalents of the :meth:`linearized_system` poles [1/s].
+
+        ``log(z) / dt``, sorted by magnitude: whether the design is stable on this
+        plant, spillover of the modes the design model leaves out included.
+        """
+        z = np.linalg.eigvals(self.linearized_system().A).astype(complex)
+        poles = np.log(z) / self.dt
+        return poles[np.argsort(np.abs(poles))]
+
+    # --------------------------------------------------- python-control form
+    def interconnect(self, *, encoder_resolution=0.0, name=None):
+        """The same sampled closed loop as a python-control interconnection.
+
+        Discrete-time blocks at the loop's sample time: the plant (ZOH), a measurement
+        block (encoder quantisation, additive sensor noise), the slow law, the slow
+        observer and the loop's fast-channel blocks. External inputs ``theta_d``,
+        ``theta_d_dot``, ``theta_d_ddot``, ``d`` (disturbance torque) and ``n_v``
+        (sensor noise); outputs ``theta``, ``tip``, ``v_ps``, ``tau``, ``v_pa``,
+        ``sigma``, ``theta_dot_hat``.
+
+        Parameters
+        ----------
+        encoder_resolution : float, optional
+            Quantisation step of the encoder [rad] (0: ideal), as in :class:`Disturbances`.
+        name : str, optional
+            Default :attr:`kind`.
+
+        Returns
+        -------
+        control.InterconnectedSystem
+        """
+        dt = self.dt
+        sys = self._plant_sys
+        phi, gamma = zoh(sys.A, sys.B, dt)
+        plant = control.ss(phi, gamma, sys.C, np.zeros((sys.noutputs, 2)), dt,
+                           inputs=["tau_plant", "v_pa"], outputs=sys.output_labels,
+                           states=sys.state_labels, name="plant")
+        has_sensor = "v_ps" in sys.output_labels
+        res = float(encoder_resolution)
+
+        def measure(t, x, u, params):
+            theta = u[0]
+            return np.array([round(theta / res) * res if res else theta, u[1] + u[2]])
+
+        measurement = control.nlsys(
+            None, measure, inputs=["theta", "v_ps" if has_sensor else "zero", "n_v"],
+            outputs=["theta_m", "v_ps_m"], dt=dt, name="measurement")
+        law, tau_max = self.slow_law, self.torque_limit
+
+        def slow(t, x, u, params):
+            e, e_dot = u[0] - u[2], u[1] - u[3]
+            tau = float(np.clip(law.torque(e, e_dot, u[4]), -tau_max, tau_max))
+            return np.array([tau, law.sigma(e, e_dot)])
+
+        slow_law = control.nlsys(None, slow, inputs=["theta_m", "theta_dot_hat", "theta_d",
+                                                     "theta_d_dot", "theta_d_ddot"],
+                                 outputs=["tau", "sigma"], dt=dt, name="slow_law")
+        tau_sum = control.summing_junction(["tau", "d"], "tau_plant", dt=dt, name="tau_sum")
+        blocks = [plant, measurement, slow_law, tau_sum,
+                  self.slow_observer.io_system(dt=dt, name="slow_observer"),
+                  *self._fast_blocks(dt, self.voltage_limit)]
+        if not has_sensor:
+            blocks.append(control.nlsys(None, lambda t, x, u, p: np.zeros(1), inputs=0,
+                                        outputs=["zero"], dt=dt, name="zero"))
+        inplist = list(EXTERNAL_INPUTS)
+        outlist = ["theta", "tip"] + (["v_ps"] if has_sensor else []) \
+            + ["tau", "v_pa", "sigma", "theta_dot_hat"]
+        return control.interconnect(blocks, name=name or self.kind, inplist=inplist,
+                                    outlist=outlist, inputs=inplist, outputs=outlist,
+                                    check_unused=False)

@@ -1,9 +1,10 @@
-"""Batched simulation: many composite loops, one vectorised time loop.
+"""Batched simulation: many loops, one vectorised time loop.
 
-:func:`simulate_batch` runs B :class:`~smartbeam.loop.composite.CompositeLoop` objects
-(same state dimensions and sample rate; each with its own plant, controller
-scalars, noise and disturbance) over the same maneuver at once. Every step is
-the step of :meth:`CompositeLoop.simulate` -- same discrete matrices, same
+:func:`simulate_batch` runs B loops of one kind (any
+:class:`~smartbeam.loop.base.SampledLoop`: composite, motor-only, LQR, PPF, SRF; same
+state dimensions and sample rate; each with its own plant, controller scalars, noise
+and disturbance) over the same maneuver at once. Every step is the step of
+:meth:`SampledLoop.simulate` -- the same :class:`~smartbeam.loop.base.StepLayout`, same
 nonlinear scalars (saturated torque and voltage, quantised and noisy
 measurements, observer switching terms) -- evaluated for the whole batch with
 numpy, so the Python cost of a step is paid once per batch, not once per run.
@@ -38,7 +39,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..trajectory import QuinticTrajectory
-from .composite import CompositeLoop
+from .base import SampledLoop
 from .disturbances import Disturbances
 from .metrics import METRIC_NAMES
 
@@ -133,8 +134,9 @@ class BatchResult:
 # ----------------------------------------------------------------------- plant engines
 def _output_rows(loop):
     """Rows over the plant state of theta, v_ps, tip, theta_dot, z_1, eps dz_1/dt."""
-    n_p = loop._n_p
-    c_sig = loop._c_sig
+    lay = loop.step_layout
+    n_p = lay.n_plant
+    c_sig = lay.C
     plant = loop.plant
     n_q = plant.n_modes
     model = loop.model
@@ -189,7 +191,7 @@ def _modal_data(loop, rtol=1e-9):
     zoh = np.expm1(s * dt) / s
     beta = (zoh * 2.0 / (s - np.conj(s)))[:, None] * forces[1:]
     rows = _output_rows(loop)
-    n_p = loop._n_p
+    n_p = loop.step_layout.n_plant
     gp = rows[:, :n1] @ phi  # (6, n1) on eta
     gv = rows[:, n1:n_p] @ phi  # on eta'
     gamma = gp[:, 1:] + gv[:, 1:] * s[None, :]
@@ -302,10 +304,10 @@ class _DensePlant:
     """Batched plant from the loops' own discrete matrices."""
 
     def __init__(self, loops):
-        n_p, n_x = loops[0]._n_p, loops[0]._n_x
+        n_p = loops[0].step_layout.n_plant
         self.n_b = len(loops)
-        phi = np.stack([lp._step_matrix[:n_p, :n_p] for lp in loops])
-        gam = np.stack([lp._step_matrix[:n_p, n_x:n_x + 3] for lp in loops])
+        phi = np.stack([lp.step_layout.A[:n_p, :n_p] for lp in loops])
+        gam = np.stack([lp.step_layout.B[:n_p, :3] for lp in loops])
         self.a = np.concatenate([phi, gam], axis=2)  # (B, n_p, n_p + 3)
         self.c = np.stack([_output_rows(lp) for lp in loops])  # (B, 6, n_p)
         self.x = np.zeros((n_p + 3, self.n_b))  # rows: x_p, tau, d, v
@@ -508,25 +510,30 @@ class _Metrics:
 
 # ----------------------------------------------------------------------- the batch
 def _check_loops(loops):
-    if isinstance(loops, CompositeLoop):
+    if isinstance(loops, SampledLoop):
         loops = [loops]
     loops = list(loops)
     if not loops:
-        raise ValueError("loops must hold at least one CompositeLoop")
+        raise ValueError("loops must hold at least one loop (a SampledLoop)")
     for i, lp in enumerate(loops):
-        if not isinstance(lp, CompositeLoop):
-            raise ValueError(f"loops[{i}] must be a CompositeLoop, got {type(lp).__name__}")
+        if not isinstance(lp, SampledLoop):
+            raise ValueError(f"loops[{i}] must be a loop (a smartbeam SampledLoop: "
+                             f"CompositeLoop, CompensatorLoop), got {type(lp).__name__}")
     ref = loops[0]
+    r_lay = ref.step_layout
     for i, lp in enumerate(loops[1:], start=1):
-        if (lp._n_x, lp._n_p) != (ref._n_x, ref._n_p) or lp.model.n_modes != ref.model.n_modes:
+        lay = lp.step_layout
+        if (lay.n_states, lay.n_plant) != (r_lay.n_states, r_lay.n_plant) \
+                or lp.model.n_modes != ref.model.n_modes:
             raise ValueError(
-                f"loops[{i}] has state dimensions (n_x={lp._n_x}, n_p={lp._n_p}, design modes "
-                f"{lp.model.n_modes}); all loops must match loops[0] (n_x={ref._n_x}, "
-                f"n_p={ref._n_p}, design modes {ref.model.n_modes})")
+                f"loops[{i}] has state dimensions (n_x={lay.n_states}, n_p={lay.n_plant}, "
+                f"design modes {lp.model.n_modes}); all loops must match loops[0] "
+                f"(n_x={r_lay.n_states}, n_p={r_lay.n_plant}, design modes "
+                f"{ref.model.n_modes})")
         if lp.sample_rate != ref.sample_rate:
             raise ValueError(f"loops[{i}].sample_rate is {lp.sample_rate:g} Hz; all loops must "
                              f"run at loops[0]'s {ref.sample_rate:g} Hz")
-        if (lp.fast_observer is None) != (ref.fast_observer is None):
+        if lp.fast_channel.estimates_fast_state != ref.fast_channel.estimates_fast_state:
             raise ValueError(f"loops[{i}] and loops[0] differ in having a fast observer")
     return loops
 
@@ -683,7 +690,7 @@ def simulate_batch(loops, trajectory: QuinticTrajectory, t_end=None, disturbance
         if name not in _TRACE_NAMES:
             raise ValueError(f"traces may only name {_TRACE_NAMES}, got {name!r}")
     dists = _disturbance_list(disturbances, n_b)
-    n_p = loops[0]._n_p
+    n_p = loops[0].step_layout.n_plant
     if initial_states is not None:
         initial_states = np.asarray(initial_states, dtype=float)
         if initial_states.shape != (n_b, n_p):
@@ -716,12 +723,13 @@ def simulate_batch(loops, trajectory: QuinticTrajectory, t_end=None, disturbance
 
 def _observer_matrix(loop):
     """Observer rows of a loop's step matrix, on the batch's row layout (see _Layout)."""
-    n_x, n_p = loop._n_x, loop._n_p
+    lay = loop.step_layout
+    n_x, n_p = lay.n_states, lay.n_plant
     n_o = n_x - n_p
-    s = loop._step_matrix
+    s = lay.step_matrix
     if np.any(s[n_p:n_x, :n_p] != 0) or np.any(s[:n_p, n_p:n_x] != 0):
         raise ValueError("simulate_batch needs the plant and the observers to interact only "
-                         "through the nonlinear scalars (the CompositeLoop layout)")
+                         "through the nonlinear scalars (the StepLayout of a SampledLoop)")
     lay = _Layout(n_o)
     # outputs: x_o (n_o), kx, theta_hat (copy of x_o[0]), vps_hat
     rows = np.r_[np.arange(n_p, n_x), n_x + 4, n_p, n_x + 5]
@@ -735,8 +743,8 @@ def _observer_matrix(loop):
 class _Layout:
     """Rows of the per-step record R (one column per run).
 
-    ``x_o`` (observer states: theta_hat, theta_dot_hat, fast states), ``kx``
-    (fast-law feedback), ``theta_hat`` again, ``vps_hat``, then the loop's
+    ``x_o`` (observer states: theta_hat, theta_dot_hat, fast-channel states), ``kx``
+    (the fast channel's ``u_f = C x_f``), ``theta_hat`` again, ``vps_hat``, then the loop's
     nonlinear scalars ``tau, d, v_pa, theta_m, v_ps_m``, the saturated
     ``sigma / alpha`` and the observer switching terms. Rows are ordered so
     that the three saturations and the two output errors are single
@@ -758,7 +766,7 @@ class _Layout:
         self.swf = n_o + 10
         self.n_rows = n_o + 11
         self.n_gemm = n_o + 3
-        # R row of each entry of CompositeLoop's n = [tau, d, v, theta_m, v_ps_m, sw_s, sw_f]
+        # R row of each entry of the StepLayout's n = [tau, d, v, theta_m, v_ps_m, sw_s, sw_f]
         self.n_rows_of_n = (self.tau, self.d, self.v, self.thm, self.vpsm, self.sws, self.swf)
 
 
@@ -770,11 +778,11 @@ def _simulate_chunk(loops, modal, trajectory, t_end, dists, initial_states, dive
     n_steps = round(t_end * rate)
     t = np.arange(n_steps + 1) * dt
     theta_d, theta_d_dot, theta_d_ddot = trajectory.sample(t)
-    n_x, n_p = ref._n_x, ref._n_p
+    n_x, n_p = ref.step_layout.n_states, ref.step_layout.n_plant
     n_o = n_x - n_p
     lay = _Layout(n_o)
     n_design = ref.model.n_modes
-    has_fast = ref.fast_observer is not None
+    has_fast = ref.fast_channel.estimates_fast_state
 
     mos = [_observer_matrix(lp) for lp in loops]
     shared_obs = all(np.array_equal(mos[0], m) for m in mos[1:])
@@ -782,21 +790,19 @@ def _simulate_chunk(loops, modal, trajectory, t_end, dists, initial_states, dive
     mo_batch = None if shared_obs else np.stack(mos)
 
     # per-run controller scalars (Python floats when shared by the whole chunk)
-    slows = [lp.controller.slow for lp in loops]
+    slows = [lp.slow_law for lp in loops]
     lam = _scalar_or_array([s.slope for s in slows])
     k_sw = _scalar_or_array([s.switching_gain for s in slows])
     m_hat = _scalar_or_array([s.inertia for s in slows])
-    tau_max = _scalar_or_array([min(s.torque_limit, lp.plant.params.torque_limit)
-                                for s, lp in zip(slows, loops, strict=True)])
-    v_max = _scalar_or_array([
-        0.0 if lp.controller.fast is None
-        else min(lp.plant.params.voltage_limit, lp.controller.fast.voltage_limit)
-        for lp in loops])
-    kpg = _scalar_or_array([lp._kpg for lp in loops])
+    tau_max = _scalar_or_array([lp.torque_limit for lp in loops])
+    v_max = _scalar_or_array([lp.voltage_limit for lp in loops])
+    kpg = _scalar_or_array([lp.fast_channel.tau_gain for lp in loops])
+    dv = _scalar_or_array([lp.fast_channel.measurement_gain for lp in loops])
+    use_dv = bool(np.any(np.asarray(dv) != 0))
     divisor = np.array([
         [s.boundary_layer for s in slows],
         [lp.slow_observer.boundary for lp in loops],
-        [lp.fast_observer.boundary if lp.fast_observer is not None else 1.0 for lp in loops],
+        [lp.fast_channel.boundary for lp in loops],
     ])
     if np.all(divisor == divisor[:, :1]):
         divisor = np.ascontiguousarray(divisor[:, :1])
@@ -893,7 +899,10 @@ def _simulate_chunk(loops, modal, trajectory, t_end, dists, initial_states, dive
                 mini(tau, tau_max, out=tau)
                 maxi(tau, neg_tau_max, out=tau)
                 mul(tau, kpg, out=v)
-                sub(v, kx, out=v)
+                add(v, kx, out=v)
+                if use_dv:
+                    mul(vpsm, dv, out=tmp)
+                    add(v, tmp, out=v)
                 mini(v, v_max, out=v)
                 maxi(v, neg_v_max, out=v)
                 if k == n_steps:

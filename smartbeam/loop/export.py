@@ -1,45 +1,47 @@
 """Export the discrete controller for an embedded implementation.
 
-:func:`export_controller` writes everything a microcontroller needs to run the
-composite controller (or a :class:`~smartbeam.loop.compensator.CompensatorLoop`
-compensator) at a given sample rate: the observers' zero-order-hold
-matrices, the gains, limits and boundary layers, and the order of the
-operations of one sample, as a plain JSON-serialisable dict (numbers as
-decimal floats that round-trip exactly). No smartbeam code is needed to run
-it: :func:`reference_step` is the whole algorithm in a few lines of numpy, and
-the tests check that a plain re-implementation from the JSON alone reproduces
-the simulated controller outputs.
+:func:`export_controller` writes everything a microcontroller needs to run a loop's
+controller (any :class:`~smartbeam.loop.base.SampledLoop`: the composite controller,
+motor-only, LQR, PPF or SRF) at its sample rate: the slow law's parameters, the slow
+observer's and the fast channel's zero-order-hold matrices, limits and boundary
+layers, and the order of the operations of one sample, as a plain JSON document
+(:mod:`smartbeam._json` conventions, format ``smartbeam-discrete-controller``
+version 2). No smartbeam code is needed to run it; :func:`reference_step` runs one
+sample with the package's own law objects, and the tests check that a plain
+re-implementation from the JSON alone reproduces the simulated controller.
 
-One sample of the composite controller (inputs: encoder angle ``theta_m``,
-sensor voltage ``v_ps_m``, reference ``theta_d, theta_d_dot, theta_d_ddot``;
-state: slow observer ``x_s`` (2), fast observer ``x_f`` (2n))::
+One sample (inputs: encoder angle ``theta_m``, sensor voltage ``v_ps_m``, reference
+``theta_d, theta_d_dot, theta_d_ddot``; state: slow observer ``x_s`` (2), fast
+channel ``x_f``)::
 
     e     = theta_m - theta_d
     e_dot = x_s[1] - theta_d_dot
     sigma = slope * e + e_dot
     tau   = clip(inertia * (theta_d_ddot - slope * e_dot)
                  - switching_gain * clip(sigma / boundary_layer, -1, 1), -tau_max, tau_max)
-    v_pa  = clip(kpg * tau - K . x_f, -v_max, v_max)
+    v_pa  = clip(C . x_f + tau_gain * tau + measurement_gain * v_ps_m, -v_max, v_max)
     sw_s  = clip((theta_m - x_s[0]) / slow_boundary, -1, 1)
-    sw_f  = clip((v_ps_m - C_f . x_f) / fast_boundary, -1, 1)
+    sw_f  = clip((v_ps_m - output_row . x_f) / fast_boundary, -1, 1)   (0 if no boundary)
     x_s   = Phi_s x_s + Gamma_s [tau, theta_m, sw_s]
-    x_f   = Phi_f x_f + Gamma_f [v_pa, tau, v_ps_m, sw_f]
+    x_f   = A_f x_f + B_f [tau, v_pa, v_ps_m, sw_f]
     output tau, v_pa (held until the next sample)
 
-Initial state: ``x_s = [theta_m(0), 0]``, ``x_f = 0``.
+Initial state: ``x_s = [theta_m(0), 0]``, ``x_f = 0``. The composite controller's
+fast channel is the fast observer (``x_f = [z_hat, eps_dz_hat]``) with
+``C = -K`` and ``tau_gain = K_p . g`` (``z_f = z - tau g``); a compensator's is its
+discretised state space (``measurement_gain`` = its D).
 """
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 
-from .base import _zoh
-from .compensator import CompensatorLoop
-from .composite import CompositeLoop
+from .. import _json
+from .base import SampledLoop
+from .laws import SlidingModeController, sat
 
 __all__ = [
     "FORMAT",
@@ -50,70 +52,11 @@ __all__ = [
 ]
 
 #: Name and version of the exported format.
-FORMAT = {"name": "smartbeam-discrete-controller", "version": 1}
+FORMAT = {"name": "smartbeam-discrete-controller", "version": 2}
 
-_ALGORITHM_COMPOSITE = [
-    "e = theta_m - theta_d",
-    "e_dot = x_s[1] - theta_d_dot",
-    "sigma = slow_law.slope * e + e_dot",
-    "tau = clip(slow_law.inertia * (theta_d_ddot - slow_law.slope * e_dot) - "
-    "slow_law.switching_gain * clip(sigma / slow_law.boundary_layer, -1, 1), "
-    "-slow_law.torque_limit, slow_law.torque_limit)",
-    "v_pa = clip(fast_law.kpg * tau - dot(fast_law.gain, x_f), -fast_law.voltage_limit, "
-    "fast_law.voltage_limit)   (v_pa = 0 without fast_law)",
-    "sw_s = clip((theta_m - dot(slow_observer.C, x_s)) / slow_observer.boundary, -1, 1)",
-    "sw_f = clip((v_ps_m - dot(fast_observer.C, x_f)) / fast_observer.boundary, -1, 1)",
-    "x_s = slow_observer.Phi @ x_s + slow_observer.Gamma @ [tau, theta_m, sw_s]",
-    "x_f = fast_observer.Phi @ x_f + fast_observer.Gamma @ "
-    "([v_pa] if fast_observer.inputs[0] == 'v_pa' else []) + [tau, v_ps_m, sw_f]",
-    "output tau, v_pa; hold them until the next sample",
-]
-
-_ALGORITHM_COMPENSATOR = [
-    "e, e_dot, sigma, tau, sw_s and x_s as for the composite controller",
-    "v_pa = clip(dot(compensator.C, x_c) + compensator.D * v_ps_m, -compensator.voltage_limit, "
-    "compensator.voltage_limit)",
-    "x_c = compensator.A @ x_c + compensator.B * v_ps_m",
-    "output tau, v_pa; hold them until the next sample",
-]
-
-
-def _floats(a):
-    return np.asarray(a, dtype=float).tolist()
-
-
-def _check_rate(loop, sample_rate):
-    if sample_rate is None:
-        return loop.dt
-    if not (isinstance(sample_rate, (int, float)) and math.isfinite(sample_rate)
-            and sample_rate > 0):
-        raise ValueError(f"sample_rate must be a finite number > 0 [Hz], got {sample_rate!r}")
-    # the same limits the simulated loop obeys (aliasing, fastest loop pole)
-    f_plant = float(loop.plant.natural_frequencies()[-1])
-    f_loop = float(np.max(np.abs(loop.closed_loop_poles()))) / (2 * math.pi) \
-        if hasattr(loop, "closed_loop_poles") else 0.0
-    needed = max(2.0 * f_plant, 10.0 * f_loop)
-    if sample_rate < needed:
-        raise ValueError(
-            f"sample_rate {sample_rate:g} Hz is too slow for this loop: it must be >= "
-            f"{needed:.4g} Hz (twice the plant's highest mode, ten times the fastest observer "
-            "or fast-loop pole)")
-    return 1.0 / float(sample_rate)
-
-
-def _slow_parts(loop, dt):
-    slow = loop.controller.slow if isinstance(loop, CompositeLoop) else loop.slow
-    tau_max = min(slow.torque_limit, loop.plant.params.torque_limit)
-    phi, gamma = loop.slow_observer.discretize(dt)
-    law = {"slope": slow.slope, "switching_gain": slow.switching_gain,
-           "boundary_layer": slow.boundary_layer, "inertia": slow.inertia,
-           "torque_limit": tau_max}
-    observer = {"Phi": _floats(phi), "Gamma": _floats(gamma),
-                "inputs": ["tau", "theta_m", "sw_s"], "C": _floats(loop.slow_observer.C),
-                "boundary": loop.slow_observer.boundary,
-                "states": ["theta_hat", "theta_dot_hat"],
-                "initial_state": "[theta_m(0), 0]"}
-    return law, observer
+#: The algorithm of one sample, as written into the file (the module notes).
+ALGORITHM = tuple(line.strip() for line in __doc__.split("::")[1].split("Initial state")[0]
+                  .strip().splitlines() if line.strip())
 
 
 def export_controller(loop, *, sample_rate=None):
@@ -121,88 +64,63 @@ def export_controller(loop, *, sample_rate=None):
 
     Parameters
     ----------
-    loop : CompositeLoop or smartbeam.loop.compensator.CompensatorLoop
-        The designed closed loop (only its controller and observers are exported).
+    loop : SampledLoop
+        Any loop (:class:`CompositeLoop`, :class:`CompensatorLoop`).
     sample_rate : float, optional
-        Rate [Hz] to discretise for (default the loop's own rate). The
-        observers and a compensator given in continuous time are re-discretised
-        exactly (zero-order hold); a compensator given in discrete time can
-        only be exported at its own rate.
+        Rate of the exported controller [Hz] (default the loop's); another rate
+        rebuilds the loop at that rate (with its sample-rate checks).
 
     Returns
     -------
     dict
-        ``format``, ``kind`` (``'composite'`` or ``'compensator'``),
-        ``sample_time`` [s], ``signals``, ``slow_law``, ``slow_observer`` and
-        ``fast_observer`` / ``fast_law`` (composite) or ``compensator``, and
-        ``algorithm`` (the operations of one sample, in order). Units are SI.
-
-    Raises
-    ------
-    ValueError
-        For a bad ``sample_rate`` or a loop type it cannot export.
+        ``format``, ``kind``, ``sample_rate``, ``sample_time``, ``slow_law``,
+        ``slow_observer``, ``fast_channel``, ``signals`` and ``algorithm``.
 
     Examples
     --------
     >>> import json
-    >>> from smartbeam.report.paper import paper_loop
+    >>> from smartbeam import paper_loop
     >>> data = export_controller(paper_loop(plant_modes=4, sample_rate=2000.0))
-    >>> data["kind"], data["sample_time"], len(data["fast_law"]["gain"])
-    ('composite', 0.0005, 6)
+    >>> data["kind"], data["fast_channel"]["states"][:2]
+    ('composite_loop', ['z1', 'z2'])
     >>> json.loads(json.dumps(data)) == data
     True
     """
-
-    if not isinstance(loop, (CompositeLoop, CompensatorLoop)):
-        raise ValueError(f"loop must be a CompositeLoop or a CompensatorLoop, got "
-                         f"{type(loop).__name__}")
-    dt = _check_rate(loop, sample_rate)
-    signals = {"inputs": ["theta_m", "v_ps_m", "theta_d", "theta_d_dot", "theta_d_ddot"],
-               "outputs": ["tau", "v_pa"],
-               "units": {"theta_m": "rad", "v_ps_m": "V", "theta_d": "rad",
-                         "theta_d_dot": "rad/s", "theta_d_ddot": "rad/s^2", "tau": "N m",
-                         "v_pa": "V"}}
-    out = {"format": dict(FORMAT), "sample_time": dt, "signals": signals}
-    if isinstance(loop, CompositeLoop):
-        law, observer = _slow_parts(loop, dt)
-        out.update(kind="composite", slow_law=law, slow_observer=observer)
-        fo = loop.fast_observer
-        if fo is not None:
-            phi, gamma = fo.discretize(dt)
-            out["fast_observer"] = {
-                "Phi": _floats(phi), "Gamma": _floats(gamma),
-                "inputs": [*fo.input_labels, "v_ps_m", "sw_f"], "C": _floats(fo.C),
-                "boundary": fo.boundary, "states": list(fo.state_labels),
-                "initial_state": "zeros"}
-        fast = loop.controller.fast
-        if fast is not None:
-            v_max = min(loop.plant.params.voltage_limit, fast.voltage_limit)
-            out["fast_law"] = {"gain": _floats(fast.gain), "kpg": float(loop._kpg),
-                               "quasi_steady_gain": _floats(fast.quasi_steady_gain),
-                               "voltage_limit": v_max,
-                               "note": "v_pa = kpg * tau - gain . x_f, kpg = K_p . "
-                                       "quasi_steady_gain (z_f = z - tau * quasi_steady_gain)"}
-        out["algorithm"] = list(_ALGORITHM_COMPOSITE)
-        return out
-    if isinstance(loop, CompensatorLoop):
-        law, observer = _slow_parts(loop, dt)
-        comp = loop.compensator
-        if comp.isdtime(strict=True):
-            if not math.isclose(comp.dt, dt, rel_tol=1e-12):
-                raise ValueError(f"the compensator is discrete with dt = {comp.dt!r} s; it can "
-                                 f"only be exported at that rate, got sample time {dt!r} s")
-            a, b, c, d = (np.asarray(m, dtype=float) for m in (comp.A, comp.B, comp.C, comp.D))
-        else:
-            a, b = _zoh(np.asarray(comp.A, float), np.asarray(comp.B, float), dt)
-            c, d = np.asarray(comp.C, float), np.asarray(comp.D, float)
-        out.update(kind="compensator", slow_law=law, slow_observer=observer,
-                   compensator={"A": _floats(a), "B": _floats(b[:, 0]), "C": _floats(c[0]),
-                                "D": float(d[0, 0]), "voltage_limit": loop.voltage_limit,
-                                "input": "v_ps_m", "initial_state": "zeros"})
-        out["algorithm"] = list(_ALGORITHM_COMPENSATOR)
-        return out
-    raise ValueError(f"loop must be a CompositeLoop or a CompensatorLoop, got "
-                     f"{type(loop).__name__}")
+    if not isinstance(loop, SampledLoop):
+        raise ValueError(f"loop must be a smartbeam loop (CompositeLoop or a CompensatorLoop), "
+                         f"got {type(loop).__name__}")
+    if sample_rate is not None:
+        if isinstance(sample_rate, bool) or not isinstance(
+                sample_rate, (int, float, np.integer, np.floating)) \
+                or not math.isfinite(sample_rate) or sample_rate <= 0:
+            raise ValueError(f"sample_rate must be a finite number > 0 [Hz], got "
+                             f"{sample_rate!r}")
+        if float(sample_rate) != loop.sample_rate:
+            loop = loop.replace(sample_rate=float(sample_rate))
+    law, so, fc = loop.slow_law, loop.slow_observer, loop.fast_channel
+    phi_s, gamma_s = so.discretize(loop.dt)
+    return _json.encode({
+        "format": dict(FORMAT),
+        "kind": loop.kind,
+        "sample_rate": loop.sample_rate,
+        "sample_time": loop.dt,
+        "slow_law": {"slope": law.slope, "switching_gain": law.switching_gain,
+                     "boundary_layer": law.boundary_layer, "inertia": law.inertia,
+                     "torque_limit": loop.torque_limit},
+        "slow_observer": {"Phi": phi_s, "Gamma": gamma_s, "inputs": ["tau", "theta_m", "sw_s"],
+                          "C": so.C, "boundary": so.boundary,
+                          "states": ["theta_hat", "theta_dot_hat"],
+                          "initial_state": "[theta_m(0), 0]"},
+        "fast_channel": {"A": fc.A, "B": fc.B, "inputs": ["tau", "v_pa", "v_ps_m", "sw_f"],
+                         "C": fc.C, "tau_gain": fc.tau_gain,
+                         "measurement_gain": fc.measurement_gain,
+                         "voltage_limit": fc.voltage_limit, "output_row": fc.output_row,
+                         "boundary": fc.boundary, "states": list(fc.state_labels),
+                         "initial_state": "zeros"},
+        "signals": {"theta_m": "encoder hub angle [rad]", "v_ps_m": "sensor voltage [V]",
+                    "tau": "hub torque command [N m]", "v_pa": "actuator voltage [V]"},
+        "algorithm": list(ALGORITHM),
+    })
 
 
 def write_controller(loop, path, *, sample_rate=None):
@@ -211,15 +129,15 @@ def write_controller(loop, path, *, sample_rate=None):
     Examples
     --------
     >>> import tempfile, pathlib
-    >>> from smartbeam.report.paper import paper_loop
+    >>> from smartbeam import paper_loop
     >>> with tempfile.TemporaryDirectory() as tmp:
     ...     p = write_controller(paper_loop(plant_modes=4, sample_rate=2000.0),
     ...                          pathlib.Path(tmp) / "controller.json")
     ...     load_controller(p)["kind"]
-    'composite'
+    'composite_loop'
     """
     path = Path(path)
-    path.write_text(json.dumps(export_controller(loop, sample_rate=sample_rate), indent=1))
+    _json.write(path, export_controller(loop, sample_rate=sample_rate))
     return path
 
 
@@ -228,8 +146,9 @@ def load_controller(path):
 
     Raises
     ------
-    ValueError
-        If the file is not an exported smartbeam controller of a known version.
+    FileFormatError
+        If the file is not an exported smartbeam controller of a known version, or a
+        block of it is missing.
 
     Examples
     --------
@@ -240,34 +159,34 @@ def load_controller(path):
     ...     load_controller(p)
     Traceback (most recent call last):
     ...
-    ValueError: ...
+    smartbeam._json.FileFormatError: ...
     """
-    data = json.loads(Path(path).read_text())
-    fmt = data.get("format", {}) if isinstance(data, dict) else {}
-    if fmt.get("name") != FORMAT["name"] or fmt.get("version") != FORMAT["version"]:
-        raise ValueError(f"{str(path)!r} is not a {FORMAT['name']} file of version "
-                         f"{FORMAT['version']} (format {fmt!r})")
-    for block in ("slow_observer", "fast_observer", "compensator", "fast_law"):
-        if block in data:
-            for key, value in data[block].items():
-                if isinstance(value, list) and value and not isinstance(value[0], str):
-                    data[block][key] = np.asarray(value, dtype=float)
+    data = _json.read(path)
+    _json.check_format(data, FORMAT["name"], {FORMAT["version"]}, source=str(path))
+    data = _json.decode(data)
+    for block, arrays in (("slow_observer", ("Phi", "Gamma", "C")),
+                          ("fast_channel", ("A", "B", "C", "output_row"))):
+        if not isinstance(data.get(block), dict):
+            raise _json.FileFormatError(f"{path} has no {block!r} block")
+        for key in arrays:
+            if key not in data[block]:
+                raise _json.FileFormatError(f"{path}: {block!r} has no {key!r}")
+            data[block][key] = np.asarray(data[block][key], dtype=float)
+    if not isinstance(data.get("slow_law"), dict):
+        raise _json.FileFormatError(f"{path} has no 'slow_law' block")
     return data
 
 
-def _clip(x, lo, hi):
-    return lo if x < lo else (hi if x > hi else x)
-
-
 def reference_step(data, state, theta_m, v_ps_m, theta_d, theta_d_dot, theta_d_ddot):
-    """One sample of an exported controller (the algorithm of the module notes).
+    """One sample of an exported controller (the algorithm of the module notes), run with
+    the package's law objects.
 
     Parameters
     ----------
     data : dict
         :func:`load_controller` (or :func:`export_controller`) output.
     state : dict or None
-        ``{"x_s", "x_f"}`` or ``{"x_s", "x_c"}``; None at the first sample.
+        ``{"x_s", "x_f"}``; None at the first sample.
     theta_m, v_ps_m, theta_d, theta_d_dot, theta_d_ddot : float
         Measurements and reference of this sample.
 
@@ -279,44 +198,26 @@ def reference_step(data, state, theta_m, v_ps_m, theta_d, theta_d_dot, theta_d_d
 
     Examples
     --------
-    >>> from smartbeam.report.paper import paper_loop
+    >>> from smartbeam import paper_loop
     >>> data = export_controller(paper_loop(plant_modes=4, sample_rate=2000.0))
     >>> tau, v, state = reference_step(data, None, 0.0, 0.0, 0.0, 0.0, 0.0)
     >>> tau, v
     (0.0, 0.0)
     """
-    law, so = data["slow_law"], data["slow_observer"]
+    so, fc = data["slow_observer"], data["fast_channel"]
+    law = SlidingModeController(**_json.decode(data["slow_law"]))
+    phi_f = np.asarray(fc["A"], dtype=float)
     if state is None:
-        state = {"x_s": np.array([theta_m, 0.0])}
-        if data["kind"] == "composite" and "fast_observer" in data:
-            state["x_f"] = np.zeros(np.asarray(data["fast_observer"]["Phi"]).shape[0])
-        if data["kind"] == "compensator":
-            state["x_c"] = np.zeros(np.asarray(data["compensator"]["A"]).shape[0])
-    x_s = state["x_s"]
-    e = theta_m - theta_d
-    e_dot = x_s[1] - theta_d_dot
-    sigma = law["slope"] * e + e_dot
-    tau = law["inertia"] * (theta_d_ddot - law["slope"] * e_dot) \
-        - law["switching_gain"] * _clip(sigma / law["boundary_layer"], -1.0, 1.0)
-    tau = _clip(tau, -law["torque_limit"], law["torque_limit"])
-    sw_s = _clip((theta_m - float(np.dot(so["C"], x_s))) / so["boundary"], -1.0, 1.0)
-    new = {"x_s": np.asarray(so["Phi"]) @ x_s + np.asarray(so["Gamma"]) @ [tau, theta_m, sw_s]}
-    if data["kind"] == "composite":
-        v = 0.0
-        if "fast_law" in data:
-            fl = data["fast_law"]
-            v = _clip(fl["kpg"] * tau - float(np.dot(fl["gain"], state["x_f"])),
-                      -fl["voltage_limit"], fl["voltage_limit"])
-        if "fast_observer" in data:
-            fo = data["fast_observer"]
-            x_f = state["x_f"]
-            sw_f = _clip((v_ps_m - float(np.dot(fo["C"], x_f))) / fo["boundary"], -1.0, 1.0)
-            u = ([v] if fo["inputs"][0] == "v_pa" else []) + [tau, v_ps_m, sw_f]
-            new["x_f"] = np.asarray(fo["Phi"]) @ x_f + np.asarray(fo["Gamma"]) @ u
-        return float(tau), float(v), new
-    comp = data["compensator"]
-    x_c = state["x_c"]
-    v = _clip(float(np.dot(comp["C"], x_c)) + comp["D"] * v_ps_m, -comp["voltage_limit"],
-              comp["voltage_limit"])
-    new["x_c"] = np.asarray(comp["A"]) @ x_c + np.asarray(comp["B"]) * v_ps_m
-    return float(tau), float(v), new
+        state = {"x_s": np.array([theta_m, 0.0]), "x_f": np.zeros(phi_f.shape[0])}
+    x_s, x_f = state["x_s"], state["x_f"]
+    tau = float(law.torque(theta_m - theta_d, x_s[1] - theta_d_dot, theta_d_ddot))
+    v_max = float(_json.decode(fc["voltage_limit"]))
+    v = float(np.clip(float(np.dot(fc["C"], x_f)) + fc["tau_gain"] * tau
+                      + fc["measurement_gain"] * v_ps_m, -v_max, v_max))
+    sw_s = float(sat((theta_m - float(np.dot(so["C"], x_s))) / so["boundary"]))
+    boundary_f = float(_json.decode(fc["boundary"]))
+    sw_f = float(sat((v_ps_m - float(np.dot(fc["output_row"], x_f))) / boundary_f))
+    return tau, v, {
+        "x_s": np.asarray(so["Phi"]) @ x_s + np.asarray(so["Gamma"]) @ [tau, theta_m, sw_s],
+        "x_f": phi_f @ x_f + np.asarray(fc["B"], dtype=float) @ [tau, v, v_ps_m, sw_f],
+    }

@@ -35,7 +35,8 @@ def design_model(design, params):
     ------
     ValueError
         If the design was made for another arm: its recorded ``epsilon`` (the
-        slowest flexible time constant) differs from the rebuilt model's.
+        slowest flexible time constant) or its sliding-mode inertia differs from the
+        rebuilt model's.
     """
     n_modes = int(design.fast_feedback.n_modes)
     model = split(FlexibleArm(params, n_modes))
@@ -45,6 +46,14 @@ def design_model(design, params):
         raise ValueError(
             f"design was made for another arm: its epsilon is {eps:.6g} s, the {n_modes}-mode "
             f"model of params has {model.epsilon:.6g} s; pass the design's own params"
+        )
+    inertia = getattr(design.sliding_mode, "inertia", None)
+    if inertia is not None and math.isfinite(inertia) and not math.isclose(
+            inertia, model.slow_inertia, rel_tol=1e-6):
+        raise ValueError(
+            f"design was made for another arm: its sliding-mode inertia is {inertia:.6g} "
+            f"kg m^2, params give M_tt = {model.slow_inertia:.6g} kg m^2; pass the design's "
+            "own params"
         )
     return model
 

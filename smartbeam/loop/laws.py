@@ -15,6 +15,13 @@ quasi-steady ``z_s`` computed from the slow torque. The derivative term uses
 ``eps dz/dt`` (the fast observer's state): ``eps dz_f/dt`` differs from it by
 ``eps g dtau_s/dt``, which the singular-perturbation approximation neglects
 (it is O(eps) against the slow torque's rate).
+
+These objects are the one definition of each law. Every consumer calls them: the
+``NonlinearIOSystem`` blocks, the linearisation of the sampled loops (which reads the
+affine coefficients of :meth:`SlidingModeController.linear_coefficients` and
+:meth:`FastFeedback.affine_coefficients`, evaluated from the laws themselves) and the
+exported controller's reference step. The single-run step loop and the batched kernel
+inline the same arithmetic for speed; tests check them equal to these methods.
 """
 
 from __future__ import annotations
@@ -31,6 +38,7 @@ __all__ = [
     "CompositeController",
     "FastFeedback",
     "SlidingModeController",
+    "affine_coefficients",
     "sat",
 ]
 
@@ -38,6 +46,41 @@ __all__ = [
 def sat(x):
     """Unit saturation, the continuous boundary layer of eq. (13)."""
     return np.clip(x, -1.0, 1.0)
+
+
+def affine_coefficients(function, n_args, *, step):
+    """Coefficients ``c`` and offset ``c0`` of a function that is affine near the origin.
+
+    ``function(*x) = c0 + c @ x`` for ``|x_i| <= step``; evaluated at the origin and
+    at ``step`` along each axis. For a law that is affine inside its boundary layer
+    this is its exact linearisation there (to round-off), taken from the law itself.
+
+    Parameters
+    ----------
+    function : callable
+        Scalar function of ``n_args`` scalars.
+    n_args : int
+    step : float
+        Probe size, small enough for every probe to stay in the affine region.
+
+    Returns
+    -------
+    c : ndarray, shape (n_args,)
+    c0 : float
+
+    Examples
+    --------
+    >>> c, c0 = affine_coefficients(lambda a, b: 1.0 + 2.0 * a - 3.0 * b, 2, step=1e-3)
+    >>> c.round(12).tolist(), c0
+    ([2.0, -3.0], 1.0)
+    """
+    origin = float(function(*np.zeros(n_args)))
+    coeffs = np.empty(n_args)
+    for i in range(n_args):
+        x = np.zeros(n_args)
+        x[i] = step
+        coeffs[i] = (float(function(*x)) - origin) / step
+    return coeffs, origin
 
 
 @dataclass(frozen=True)
@@ -93,6 +136,18 @@ class SlidingModeController:
             - self.switching_gain * sat(sigma / self.boundary_layer)
         return np.clip(tau, -self.torque_limit, self.torque_limit)
 
+    def linear_coefficients(self):
+        """``(c_e, c_e_dot, c_accel)``: the torque inside the boundary layer and below the
+        torque limit is ``c_e e + c_e_dot e_dot + c_accel theta_d''`` [N m per unit].
+
+        Evaluated from :meth:`torque` itself (see :func:`affine_coefficients`).
+        """
+        step = 1e-6 * self.boundary_layer / max(self.slope, 1.0)
+        step = min(step, 1e-6 * self.torque_limit / max(self.inertia, 1.0)
+                   if math.isfinite(self.torque_limit) else step)
+        c, _ = affine_coefficients(self.torque, 3, step=step)
+        return tuple(float(x) for x in c)
+
 
 @dataclass(frozen=True)
 class FastFeedback:
@@ -140,11 +195,36 @@ class FastFeedback:
         """Derivative gain on eps dz_f/dt."""
         return self.gain[self.n_modes:]
 
+    def raw_voltage(self, z, eps_dz, tau_s):
+        """The PD law before the voltage limit [V]: ``-(K_p z_f + K_d eps dz/dt)`` with
+        ``z_f = z - z_s(tau_s)``."""
+        z_f = np.asarray(z) - np.multiply.outer(np.asarray(tau_s), self.quasi_steady_gain)
+        return -(z_f @ self.K_p + np.asarray(eps_dz) @ self.K_d)
+
     def voltage(self, z, eps_dz, tau_s):
         """Actuator voltage [V] from the full z (estimate), eps dz/dt and the slow torque."""
-        z_f = np.asarray(z) - np.multiply.outer(np.asarray(tau_s), self.quasi_steady_gain)
-        v = -(z_f @ self.K_p + np.asarray(eps_dz) @ self.K_d)
-        return np.clip(v, -self.voltage_limit, self.voltage_limit)
+        return np.clip(self.raw_voltage(z, eps_dz, tau_s), -self.voltage_limit,
+                       self.voltage_limit)
+
+    def affine_coefficients(self):
+        """``(state_gain, tau_gain)``: ``raw_voltage = state_gain @ [z, eps_dz] + tau_gain
+        tau_s`` (the law is linear; evaluated from :meth:`raw_voltage` itself).
+
+        Returns
+        -------
+        state_gain : ndarray, shape (2n,)
+            Equals ``-gain``.
+        tau_gain : float
+            Equals ``K_p @ quasi_steady_gain``: the quasi-steady deflection's share.
+        """
+        n = self.n_modes
+
+        def law(*x):
+            x = np.asarray(x)
+            return self.raw_voltage(x[:n], x[n:2 * n], x[2 * n])
+
+        c, _ = affine_coefficients(law, 2 * n + 1, step=1.0)
+        return c[:2 * n], float(c[2 * n])
 
 
 @dataclass(frozen=True)

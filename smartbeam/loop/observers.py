@@ -38,6 +38,8 @@ import control
 import numpy as np
 import scipy.linalg
 
+from .discretize import zoh
+
 __all__ = ["SlidingModeObserver", "fast_observer", "slow_observer", "switching_direction"]
 
 
@@ -134,27 +136,26 @@ class SlidingModeObserver:
         """Continuous-time right-hand side."""
         e = y - self.C @ x_hat
         return (self.A @ x_hat + self.B @ np.atleast_1d(u) + self.gain * e
-                + self.switching * np.clip(e / self.boundary, -1.0, 1.0))
+                + self.switching * self.switching_value(e))
+
+    def switching_value(self, error):
+        """The switching term's value ``sat(error / boundary)`` for an output error."""
+        return np.clip(np.asarray(error) / self.boundary, -1.0, 1.0)
 
     def discretize(self, dt):
-        """Exact zero-order-hold discretisation.
+        """Exact zero-order-hold discretisation (:func:`scipy.signal.cont2discrete`).
 
         The inputs ``[u, y, s]`` (model inputs, measurement, switching value
-        ``sat(e / delta)``) are held over each sample.
+        :meth:`switching_value`) are held over each sample.
 
         Returns
         -------
         Phi : ndarray, shape (n, n)
         Gamma : ndarray, shape (n, m + 2)
         """
-        n = self.n_states
         a_error = self.A - np.outer(self.gain, self.C)
         b_all = np.column_stack([self.B, self.gain, self.switching])
-        block = np.zeros((n + b_all.shape[1], n + b_all.shape[1]))
-        block[:n, :n] = a_error * dt
-        block[:n, n:] = b_all * dt
-        expm = scipy.linalg.expm(block)
-        return expm[:n, :n], expm[:n, n:]
+        return zoh(a_error, b_all, dt)
 
     def io_system(self, *, dt=0, name="observer", measured_label=None):
         """The observer as a ``control.NonlinearIOSystem``.
@@ -179,8 +180,7 @@ class SlidingModeObserver:
             phi, gamma = self.discretize(dt)
 
             def update(t, x, u, params):
-                e = u[m] - self.C @ x
-                s = np.clip(e / self.boundary, -1.0, 1.0)
+                s = self.switching_value(u[m] - self.C @ x)
                 return phi @ x + gamma @ np.r_[u[:m], u[m], s]
         else:
             def update(t, x, u, params):

@@ -1,0 +1,132 @@
+"""One loop abstraction: every loop kind is a SampledLoop, the inlined step equals the law
+objects, and batch, Monte Carlo-style replacement and export take any loop."""
+
+import numpy as np
+import pytest
+
+from smartbeam import (
+    ArmParameters,
+    CompensatorLoop,
+    CompositeLoop,
+    Disturbances,
+    FlexibleArm,
+    build_loop,
+    design_all,
+    run_metrics,
+    simulate_batch,
+    split,
+)
+from smartbeam.design import srf_compensator
+from smartbeam.loop import SampledLoop
+from smartbeam.loop.laws import CompositeController
+from smartbeam.report.paper import paper_loop
+from smartbeam.trajectory import QuinticTrajectory
+
+RATE = 2000.0
+NOISY = Disturbances(sensor_noise=0.02, encoder_resolution=2 * np.pi / 4096, torque=0.03,
+                     torque_start=1.0, seed=5)
+
+
+@pytest.fixture(scope="module")
+def composite():
+    return paper_loop(plant_modes=4, sample_rate=RATE)
+
+
+@pytest.fixture(scope="module")
+def srf(composite):
+    return CompensatorLoop(composite.plant, composite.model, composite.controller.slow,
+                           composite.slow_observer, srf_compensator(0.5, 800.0),
+                           sample_rate=RATE)
+
+
+def test_every_loop_kind_is_a_sampled_loop(composite, srf):
+    motor_only = composite.replace(controller=CompositeController(composite.slow_law, None))
+    for loop in (composite, srf, motor_only):
+        assert isinstance(loop, SampledLoop)
+        lay = loop.step_layout
+        assert lay.A.shape == (lay.n_states, lay.n_states)
+        assert lay.B.shape == (lay.n_states, len(lay.scalars))
+        assert lay.C.shape == (len(lay.signals), lay.n_states)
+    assert not motor_only.pzt_on and composite.pzt_on and srf.pzt_on
+
+
+def test_inlined_step_equals_the_law_objects(composite):
+    """The recorded torque and voltage are SlidingModeController.torque and
+    FastFeedback.voltage evaluated on the recorded measurements and estimates."""
+    traj = QuinticTrajectory.paper()
+    resp = composite.simulate(traj, 2.5, disturbances=NOISY)
+    out = resp.outputs
+    td, tdd, tddd = traj.sample(resp.time)
+    law = composite.slow_law
+    tau = np.clip(law.torque(out["theta_m"] - td, out["theta_dot_hat"] - tdd, tddd),
+                  -composite.torque_limit, composite.torque_limit)
+    np.testing.assert_allclose(out["tau"], tau, rtol=0, atol=1e-12 * np.max(np.abs(tau)))
+    fast = composite.controller.fast
+    g = composite.model.quasi_steady_gain
+    n = composite.model.n_modes
+    z_hat = np.column_stack([out[f"z_f_hat{j + 1}"] for j in range(n)]) + np.outer(out["tau"], g)
+    eps_dz_hat = np.column_stack([out[f"eps_dz_f_hat{j + 1}"] for j in range(n)])
+    v = np.clip(fast.voltage(z_hat, eps_dz_hat, out["tau"]), -composite.voltage_limit,
+                composite.voltage_limit)
+    np.testing.assert_allclose(out["v_pa"], v, rtol=0, atol=1e-9 * np.max(np.abs(v)))
+    assert np.max(np.abs(v)) > 1.0
+
+
+def test_law_coefficients_are_the_laws_derivatives(composite):
+    """The linearisation's coefficients, against the law's formula written out here."""
+    law = composite.slow_law
+    c_e, c_edot, c_acc = law.linear_coefficients()
+    k_alpha = law.switching_gain / law.boundary_layer
+    assert c_e == pytest.approx(-k_alpha * law.slope, rel=1e-9)
+    assert c_edot == pytest.approx(-(law.inertia * law.slope + k_alpha), rel=1e-9)
+    assert c_acc == pytest.approx(law.inertia, rel=1e-9)
+    fast = composite.controller.fast
+    state_gain, tau_gain = fast.affine_coefficients()
+    np.testing.assert_allclose(state_gain, -fast.gain, rtol=1e-12)
+    assert tau_gain == pytest.approx(float(fast.K_p @ fast.quasi_steady_gain), rel=1e-12)
+
+
+def test_batch_of_srf_loops_equals_single_runs(srf):
+    heavier = srf.replace(plant=FlexibleArm(srf.plant.params.replace(tip_mass=0.05),
+                                            srf.plant.n_modes))
+    loops = [srf, heavier]
+    dists = [Disturbances(), NOISY]
+    traj = QuinticTrajectory.paper()
+    res = simulate_batch(loops, traj, 2.5, dists, decimate=1, traces=("tip", "v_pa"))
+    for i, (loop, dist) in enumerate(zip(loops, dists, strict=True)):
+        single = loop.simulate(traj, 2.5, disturbances=dist)
+        for name in ("tip", "v_pa"):
+            ref = np.asarray(single.outputs[name])
+            assert np.max(np.abs(res.traces[name][i] - ref)) <= 1e-10 * np.max(np.abs(ref))
+        m = run_metrics(single, traj)
+        for key in ("tip_rms_after_tf_mm", "peak_voltage_V", "max_tracking_error_deg"):
+            assert res.metrics[key][i] == pytest.approx(m[key], rel=1e-8), key
+        assert np.isnan(res.metrics["fast_observer_rms_z_f1"][i])  # no fast observer
+
+
+@pytest.mark.parametrize("n_modes", [1, 2, 3, 4])
+def test_readme_flow_with_any_design_mode_count(n_modes):
+    params = ArmParameters.paper()
+    gains = design_all(split(FlexibleArm(params, n_modes)), decay_rate=1.0, min_damping=0.02,
+                       bandwidth=6.0)
+    loop = build_loop(gains, params, plant_modes=max(n_modes, 4), sample_rate=RATE)
+    assert loop.model.n_modes == n_modes
+    resp = loop.simulate(QuinticTrajectory.paper(), 2.2)
+    assert abs(resp.outputs["theta"][-1] - np.pi / 3) < 1e-3
+    assert paper_loop(params, design=gains, plant_modes=max(n_modes, 4),
+                      sample_rate=RATE).model.n_modes == n_modes
+
+
+def test_build_loop_refuses_a_mismatched_plant_or_arm():
+    params = ArmParameters.paper()
+    gains = design_all(split(FlexibleArm(params, 3)), bandwidth=6.0)
+    with pytest.raises(ValueError, match="plant_modes"):
+        build_loop(gains, params, plant_modes=2)
+    with pytest.raises(ValueError, match="another arm"):
+        build_loop(gains, params.replace(hub_inertia=0.3), plant_modes=4)
+
+
+def test_replace_keeps_the_kind_and_changes_only_what_is_named(composite):
+    faster = composite.replace(sample_rate=2 * RATE)
+    assert isinstance(faster, CompositeLoop) and faster.sample_rate == 2 * RATE
+    assert faster.controller is composite.controller and faster.plant is composite.plant
