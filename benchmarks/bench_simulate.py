@@ -48,8 +48,7 @@ def main():
     io_time = time.perf_counter() - start
     io_5s = io_time * 5.0 / args.io_seconds
     n = t.size
-    diff = np.max(np.abs(fast.outputs[fast.output_labels.index("tip")][:n]
-                         - ref.outputs[closed.output_labels.index("tip")]))
+    diff = np.max(np.abs(fast.outputs["tip"][:n] - ref.outputs["tip"]))
 
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()

@@ -23,6 +23,7 @@ from .design import (
     design_slow_observer,
     maneuver_initial_set,
 )
+from ._json import FileFormatError
 from .exceptions import (
     DesignInfeasibleError,
     SeparationWarning,
@@ -74,6 +75,7 @@ __all__ = [
     "Disturbances",
     "FastFeedbackDesign",
     "FastFeedbackProblem",
+    "FileFormatError",
     "FlexibleArm",
     "ModalTable",
     "ObserverDesign",

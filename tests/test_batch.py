@@ -56,7 +56,7 @@ def singles(cases):
 
 
 def _signal(resp, name):
-    return resp.outputs[resp.output_labels.index(name)]
+    return resp.outputs[name]
 
 
 def _assert_metrics_match(batch_metrics, single_metrics):

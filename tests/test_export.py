@@ -29,7 +29,7 @@ def loop():
 
 
 def _sig(resp, name):
-    return resp.outputs[resp.output_labels.index(name)]
+    return resp.outputs[name]
 
 
 def _plain(path, theta_m, v_ps_m, ref):
@@ -146,7 +146,7 @@ def test_export_refuses_a_rate_the_loop_cannot_run_at():
 
 
 def test_truncated_or_unknown_version_files_are_refused(loop, tmp_path):
-    from smartbeam._json import FileFormatError
+    from smartbeam import FileFormatError
 
     path = write_controller(loop, tmp_path / "c.json")
     data = json.loads(path.read_text())

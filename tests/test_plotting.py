@@ -64,7 +64,7 @@ def test_plot_bode(model, channel, keys):
                                                         "slow bandwidth"]
     assert "dB" in ax_mag.get_ylabel() and "Hz" in cplt.axes[1, 0].get_xlabel()
     assert "deg" in cplt.axes[1, 0].get_ylabel()
-    assert cplt.figure._suptitle is not None and "modes" in cplt.figure._suptitle.get_text()
+    assert "modes" in cplt.figure.get_suptitle()
 
 
 def test_plot_bode_default_grid_and_bad_channel(model):

@@ -13,5 +13,7 @@ def test_readme_api_example_runs(capsys):
     exec(compile(code, str(README), "exec"), namespace)
     assert "verdict: the split" in capsys.readouterr().out
     response = namespace["response"]
-    theta = response.outputs[response.output_labels.index("theta")]
+    theta = response.outputs["theta"]
     assert abs(theta[-1] - namespace["QuinticTrajectory"].paper().theta_f) < 1e-3
+    # the printed stability number is the linearised loop's: negative for the paper case
+    assert max(namespace["loop"].linearized_poles().real) < 0

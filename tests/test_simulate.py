@@ -47,7 +47,7 @@ def _loop(parts, pzt=True, rate=10_000.0, fast_law=None):
 
 
 def _signal(resp, name):
-    return resp.outputs[resp.output_labels.index(name)]
+    return resp.outputs[name]
 
 
 @pytest.fixture(scope="module")
@@ -72,7 +72,7 @@ def test_plant_is_propagated_exactly(nominal, parts):
     lti = scipy.signal.StateSpace(sys.A, sys.B, sys.C, sys.D)
     _, y, _ = scipy.signal.lsim(lti, u, t, interp=False)
     for name in ("theta", "tip", "v_ps"):
-        ref = y[:, sys.output_labels.index(name)]
+        ref = y[:, sys.find_output(name)]
         assert np.max(np.abs(_signal(nominal, name) - ref)) <= 1e-9 * np.max(np.abs(ref))
 
 
@@ -89,7 +89,7 @@ def test_matches_python_control_interconnect(parts):
     u = np.vstack([*traj.sample(t), torque, noise])
     ref = control.input_output_response(closed, t, u)
     for name in ("theta", "tip", "tau", "v_pa"):
-        r = ref.outputs[closed.output_labels.index(name)]
+        r = ref.outputs[name]
         assert np.max(np.abs(_signal(fast, name) - r)) <= 1e-9 * np.max(np.abs(r)), name
 
 
@@ -179,7 +179,7 @@ def test_linearized_system_reproduces_a_small_maneuver(parts):
     x0 = np.zeros(lin.nstates)
     ref = control.forced_response(lin, t, u, X0=x0)
     for name in ("theta", "tip", "tau", "v_pa"):
-        r = ref.outputs[lin.output_labels.index(name)]
+        r = ref.outputs[name]
         assert np.max(np.abs(_signal(sim, name) - r)) <= 1e-9 * np.max(np.abs(r)), name
     sigma = _signal(sim, "sigma")
     assert np.max(np.abs(sigma)) < loop.controller.slow.boundary_layer  # stayed linear

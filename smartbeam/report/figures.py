@@ -28,7 +28,7 @@ EST = {"color": "#ff7f0e", "lw": 1.0, "ls": "--"}
 
 
 def _sig(resp, name):
-    return resp.outputs[resp.output_labels.index(name)]
+    return resp.outputs[name]
 
 
 def _figure(rows, cols=1, height=2.4, width=6.4):
