@@ -7,6 +7,7 @@ sampled-data loops) -> :mod:`smartbeam.studies`; :mod:`smartbeam.report` holds t
 paper's case. Every public name is re-exported here.
 """
 
+from ._json import FileFormatError
 from .design import (
     DEFAULT_REQUIREMENTS,
     DesignSet,
@@ -23,7 +24,6 @@ from .design import (
     design_slow_observer,
     maneuver_initial_set,
 )
-from ._json import FileFormatError
 from .exceptions import (
     DesignInfeasibleError,
     SeparationWarning,
