@@ -5,10 +5,12 @@ Every numerical failure has a named exception whose message says what to change.
 
 __all__ = [
     "DesignInfeasibleError",
+    "MarginalLoopWarning",
     "SeparationWarning",
     "SimulationDivergedError",
     "SmartbeamError",
     "SplitError",
+    "UnstableLoopError",
 ]
 
 
@@ -89,6 +91,37 @@ class SimulationDivergedError(SmartbeamError):
         super().__init__(message)
         self.time = time
         self.state = state
+
+
+class UnstableLoopError(SmartbeamError):
+    """A closed loop, linearised inside its boundary layers, is unstable on its validation
+    plant.
+
+    Attributes
+    ----------
+    certificate : smartbeam.loop.certify.LoopCertificate
+        The check that failed: the slowest pole, the plant mode it belongs to and what
+        to change.
+
+    Examples
+    --------
+    >>> issubclass(UnstableLoopError, SmartbeamError)
+    True
+    """
+
+    def __init__(self, message, certificate=None):
+        super().__init__(message)
+        self.certificate = certificate
+
+
+class MarginalLoopWarning(UserWarning):
+    """A closed loop is stable but decays more slowly than the certification threshold.
+
+    Examples
+    --------
+    >>> issubclass(MarginalLoopWarning, UserWarning)
+    True
+    """
 
 
 class SeparationWarning(UserWarning):

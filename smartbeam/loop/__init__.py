@@ -5,6 +5,8 @@ from .base import *  # noqa: F403
 from .base import __all__ as _base
 from .batch import *  # noqa: F403
 from .batch import __all__ as _batch
+from .certify import *  # noqa: F403
+from .certify import __all__ as _certify
 from .compensator import *  # noqa: F403
 from .compensator import __all__ as _compensator
 from .composite import *  # noqa: F403
@@ -25,4 +27,4 @@ from .observers import *  # noqa: F403
 from .observers import __all__ as _observers
 
 __all__ = [*_laws, *_observers, *_discretize, *_disturbances, *_base, *_composite,
-           *_compensator, *_factory, *_batch, *_metrics, *_export]
+           *_compensator, *_factory, *_certify, *_batch, *_metrics, *_export]

@@ -10,6 +10,7 @@ import numpy as np
 from ..model.arm import FlexibleArm
 from ..model.parameters import ArmParameters
 from ..model.timescale import split
+from .certify import check_loop
 from .composite import CompositeLoop
 from .laws import CompositeController, FastFeedback, SlidingModeController
 from .observers import fast_observer, slow_observer
@@ -59,7 +60,7 @@ def design_model(design, params):
 
 
 def build_loop(design, params=None, *, plant_modes=10, plant_params=None,
-               sample_rate=10_000.0, pzt=True):
+               sample_rate=10_000.0, pzt=True, certify="raise"):
     """Close the loop of a design around a validation plant.
 
     Parameters
@@ -77,16 +78,26 @@ def build_loop(design, params=None, *, plant_modes=10, plant_params=None,
         Controller and observer rate [Hz] (default 10 kHz).
     pzt : bool, optional
         False for the motor-only loop (``v_pa = 0``; the fast observer still runs).
+    certify : {'raise', 'warn', 'off'}, optional
+        Check the loop linearised inside its boundary layers on the validation plant
+        (:func:`~smartbeam.loop.certify.certify_loop`): 'raise' (default) raises
+        :class:`UnstableLoopError` for an unstable loop and warns
+        (:class:`MarginalLoopWarning`) for one slower than the threshold; 'warn' only
+        warns; 'off' skips the check.
 
     Returns
     -------
     CompositeLoop
+        Its ``certificate`` attribute holds the :class:`LoopCertificate` (None with
+        ``certify='off'``).
 
     Raises
     ------
     ValueError
         If the design does not belong to ``params`` or the plant has fewer modes
         than the design.
+    UnstableLoopError
+        If the loop is unstable on the validation plant (``certify='raise'``).
 
     See Also
     --------
@@ -116,9 +127,11 @@ def build_loop(design, params=None, *, plant_modes=10, plant_params=None,
     )
     fast = FastFeedback(np.ravel(design.fast_feedback.gain), model.quasi_steady_gain,
                         params.voltage_limit) if pzt else None
-    return CompositeLoop(
+    loop = CompositeLoop(
         plant, model, CompositeController(slow, fast),
         slow_observer(model, np.ravel(design.slow_observer.gain)),
         fast_observer(model, np.ravel(design.fast_observer.gain)),
         sample_rate=sample_rate,
     )
+    loop.certificate = check_loop(loop, certify=certify, stacklevel=2)
+    return loop

@@ -39,7 +39,8 @@ PAPER_DESIGN = DEFAULT_REQUIREMENTS
 
 
 def paper_loop(params: ArmParameters | None = None, *, design_modes=3, plant_modes=10,
-               pzt=True, sample_rate=10_000.0, design=None, plant_params=None):
+               pzt=True, sample_rate=10_000.0, design=None, plant_params=None,
+               certify="raise"):
     """Design the composite controller and observers and close the loop.
 
     Parameters
@@ -61,6 +62,9 @@ def paper_loop(params: ArmParameters | None = None, *, design_modes=3, plant_mod
     plant_params : ArmParameters, optional
         Parameters of the plant if they differ from the design ones
         (robustness studies).
+    certify : {'raise', 'warn', 'off'}, optional
+        Certification of the loop on its validation plant, as in
+        :func:`smartbeam.build_loop`.
 
     Returns
     -------
@@ -77,7 +81,7 @@ def paper_loop(params: ArmParameters | None = None, *, design_modes=3, plant_mod
     if design is None:
         design = default_design(split(FlexibleArm(params, design_modes)))
     return build_loop(design, params, plant_modes=plant_modes, plant_params=plant_params,
-                      sample_rate=sample_rate, pzt=pzt)
+                      sample_rate=sample_rate, pzt=pzt, certify=certify)
 
 
 def maneuver_metrics(with_pzt, without_pzt, trajectory, *, settle_threshold=1e-3,

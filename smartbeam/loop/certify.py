@@ -1,0 +1,282 @@
+"""Certify a loop before use: the linearised sampled-data loop on its validation plant.
+
+A design is made on a few-mode model; the loop it forms with a plant that has more
+modes can be unstable through spillover (the fast observer feeds the left-out modes'
+sensor signal back to the PZT). A short simulation may not show it: a slow divergence
+or a high-frequency limit cycle hides behind the voltage limit. :func:`certify_loop`
+checks the loop exactly where it is linear -- inside every boundary layer, below the
+limits (:meth:`SampledLoop.linearized_poles`) -- and says which plant mode the slowest
+pole belongs to and what to change. :func:`build_loop` runs it on every loop it builds.
+
+What the certificate covers: the sampled-data loop with the validation plant (its mode
+count and parameters), linearised inside the boundary layers and below the torque and
+voltage limits, no quantisation. It says nothing about large errors (the sliding-mode
+reaching phase, saturation) or about plants other than the validation plant.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..exceptions import MarginalLoopWarning, UnstableLoopError
+
+__all__ = [
+    "MIN_DECAY_RATE",
+    "LoopCertificate",
+    "ModeRecommendation",
+    "certify_loop",
+    "check_loop",
+    "recommend_design_modes",
+]
+
+#: Slowest decay rate [1/s] a certified loop must have: slower than this (a time constant
+#: above 10 s) the loop is reported as marginal.
+MIN_DECAY_RATE = 0.1
+
+
+@dataclass(frozen=True)
+class LoopCertificate:
+    """Stability of a loop linearised inside its boundary layers, on its validation plant.
+
+    Attributes
+    ----------
+    poles : ndarray of complex
+        Continuous-time equivalents of the discrete loop's poles [1/s].
+    max_real_part : float
+        Largest real part [1/s] (``-decay rate`` of the slowest pole).
+    slowest_pole : complex
+    mode : int or None
+        Free-hub plant mode (1 = first flexible mode) whose frequency is nearest to the
+        slowest pole's, or None for a non-oscillatory pole.
+    mode_frequency_hz : float
+        That mode's frequency [Hz] (NaN without one).
+    design_modes : int
+        Modes of the design model: a ``mode`` above it is one the design leaves out.
+    threshold : float
+        The certification decay rate [1/s] (:data:`MIN_DECAY_RATE`).
+    verdict : {'stable', 'marginal', 'unstable'}
+    advice : str
+        What to change when the verdict is not 'stable'.
+
+    Examples
+    --------
+    >>> from smartbeam import paper_loop
+    >>> cert = paper_loop(plant_modes=6, sample_rate=2000.0).certificate
+    >>> cert.verdict, cert.design_modes
+    ('stable', 3)
+    """
+
+    poles: np.ndarray
+    max_real_part: float
+    slowest_pole: complex
+    mode: int | None
+    mode_frequency_hz: float
+    design_modes: int
+    threshold: float
+    verdict: str
+    advice: str
+
+    @property
+    def stable(self) -> bool:
+        """True unless the verdict is 'unstable'."""
+        return self.verdict != "unstable"
+
+    @property
+    def decay_rate(self) -> float:
+        """Slowest decay rate [1/s] (``-max_real_part``)."""
+        return -self.max_real_part
+
+    def to_dict(self) -> dict:
+        """Plain-python summary (no pole list)."""
+        return {"verdict": self.verdict, "max_real_part_per_s": self.max_real_part,
+                "slowest_pole": [self.slowest_pole.real, self.slowest_pole.imag],
+                "mode": self.mode, "mode_frequency_hz": self.mode_frequency_hz,
+                "design_modes": self.design_modes, "threshold_per_s": self.threshold,
+                "advice": self.advice}
+
+    def __str__(self):
+        where = (f"near plant mode {self.mode} ({self.mode_frequency_hz:.4g} Hz"
+                 + (", left out of the design model)" if self.mode > self.design_modes
+                    else ")") if self.mode is not None else "non-oscillatory")
+        text = (f"loop {self.verdict}: slowest pole {self.slowest_pole.real:+.4g} "
+                f"{self.slowest_pole.imag:+.4g}j 1/s, {where}; certified decay rate >= "
+                f"{self.threshold:g} 1/s")
+        return text + (f". {self.advice}" if self.advice else "")
+
+
+def _advice(verdict, mode, design_modes):
+    if verdict == "stable":
+        return ""
+    if mode is not None and mode > design_modes:
+        return (f"mode {mode} is left out of the {design_modes}-mode design model: spillover "
+                "through the fast observer; use fewer or more design modes (see "
+                "recommend_design_modes), a slower fast observer (fast_observer_decay_rate) "
+                "or a lower fast decay_rate")
+    if mode is not None:
+        return ("a designed mode: lower the fast decay_rate or fast_observer_decay_rate, or "
+                "raise the sample rate")
+    return ("a slow or non-oscillatory pole: check the sliding surface (bandwidth, boundary "
+            "layer) and the slow observer's decay rate")
+
+
+def certify_loop(loop, *, threshold=MIN_DECAY_RATE):
+    """Certify a loop: the stability of its linearised sampled-data form.
+
+    Parameters
+    ----------
+    loop : SampledLoop
+        Any loop (:class:`CompositeLoop`, :class:`CompensatorLoop`).
+    threshold : float, optional
+        Decay rate [1/s] below which a stable loop is 'marginal' (default
+        :data:`MIN_DECAY_RATE`).
+
+    Returns
+    -------
+    LoopCertificate
+
+    Examples
+    --------
+    >>> from smartbeam import paper_loop
+    >>> cert = certify_loop(paper_loop(plant_modes=6, sample_rate=2000.0))
+    >>> cert.verdict, bool(cert.decay_rate > 1.0)
+    ('stable', True)
+    """
+    if not (isinstance(threshold, (int, float)) and math.isfinite(threshold)
+            and threshold >= 0):
+        raise ValueError(f"threshold must be a finite number >= 0 [1/s], got {threshold!r}")
+    poles = loop.linearized_poles()
+    worst = complex(poles[int(np.argmax(poles.real))])
+    frequencies = np.asarray(loop.plant.natural_frequencies(), dtype=float)
+    mode = None
+    f_mode = math.nan
+    if abs(worst.imag) > 1e-6 * max(abs(worst), 1.0) and frequencies.size:
+        f_pole = abs(worst.imag) / (2 * math.pi)
+        j = int(np.argmin(np.abs(frequencies - f_pole)))
+        mode, f_mode = j + 1, float(frequencies[j])
+    max_real = float(worst.real)
+    verdict = "unstable" if max_real >= 0 else ("marginal" if -max_real < threshold
+                                                else "stable")
+    return LoopCertificate(poles=poles, max_real_part=max_real, slowest_pole=worst, mode=mode,
+                           mode_frequency_hz=f_mode, design_modes=int(loop.model.n_modes),
+                           threshold=float(threshold), verdict=verdict,
+                           advice=_advice(verdict, mode, int(loop.model.n_modes)))
+
+
+def check_loop(loop, *, certify="raise", threshold=MIN_DECAY_RATE, stacklevel=2):
+    """Certify ``loop`` and act on the verdict.
+
+    Parameters
+    ----------
+    loop : SampledLoop
+    certify : {'raise', 'warn', 'off'}, optional
+        'raise': an unstable loop raises :class:`UnstableLoopError`, a marginal one
+        warns (:class:`MarginalLoopWarning`); 'warn': both warn; 'off': no check.
+    threshold : float, optional
+        As in :func:`certify_loop`.
+
+    Returns
+    -------
+    LoopCertificate or None
+        None when ``certify='off'``.
+    """
+    if certify not in ("raise", "warn", "off"):
+        raise ValueError(f"certify must be 'raise', 'warn' or 'off', got {certify!r}")
+    if certify == "off":
+        return None
+    cert = certify_loop(loop, threshold=threshold)
+    if cert.verdict == "unstable" and certify == "raise":
+        raise UnstableLoopError(f"{cert} (pass certify='warn' or 'off' to build it anyway)",
+                                certificate=cert)
+    if cert.verdict != "stable":
+        warnings.warn(str(cert), MarginalLoopWarning, stacklevel=stacklevel + 1)
+    return cert
+
+
+@dataclass(frozen=True)
+class ModeRecommendation:
+    """Certified decay of the loop for each design-model mode count.
+
+    Attributes
+    ----------
+    rows : list of dict
+        One per candidate: ``design_modes``, ``verdict``, ``decay_rate_per_s``,
+        ``mode`` (plant mode of the slowest pole) and ``error`` (why no loop was built,
+        e.g. an infeasible design) or None.
+    best : int or None
+        The mode count with the largest certified decay rate among the stable loops.
+    """
+
+    rows: list
+    best: int | None
+
+    def __str__(self):
+        lines = ["design modes  verdict    slowest decay [1/s]  near plant mode"]
+        for r in self.rows:
+            if r["error"]:
+                lines.append(f"{r['design_modes']:>12}  -          ({r['error']})")
+                continue
+            mode = "-" if r["mode"] is None else str(r["mode"])
+            lines.append(f"{r['design_modes']:>12}  {r['verdict']:<9}  "
+                         f"{r['decay_rate_per_s']:>19.4g}  {mode:>15}")
+        lines.append(f"recommended: {self.best} design modes" if self.best is not None
+                     else "no candidate gives a stable loop")
+        return "\n".join(lines)
+
+
+def recommend_design_modes(params=None, *, candidates=(1, 2, 3, 4, 5, 6), plant_modes=10,
+                           sample_rate=10_000.0, **requirements):
+    """Design with each mode count and certify the loop it forms with the validation plant.
+
+    More design modes is not always better: every mode the design model keeps widens the
+    fast observer's band and its spillover into the modes it leaves out (see the theory
+    page). This tries each count with the same requirements and recommends the one with
+    the best certified margin.
+
+    Parameters
+    ----------
+    params : ArmParameters, optional
+        Default :meth:`ArmParameters.paper`.
+    candidates : sequence of int, optional
+        Design-model mode counts to try.
+    plant_modes : int, optional
+        Modes of the validation plant (default 10).
+    sample_rate : float, optional
+        Loop rate [Hz].
+    **requirements
+        Design requirements (the keys of :data:`smartbeam.design.DEFAULT_REQUIREMENTS`).
+
+    Returns
+    -------
+    ModeRecommendation
+
+    Examples
+    --------
+    >>> rec = recommend_design_modes(candidates=(2, 3), plant_modes=6, sample_rate=4000.0)
+    >>> [r["design_modes"] for r in rec.rows], rec.best in (2, 3)
+    ([2, 3], True)
+    """
+    from ..design import default_design
+    from ..exceptions import SmartbeamError
+    from ..model import ArmParameters, FlexibleArm, split
+    from .factory import build_loop
+
+    params = ArmParameters.paper() if params is None else params
+    rows = []
+    for n in candidates:
+        row = {"design_modes": int(n), "verdict": None, "decay_rate_per_s": math.nan,
+               "mode": None, "error": None}
+        try:
+            design = default_design(split(FlexibleArm(params, int(n))), **requirements)
+            cert = certify_loop(build_loop(design, params, plant_modes=max(plant_modes, n),
+                                           sample_rate=sample_rate, certify="off"))
+            row.update(verdict=cert.verdict, decay_rate_per_s=cert.decay_rate, mode=cert.mode)
+        except (SmartbeamError, ValueError) as err:
+            row["error"] = str(err).split(";")[0]
+        rows.append(row)
+    stable = [r for r in rows if r["verdict"] in ("stable", "marginal")]
+    best = max(stable, key=lambda r: r["decay_rate_per_s"])["design_modes"] if stable else None
+    return ModeRecommendation(rows=rows, best=best)
