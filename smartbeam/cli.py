@@ -1,6 +1,7 @@
 """Command line of smartbeam: ``smartbeam {model,analyze,design,paper} ...``.
 
-This is the only place in the package that prints.
+This is the only place in the package that prints. Renamed options keep their old
+spelling for one release as hidden aliases that print one warning line to stderr.
 """
 
 from __future__ import annotations
@@ -11,12 +12,36 @@ import sys
 
 import numpy as np
 
+from . import _json
 from .design import DEFAULT_REQUIREMENTS
 from .exceptions import SmartbeamError
 from .model import ArmParameters, FlexibleArm
 from .model.shapes import MAX_MODES
 
 __all__ = ["main"]
+
+
+class _DeprecatedAlias(argparse.Action):
+    """A renamed option's old spelling: stores into the new option's dest and warns once."""
+
+    def __init__(self, option_strings, dest, *, new_option, **kwargs):
+        kwargs.setdefault("default", argparse.SUPPRESS)
+        kwargs.setdefault("help", argparse.SUPPRESS)
+        super().__init__(option_strings, dest, **kwargs)
+        self.new_option = new_option
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        sys.stderr.write(f"{parser.prog}: warning: {option_string} is deprecated, use "
+                         f"{self.new_option} (the old name will be removed in the next release)\n")
+        setattr(namespace, self.dest, values)
+
+
+def _add_renamed(parser, new, old, **kwargs):
+    """Add option ``new`` and its deprecated hidden alias ``old`` (same dest and type)."""
+    action = parser.add_argument(new, **kwargs)
+    parser.add_argument(old, dest=action.dest, type=kwargs.get("type"),
+                        metavar=kwargs.get("metavar"), action=_DeprecatedAlias, new_option=new)
+    return action
 
 
 def _add_arm_options(parser, default_modes=6):
@@ -27,8 +52,9 @@ def _add_arm_options(parser, default_modes=6):
                        help="hub inertia [kg m^2] (default 0.1)")
     group.add_argument("--tip-mass", type=float, default=None, metavar="M",
                        help="tip payload [kg] (default 0)")
-    group.add_argument("--damping", type=float, default=None, metavar="ZETA",
-                       help="modal damping ratio of the flexible modes (default 0.005)")
+    _add_renamed(group, "--modal-damping", "--damping", type=float, default=None,
+                 metavar="ZETA", help="modal damping ratio of the arm's flexible modes "
+                                      "(default 0.005)")
     group.add_argument("--no-patches", action="store_true",
                        help="bare beam: no actuator and no sensor")
 
@@ -40,8 +66,8 @@ def _params_from(args) -> ArmParameters:
         changes["hub_inertia"] = args.hub_inertia
     if args.tip_mass is not None:
         changes["tip_mass"] = args.tip_mass
-    if args.damping is not None:
-        changes["modal_damping"] = args.damping
+    if args.modal_damping is not None:
+        changes["modal_damping"] = args.modal_damping
     if args.no_patches:
         changes.update(actuator=None, sensor=None)
     return dataclasses.replace(params, **changes)
@@ -114,25 +140,6 @@ def _cmd_analyze(args):
     return 0
 
 
-def _json_default(value):
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, (np.floating, np.integer)):
-        return value.item()
-    return str(value)
-
-
-def _clean(value):
-    """JSON has no inf/nan: write them as strings."""
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
-    if isinstance(value, float) and not np.isfinite(value):
-        return str(value)
-    return value
-
-
 def format_metrics(metrics) -> str:
     """The paper-case metrics as a summary table."""
     runs = metrics["runs"]
@@ -170,7 +177,6 @@ def format_metrics(metrics) -> str:
 
 
 def _cmd_paper(args):
-    import json
     from pathlib import Path
 
     from .loop import Disturbances
@@ -190,7 +196,7 @@ def _cmd_paper(args):
     out.mkdir(parents=True, exist_ok=True)
     paths = write_paper_figures(result, out)
     metrics_path = out / "metrics.json"
-    metrics_path.write_text(json.dumps(_clean(result.metrics), indent=2, default=_json_default))
+    _json.write(metrics_path, result.metrics)
     print(f"smartbeam paper: {args.theta_f_deg:g} deg in {args.t_f:g} s, design model "
           f"{args.modes} modes, plant {args.plant_modes} modes, {args.rate:g} Hz, seed {args.seed}")
     print(format_metrics(result.metrics))
@@ -199,22 +205,13 @@ def _cmd_paper(args):
 
 
 def _cmd_design(args):
-    import json
-    from pathlib import Path
-
     from .design import default_design
     from .model import split
 
     model = split(FlexibleArm(_params_from(args), args.modes))
-    designs = default_design(
-        model, v_max=args.v_max, fast_decay_rate=args.decay,
-        fast_min_damping=args.damping_ratio, slow_bandwidth=args.bandwidth,
-        disturbance_bound=args.disturbance_bound, inertia_uncertainty=args.inertia_uncertainty,
-        slow_observer_decay=args.slow_observer_decay,
-        fast_observer_decay=args.fast_observer_decay,
-    )
-    Path(args.out).write_text(json.dumps(_clean(designs.to_dict()), indent=2,
-                                         default=_json_default))
+    designs = default_design(model, v_max=args.v_max,
+                             **{key: getattr(args, key) for key in DEFAULT_REQUIREMENTS})
+    designs.to_file(args.out)
     fast, smc = designs.fast_feedback, designs.sliding_mode
     print(f"smartbeam design: {model.n_modes}-mode design model, eps = {model.epsilon:.5f} s")
     print(f"  fast feedback K_p = {np.array2string(np.ravel(fast.K_p), precision=4)}")
@@ -306,17 +303,18 @@ def build_parser() -> argparse.ArgumentParser:
         "design", help="LMI design of the fast feedback and observers, and the slow SMC surface")
     _add_arm_options(p_design, default_modes=3)
     d = DEFAULT_REQUIREMENTS
-    p_design.add_argument("--decay", type=float, default=d["fast_decay_rate"],
-                          help="minimum decay rate of the fast closed loop [1/s] "
-                               f"(default {d['fast_decay_rate']:g})")
-    p_design.add_argument("--damping-ratio", type=float, default=d["fast_min_damping"],
-                          help="minimum damping ratio of the fast closed loop "
-                               f"(default {d['fast_min_damping']:g})")
+    _add_renamed(p_design, "--decay-rate", "--decay", type=float, default=d["decay_rate"],
+                 help="minimum decay rate of the fast closed loop [1/s] "
+                      f"(default {d['decay_rate']:g})")
+    _add_renamed(p_design, "--min-damping", "--damping-ratio", type=float,
+                 default=d["min_damping"],
+                 help="minimum damping ratio of the fast closed loop "
+                      f"(default {d['min_damping']:g})")
     p_design.add_argument("--v-max", type=float, default=None,
                           help="PZT voltage limit [V] (default the arm's voltage_limit)")
-    p_design.add_argument("--bandwidth", type=float, default=d["slow_bandwidth"],
+    p_design.add_argument("--bandwidth", type=float, default=d["bandwidth"],
                           help="slow tracking bandwidth [rad/s] "
-                               f"(default {d['slow_bandwidth']:.4g})")
+                               f"(default {d['bandwidth']:.4g})")
     p_design.add_argument("--disturbance-bound", type=float, default=d["disturbance_bound"],
                           help="bound on the hub disturbance torque [N m] "
                                f"(default {d['disturbance_bound']:g})")
@@ -324,14 +322,14 @@ def build_parser() -> argparse.ArgumentParser:
                           default=d["inertia_uncertainty"],
                           help="relative inertia uncertainty "
                                f"(default {d['inertia_uncertainty']:g})")
-    p_design.add_argument("--slow-observer-decay", type=float,
-                          default=d["slow_observer_decay"],
-                          help="decay rate of the slow observer error [1/s] "
-                               f"(default {d['slow_observer_decay']:g})")
-    p_design.add_argument("--fast-observer-decay", type=float,
-                          default=d["fast_observer_decay"],
-                          help="decay rate of the fast observer error [1/s] "
-                               f"(default {d['fast_observer_decay']:g})")
+    _add_renamed(p_design, "--slow-observer-decay-rate", "--slow-observer-decay", type=float,
+                 default=d["slow_observer_decay_rate"],
+                 help="decay rate of the slow observer error [1/s] "
+                      f"(default {d['slow_observer_decay_rate']:g})")
+    _add_renamed(p_design, "--fast-observer-decay-rate", "--fast-observer-decay", type=float,
+                 default=d["fast_observer_decay_rate"],
+                 help="decay rate of the fast observer error [1/s] "
+                      f"(default {d['fast_observer_decay_rate']:g})")
     p_design.add_argument("--out", default="gains.json", help="JSON file (default gains.json)")
     p_design.set_defaults(func=_cmd_design)
 

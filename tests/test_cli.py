@@ -2,9 +2,10 @@
 
 import json
 
+import numpy as np
 import pytest
 
-from smartbeam import ArmParameters, FlexibleArm
+from smartbeam import ArmParameters, DesignSet, FlexibleArm, split
 from smartbeam.cli import main
 
 
@@ -25,6 +26,22 @@ def test_model_prints_parameters_and_frequencies(capsys):
         assert f"{f:.4f}" in out
     for f in expected.clamped_frequencies():
         assert f"{f:.4f}" in out
+
+
+def test_modal_damping_flag_and_its_old_name(capsys):
+    assert main(["model", "--modes", "2", "--modal-damping", "0.0123"]) == 0
+    new = capsys.readouterr()
+    assert "0.0123" in new.out and new.err == ""
+    assert main(["model", "--modes", "2", "--damping", "0.0123"]) == 0
+    old = capsys.readouterr()
+    assert old.out == new.out
+    warning = old.err.strip().splitlines()
+    assert len(warning) == 1
+    assert "--damping is deprecated" in warning[0] and "--modal-damping" in warning[0]
+    with pytest.raises(SystemExit):
+        main(["model", "--help"])
+    text = capsys.readouterr().out
+    assert "--modal-damping" in text and "--damping " not in text
 
 
 def test_model_bad_input(capsys):
@@ -49,16 +66,64 @@ def test_analyze_refuses_bandwidth_above_fast_mode(capsys):
     assert "does not hold" in capsys.readouterr().err
 
 
+DESIGN_FLAGS = {  # new flag, its deprecated alias, a value
+    "--decay-rate": ("--decay", "3"),
+    "--min-damping": ("--damping-ratio", "0.08"),
+    "--slow-observer-decay-rate": ("--slow-observer-decay", "30"),
+    "--fast-observer-decay-rate": ("--fast-observer-decay", "12"),
+    "--modal-damping": ("--damping", "0.006"),
+}
+
+
 def test_design_writes_json(tmp_path, capsys):
     out = tmp_path / "gains.json"
-    assert main(["design", "--modes", "3", "--decay", "3", "--out", str(out)]) == 0
+    args = [arg for new, (_, value) in DESIGN_FLAGS.items() for arg in (new, value)]
+    assert main(["design", "--modes", "3", *args, "--out", str(out)]) == 0
+    printed = capsys.readouterr()
+    assert "closed-loop fast poles" in printed.out and printed.err == ""
     data = json.loads(out.read_text())
+    assert data["format"] == {"name": "smartbeam-design", "version": 2}
     assert {"fast_feedback", "slow_observer", "fast_observer", "sliding_mode"} <= set(data)
-    assert "closed-loop fast poles" in capsys.readouterr().out
+    gains = DesignSet.from_file(out)
+    # the flags reached the design: poles recomputed from the model with the given damping
+    model = split(FlexibleArm(ArmParameters.paper().replace(modal_damping=0.006), 3))
+    fast = model.fast
+    b = np.asarray(fast.B)[:, [fast.find_input("v_pa")]]
+    poles = np.linalg.eigvals(np.asarray(fast.A) - b @ gains.fast_feedback.gain)
+    assert -poles.real.max() >= 3 * (1 - 1e-7)
+    assert np.min(-poles.real / np.abs(poles)) >= 0.08 - 1e-7
+    for part, rate in (("slow_observer", 30.0), ("fast_observer", 12.0)):
+        assert -getattr(gains, part).error_poles.real.max() >= rate * (1 - 1e-7)
+
+
+def test_design_old_flags_warn_once_each_and_give_the_same_gains(tmp_path, capsys):
+    new_out, old_out = tmp_path / "new.json", tmp_path / "old.json"
+    new_args = [arg for new, (_, value) in DESIGN_FLAGS.items() for arg in (new, value)]
+    old_args = [arg for old, value in DESIGN_FLAGS.values() for arg in (old, value)]
+    assert main(["design", "--modes", "2", *new_args, "--out", str(new_out)]) == 0
+    capsys.readouterr()
+    assert main(["design", "--modes", "2", *old_args, "--out", str(old_out)]) == 0
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == len(DESIGN_FLAGS)
+    for (new, (old, _)), line in zip(DESIGN_FLAGS.items(), lines, strict=True):
+        assert f"{old} is deprecated, use {new}" in line
+    a, b = DesignSet.from_file(new_out), DesignSet.from_file(old_out)
+    for part in ("fast_feedback", "slow_observer", "fast_observer"):
+        assert np.array_equal(getattr(a, part).gain, getattr(b, part).gain)
+    assert a.sliding_mode == b.sliding_mode
+
+
+def test_design_help_hides_the_old_flags(capsys):
+    with pytest.raises(SystemExit):
+        main(["design", "--help"])
+    text = capsys.readouterr().out
+    for new, (old, _) in DESIGN_FLAGS.items():
+        assert new in text
+        assert f"{old} " not in text and f"{old}\n" not in text
 
 
 def test_design_infeasible_says_what_to_relax(tmp_path, capsys):
-    assert main(["design", "--decay", "50", "--v-max", "5", "--out",
+    assert main(["design", "--decay-rate", "50", "--v-max", "5", "--out",
                  str(tmp_path / "g.json")]) == 2
     assert "v_max" in capsys.readouterr().err
 

@@ -7,6 +7,8 @@ dynamics are recomputed from A - L C, and the sliding-mode gain is checked
 against the reaching inequality on a grid of the admissible uncertainty.
 """
 
+import dataclasses
+import inspect
 import json
 import math
 import warnings
@@ -25,12 +27,15 @@ from smartbeam import (
     SplitError,
     split,
 )
+from smartbeam._json import FileFormatError
 from smartbeam.design import (
+    DEFAULT_REQUIREMENTS,
     DesignSet,
     FastFeedbackDesign,
     FastFeedbackProblem,
     ObserverDesign,
     SlidingModeDesign,
+    default_design,
     design_all,
     design_fast_feedback,
     design_fast_observer,
@@ -546,7 +551,7 @@ def test_json_roundtrip(models):
     assert _roundtrip(smc, SlidingModeDesign) == smc
     nolimit = design_fast_feedback(model, decay_rate=1.0, v_max=np.inf)
     assert _roundtrip(nolimit, FastFeedbackDesign).requirements["v_max"] is None
-    with pytest.raises(ValueError, match="FastFeedbackDesign"):
+    with pytest.raises(FileFormatError, match="FastFeedbackDesign"):
         FastFeedbackDesign.from_dict(obs.to_dict())
 
 
@@ -562,3 +567,184 @@ def test_design_all(models):
     back = _roundtrip(gains, DesignSet)
     assert np.array_equal(back.fast_feedback.gain, gains.fast_feedback.gain)
     assert back.metadata["n_modes"] == 3
+    assert back.metadata["slow_observer_decay_rate"] == 10.0  # default 2 x bandwidth
+    assert back.metadata["fast_observer_decay_rate"] == 6.0  # default 3 x decay_rate
+
+
+# ------------------------------------------------------------- one name per concept
+def _same_gains(a, b):
+    for part in ("fast_feedback", "slow_observer", "fast_observer"):
+        assert np.array_equal(getattr(a, part).gain, getattr(b, part).gain), part
+    assert a.sliding_mode == b.sliding_mode
+
+
+def test_default_requirements_are_design_all_keywords():
+    keywords = inspect.signature(design_all).parameters
+    assert set(DEFAULT_REQUIREMENTS) <= set(keywords)
+    assert set(DEFAULT_REQUIREMENTS) == {
+        "decay_rate", "min_damping", "bandwidth", "disturbance_bound", "inertia_uncertainty",
+        "slow_observer_decay_rate", "fast_observer_decay_rate"}
+
+
+def test_design_all_old_keywords_warn_and_give_the_same_gains(models):
+    model = models[2]
+    new = design_all(model, decay_rate=2.0, min_damping=0.05, slow_observer_decay_rate=12.0,
+                     fast_observer_decay_rate=7.0)
+    for old, name in (("decay", "decay_rate"), ("damping", "min_damping"),
+                      ("slow_observer_decay", "slow_observer_decay_rate"),
+                      ("fast_observer_decay", "fast_observer_decay_rate")):
+        kwargs = dict(decay_rate=2.0, min_damping=0.05, slow_observer_decay_rate=12.0,
+                      fast_observer_decay_rate=7.0)
+        kwargs[old] = kwargs.pop(name)
+        with pytest.warns(FutureWarning, match=f"'{old}' is deprecated, use '{name}'"):
+            _same_gains(design_all(model, **kwargs), new)
+    # the new names reach the designs: observer error decay as requested (numpy, from A - L C)
+    for part, rate in (("slow_observer", 12.0), ("fast_observer", 7.0)):
+        obs = getattr(new, part)
+        sys = model.slow if part == "slow_observer" else model.fast
+        rows = [list(sys.output_labels).index(o) for o in obs.output_labels]
+        poles = np.linalg.eigvals(np.asarray(sys.A) - obs.gain @ np.asarray(sys.C)[rows])
+        assert -poles.real.max() >= rate * (1 - TOL)
+    with pytest.raises(TypeError, match="decay_rate"):
+        design_all(model, decay=2.0, decay_rate=2.0)
+
+
+def test_default_design_old_keys_warn_and_give_the_same_gains(models):
+    model = models[2]
+    new = default_design(model, decay_rate=3.0, min_damping=0.05, bandwidth=5.0,
+                         slow_observer_decay_rate=30.0, fast_observer_decay_rate=15.0)
+    assert new.metadata["decay_rate"] == 3.0 and new.sliding_mode.slope == 5.0
+    with pytest.warns(FutureWarning) as record:
+        old = default_design(model, fast_decay_rate=3.0, fast_min_damping=0.05,
+                             slow_bandwidth=5.0, slow_observer_decay=30.0,
+                             fast_observer_decay=15.0)
+    messages = " ".join(str(w.message) for w in record)
+    for key in ("fast_decay_rate", "fast_min_damping", "slow_bandwidth", "slow_observer_decay",
+                "fast_observer_decay"):
+        assert f"'{key}' is deprecated" in messages
+    _same_gains(old, new)
+    with pytest.raises(ValueError, match="unknown design requirement"):
+        default_design(model, decay=3.0)
+
+
+# ------------------------------------------------------------------ file format
+@pytest.fixture(scope="module")
+def small_set(models):
+    return design_all(models[2], decay_rate=2.0, min_damping=0.05, bandwidth=5.0)
+
+
+def test_design_file_uses_the_one_codec(small_set, tmp_path):
+    gains = dataclasses.replace(small_set, metadata={**small_set.metadata, "note": math.inf,
+                                                     "missing": math.nan})
+    path = tmp_path / "gains.json"
+    gains.to_file(path)
+    raw = json.loads(path.read_text())  # strict JSON: no NaN/Infinity literals
+    assert raw["format"] == {"name": "smartbeam-design", "version": 2}
+    assert raw["metadata"]["note"] == "inf" and raw["metadata"]["missing"] == "nan"
+    poles = gains.fast_feedback.closed_loop_poles
+    assert set(raw["fast_feedback"]["closed_loop_poles"]) == {"re", "im"}
+    assert raw["fast_feedback"]["closed_loop_poles"]["re"] == poles.real.tolist()
+    assert raw["fast_feedback"]["closed_loop_poles"]["im"] == poles.imag.tolist()
+    back = DesignSet.from_file(path)
+    assert np.array_equal(back.fast_feedback.closed_loop_poles, poles)
+    assert np.array_equal(back.fast_observer.error_poles, gains.fast_observer.error_poles)
+    assert back.metadata["note"] == math.inf and math.isnan(back.metadata["missing"])
+    assert back.sliding_mode == gains.sliding_mode
+
+
+def test_design_file_of_another_kind_or_version_is_refused(small_set, tmp_path):
+    data = small_set.to_dict()
+    with pytest.raises(FileFormatError, match="version 999"):
+        DesignSet.from_dict({**data, "format": {"name": "smartbeam-design", "version": 999}})
+    with pytest.raises(FileFormatError, match="smartbeam-study"):
+        DesignSet.from_dict({**data, "format": {"name": "smartbeam-study", "version": 2}})
+    with pytest.raises(FileFormatError, match="format name None"):
+        DesignSet.from_dict({k: v for k, v in data.items() if k != "format"})
+    with pytest.raises(FileFormatError, match="version 999"):
+        DesignSet.from_dict({k: v for k, v in data.items() if k != "format"}
+                            | {"type": "DesignSet", "version": 999})
+    path = tmp_path / "other.json"
+    path.write_text(json.dumps({**data, "format": {"name": "smartbeam-design", "version": 999}}))
+    with pytest.raises(FileFormatError, match="other.json"):
+        DesignSet.from_file(path)
+    path.write_text("{not json")
+    with pytest.raises(FileFormatError, match="not valid JSON"):
+        DesignSet.from_file(path)
+
+
+def test_design_file_missing_field_is_named(small_set):
+    data = small_set.to_dict()
+    with pytest.raises(FileFormatError, match="'sliding_mode'"):
+        DesignSet.from_dict({k: v for k, v in data.items() if k != "sliding_mode"})
+    broken = json.loads(json.dumps(data))
+    del broken["fast_feedback"]["gain"]
+    with pytest.raises(FileFormatError, match=r"fast_feedback.*'gain'"):
+        DesignSet.from_dict(broken)
+    broken = json.loads(json.dumps(data))
+    del broken["sliding_mode"]["switching_gain"]
+    with pytest.raises(FileFormatError, match="'switching_gain'"):
+        DesignSet.from_dict(broken)
+    broken = json.loads(json.dumps(data))
+    del broken["slow_observer"]["output_labels"]
+    with pytest.raises(FileFormatError, match="'output_labels'"):
+        DesignSet.from_dict(broken)
+
+
+def _v1(value):
+    """The first release's encoding, written out here independently of the package:
+    complex arrays {real, imag}, non-finite floats as repr strings."""
+    if isinstance(value, np.ndarray):
+        if np.iscomplexobj(value):
+            return {"real": value.real.tolist(), "imag": value.imag.tolist()}
+        return value.tolist()
+    if isinstance(value, dict):
+        return {k: _v1(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_v1(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return repr(value)
+    return value
+
+
+def _v1_result(kind, obj, names):
+    return {"type": kind, "version": 1, **{n: _v1(getattr(obj, n)) for n in names}}
+
+
+def test_version_1_document_still_loads(small_set, tmp_path):
+    g = small_set
+    arrays = ("gain", "achieved", "requirements", "X", "Y", "solver_report", "state_labels")
+    fast_report = {**g.fast_feedback.solver_report, "solve_time": math.nan}
+    old = {
+        "type": "DesignSet", "version": 1,
+        "metadata": {"n_modes": 2, "epsilon": g.metadata["epsilon"], "decay_rate": 2.0,
+                     "min_damping": 0.05, "v_max": math.inf, "bandwidth": 5.0,
+                     "slow_observer_decay": 10.0, "fast_observer_decay": 6.0},
+        "fast_feedback": {**_v1_result("FastFeedbackDesign", g.fast_feedback,
+                                       (*arrays, "closed_loop_poles", "initial_set")),
+                          "solver_report": _v1(fast_report)},
+        "slow_observer": _v1_result("ObserverDesign", g.slow_observer,
+                                    (*arrays, "error_poles", "output_labels", "subsystem")),
+        "fast_observer": _v1_result("ObserverDesign", g.fast_observer,
+                                    (*arrays, "error_poles", "output_labels", "subsystem")),
+        "sliding_mode": {"type": "SlidingModeDesign", "version": 1,
+                         **dataclasses.asdict(g.sliding_mode)},
+    }
+    assert old["fast_feedback"]["closed_loop_poles"].keys() == {"real", "imag"}
+    path = tmp_path / "gains_v1.json"
+    path.write_text(json.dumps(old, indent=2))
+    back = DesignSet.from_file(path)
+    assert np.array_equal(back.fast_feedback.gain, g.fast_feedback.gain)
+    assert np.array_equal(back.fast_feedback.closed_loop_poles, g.fast_feedback.closed_loop_poles)
+    assert np.array_equal(back.fast_feedback.initial_set, g.fast_feedback.initial_set)
+    assert np.array_equal(back.slow_observer.error_poles, g.slow_observer.error_poles)
+    assert np.array_equal(back.fast_observer.gain, g.fast_observer.gain)
+    assert back.slow_observer.subsystem == "slow"
+    assert back.sliding_mode == g.sliding_mode
+    assert math.isnan(back.fast_feedback.solver_report["solve_time"])
+    assert back.metadata["v_max"] == math.inf
+    # old metadata keys are read under today's names
+    assert back.metadata["slow_observer_decay_rate"] == 10.0
+    assert back.metadata["fast_observer_decay_rate"] == 6.0
+    # ... and it is written back in the current format
+    assert back.to_dict()["format"]["version"] == 2
+    assert FastFeedbackDesign.from_dict(old["fast_feedback"]).gain.shape == (1, 4)

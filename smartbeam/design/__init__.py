@@ -1,9 +1,28 @@
 """Stage 2, gain design: LMI fast feedback, observer gains, the sliding surface, output-
-feedback compensators and the design set that gathers them."""
+feedback compensators and the design set that gathers them.
 
+One module per concept: :mod:`~smartbeam.design.lmi` (the LMI engine: scaling, cvxpy
+problems, solvers, checks, infeasibility diagnosis), :mod:`~smartbeam.design.fast_feedback`,
+:mod:`~smartbeam.design.observer_gains`, :mod:`~smartbeam.design.sliding_surface`,
+:mod:`~smartbeam.design.compensators`, :mod:`~smartbeam.design.design_set`;
+:mod:`~smartbeam.design.inputs` (argument checks) and
+:mod:`~smartbeam.design.documents` (the JSON format) serve them.
+"""
+
+from . import compensators, design_set, fast_feedback, observer_gains, sliding_surface
 from .compensators import *  # noqa: F403
-from .compensators import __all__ as _compensators
-from .core import *  # noqa: F403
-from .core import __all__ as _core
+from .design_set import *  # noqa: F403
+from .fast_feedback import *  # noqa: F403
+from .lmi import OBJECTIVES, SOLVERS
+from .observer_gains import *  # noqa: F403
+from .sliding_surface import *  # noqa: F403
 
-__all__ = [*_core, *_compensators]
+__all__ = [
+    "OBJECTIVES",
+    "SOLVERS",
+    *fast_feedback.__all__,
+    *observer_gains.__all__,
+    *sliding_surface.__all__,
+    *design_set.__all__,
+    *compensators.__all__,
+]

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..design.core import DEFAULT_REQUIREMENTS, default_design
+from ..design import DEFAULT_REQUIREMENTS, default_design
 from ..loop.composite import CompositeLoop
 from ..loop.disturbances import Disturbances
 from ..loop.factory import build_loop

@@ -45,6 +45,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..design import default_design
 from ..design.compensators import (
     first_mode_summary,
     lqr_fast_feedback,
@@ -53,7 +54,6 @@ from ..design.compensators import (
     tune_ppf,
     tune_srf,
 )
-from ..design.core import default_design
 from ..exceptions import SimulationDivergedError
 from ..loop.compensator import CompensatorLoop
 from ..loop.composite import CompositeLoop

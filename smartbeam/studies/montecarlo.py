@@ -60,7 +60,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..design.core import default_design
+from ..design import default_design
 from ..loop.batch import simulate_batch
 from ..loop.composite import CompositeLoop
 from ..loop.disturbances import Disturbances

@@ -1,0 +1,302 @@
+"""Design sets: the four designs of the composite controller, made and stored together.
+
+:func:`design_all` runs the fast feedback, both observers and the sliding surface
+from one set of requirements; :func:`default_design` does it with
+:data:`DEFAULT_REQUIREMENTS` (the paper case's documented choices), whose keys are
+the keywords of :func:`design_all`. A :class:`DesignSet` is saved and read as a
+``smartbeam-design`` JSON document (:mod:`smartbeam.design.documents`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from .. import _json
+from .._compat import renamed_keywords
+from .._json import FileFormatError
+from .documents import FORMAT_NAME, FORMAT_VERSION, READABLE_VERSIONS, upgrade_v1
+from .fast_feedback import FastFeedbackDesign, design_fast_feedback
+from .inputs import damping_ratio, positive
+from .observer_gains import ObserverDesign, design_fast_observer, design_slow_observer
+from .sliding_surface import SlidingModeDesign, design_sliding_surface
+
+__all__ = [
+    "DEFAULT_REQUIREMENTS",
+    "DesignSet",
+    "default_design",
+    "design_all",
+]
+
+_PARTS = (("fast_feedback", FastFeedbackDesign), ("slow_observer", ObserverDesign),
+          ("fast_observer", ObserverDesign), ("sliding_mode", SlidingModeDesign))
+#: Metadata keys renamed since format version 1 (old -> new).
+_V1_METADATA = {"slow_observer_decay": "slow_observer_decay_rate",
+                "fast_observer_decay": "fast_observer_decay_rate"}
+
+
+def _current_layout(data, source):
+    """A design-set document in the current layout (version 1 upgraded), or an error."""
+    if not isinstance(data, dict):
+        raise FileFormatError(f"{source} is not a {FORMAT_NAME!r} document (got a "
+                              f"{type(data).__name__})")
+    if "format" not in data and "type" in data:  # version 1: "type" and "version" keys
+        if data["type"] != "DesignSet":
+            raise FileFormatError(f"{source} is not a {FORMAT_NAME!r} document (it is a "
+                                  f"{data['type']!r} dict)")
+        header = {"format": {"name": FORMAT_NAME, "version": data.get("version")}}
+        _json.check_format(header, FORMAT_NAME, READABLE_VERSIONS, source=source)
+        data = upgrade_v1(data)
+        metadata = data.get("metadata")
+        if isinstance(metadata, dict):
+            data["metadata"] = {_V1_METADATA.get(k, k): v for k, v in metadata.items()}
+        return data
+    _json.check_format(data, FORMAT_NAME, READABLE_VERSIONS, source=source)
+    return data
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class DesignSet:
+    """The gains of the composite controller: fast feedback, observers, sliding surface.
+
+    Attributes
+    ----------
+    fast_feedback : FastFeedbackDesign
+    slow_observer : ObserverDesign
+    fast_observer : ObserverDesign
+    sliding_mode : SlidingModeDesign
+    metadata : dict
+        ``n_modes``, ``epsilon`` and the arguments of :func:`design_all`.
+
+    Examples
+    --------
+    >>> import json, smartbeam
+    >>> model = smartbeam.split(smartbeam.FlexibleArm(smartbeam.ArmParameters.paper(), 2))
+    >>> gains = smartbeam.design_all(model, decay_rate=2.0, min_damping=0.05, bandwidth=6.0)
+    >>> gains.to_dict()["format"]
+    {'name': 'smartbeam-design', 'version': 2}
+    >>> again = smartbeam.DesignSet.from_dict(json.loads(json.dumps(gains.to_dict())))
+    >>> bool((again.fast_feedback.gain == gains.fast_feedback.gain).all())
+    True
+    """
+
+    fast_feedback: FastFeedbackDesign
+    slow_observer: ObserverDesign
+    fast_observer: ObserverDesign
+    sliding_mode: SlidingModeDesign
+    metadata: dict = dataclasses.field(default_factory=dict)
+
+    def to_dict(self):
+        """The ``smartbeam-design`` document of all designs (JSON-ready, version 2)."""
+        return {
+            "format": {"name": FORMAT_NAME, "version": FORMAT_VERSION},
+            "metadata": _json.encode(self.metadata),
+            **{name: getattr(self, name).to_dict() for name, _ in _PARTS},
+        }
+
+    @classmethod
+    def from_dict(cls, data, *, source="data"):
+        """Inverse of :meth:`to_dict`; also reads version-1 dicts (the first release's).
+
+        Parameters
+        ----------
+        data : dict
+            A decoded JSON document.
+        source : str, optional
+            What to call it in error messages (a file name).
+
+        Raises
+        ------
+        smartbeam._json.FileFormatError
+            If ``data`` is not a ``smartbeam-design`` document, is of a version this
+            release does not read, or lacks a field (each named in the message).
+        """
+        data = _current_layout(data, source)
+        parts = {}
+        for name, part in _PARTS:
+            if name not in data:
+                raise FileFormatError(f"{source}: the design set has no field {name!r}")
+            parts[name] = part.from_dict(data[name], source=f"{source} [{name}]")
+        metadata = _json.decode(data.get("metadata", {}))
+        if not isinstance(metadata, dict):
+            raise FileFormatError(f"{source}: field 'metadata' is not a mapping")
+        return cls(**parts, metadata=metadata)
+
+    def to_file(self, path):
+        """Write the design set to ``path`` as a JSON document (see :meth:`to_dict`)."""
+        _json.write(path, self.to_dict())
+
+    @classmethod
+    def from_file(cls, path):
+        """Read a design set written by :meth:`to_file` or ``smartbeam design --out``.
+
+        Raises
+        ------
+        smartbeam._json.FileFormatError
+            If the file cannot be read, is not JSON, or is not a readable
+            ``smartbeam-design`` document (the message names the file).
+        """
+        return cls.from_dict(_json.read(path), source=str(path))
+
+
+@renamed_keywords(decay="decay_rate", damping="min_damping",
+                  slow_observer_decay="slow_observer_decay_rate",
+                  fast_observer_decay="fast_observer_decay_rate")
+def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth=4.0,
+               disturbance_bound=0.0, inertia_uncertainty=0.0, slow_observer_decay_rate=None,
+               fast_observer_decay_rate=None, solver="CLARABEL"):
+    """Design the fast feedback, both observers and the sliding surface in one call.
+
+    Parameters
+    ----------
+    model : TwoTimeScaleModel
+        The result of :func:`smartbeam.split`.
+    decay_rate : float, optional
+        Fast-loop decay rate [1/s] (default 1, against about 0.2 open loop).
+        (Old name ``decay``: deprecated alias.)
+    min_damping : float, optional
+        Fast-loop minimum damping ratio (default 0.02, against 0.005 open loop).
+        (Old name ``damping``: deprecated alias.)
+    v_max : float, optional
+        PZT voltage limit [V]; default the arm's ``voltage_limit``.
+    bandwidth : float, optional
+        Slow-loop bandwidth lambda [rad/s] (default 4).
+    disturbance_bound, inertia_uncertainty : float, optional
+        See :func:`design_sliding_surface`.
+    slow_observer_decay_rate : float, optional
+        Decay rate of the slow observer error [1/s]; default ``2 * bandwidth``
+        (damping 0.7). (Old name ``slow_observer_decay``: deprecated alias.)
+    fast_observer_decay_rate : float, optional
+        Decay rate of the fast observer error [1/s]; default ``3 * decay_rate``
+        (damping at least ``min_damping``). (Old name ``fast_observer_decay``:
+        deprecated alias.)
+    solver : {'CLARABEL', 'SCS'}, optional
+        Conic solver.
+
+    Returns
+    -------
+    DesignSet
+
+    Raises
+    ------
+    ValueError, DesignInfeasibleError, SplitError
+        From the individual designs.
+
+    Warns
+    -----
+    FutureWarning
+        If a deprecated keyword name is used.
+
+    See Also
+    --------
+    design_fast_feedback, design_slow_observer, design_fast_observer, design_sliding_surface
+
+    Examples
+    --------
+    >>> import json, smartbeam
+    >>> model = smartbeam.split(smartbeam.FlexibleArm(smartbeam.ArmParameters.paper(), 2))
+    >>> gains = design_all(model)
+    >>> gains.metadata["fast_observer_decay_rate"]
+    3.0
+    >>> DesignSet.from_dict(json.loads(json.dumps(gains.to_dict()))).sliding_mode.slope
+    4.0
+    """
+    decay_rate = positive("decay_rate", decay_rate, allow_none=False)
+    min_damping = damping_ratio("min_damping", min_damping)
+    bandwidth = positive("bandwidth", bandwidth, allow_none=False)
+    if slow_observer_decay_rate is None:
+        slow_observer_decay_rate = 2.0 * bandwidth
+    if fast_observer_decay_rate is None:
+        fast_observer_decay_rate = 3.0 * decay_rate
+    fast = design_fast_feedback(model, decay_rate=decay_rate, min_damping=min_damping,
+                                v_max=v_max, solver=solver)
+    smc = design_sliding_surface(model, bandwidth=bandwidth, disturbance_bound=disturbance_bound,
+                                 inertia_uncertainty=inertia_uncertainty)
+    slow_obs = design_slow_observer(model, decay_rate=slow_observer_decay_rate, min_damping=0.7,
+                                    solver=solver)
+    fast_obs = design_fast_observer(model, decay_rate=fast_observer_decay_rate,
+                                    min_damping=min_damping, solver=solver)
+    metadata = {
+        "n_modes": int(getattr(model, "n_modes", fast.n_modes)),
+        "epsilon": float(getattr(model, "epsilon", float("nan"))),
+        "decay_rate": decay_rate, "min_damping": min_damping,
+        "v_max": fast.requirements["v_max"],
+        "bandwidth": bandwidth, "disturbance_bound": disturbance_bound,
+        "inertia_uncertainty": inertia_uncertainty,
+        "slow_observer_decay_rate": slow_observer_decay_rate,
+        "fast_observer_decay_rate": fast_observer_decay_rate,
+    }
+    return DesignSet(fast_feedback=fast, slow_observer=slow_obs, fast_observer=fast_obs,
+                     sliding_mode=smc, metadata=metadata)
+
+
+#: Default design requirements: those of the paper case (the paper tunes by hand and
+#: gives no numbers; these are documented choices). The keys are keywords of
+#: :func:`design_all`. Fast loop: decay rate 4 1/s (the
+#: first flexible mode's vibration falls by e in 0.25 s, against 4.8 s open
+#: loop) and damping ratio >= 0.1 within the 200 V limit for the initial set of
+#: :func:`smartbeam.design.maneuver_initial_set` (the LMI design reports that a
+#: damping of 0.15 would need 270 V); observers: decay rates above the loops
+#: they serve; slow loop: 1 Hz tracking bandwidth, a disturbance bound of
+#: 0.05 N m and 10 % inertia uncertainty. The fast observer is kept at 20 1/s
+#: because spillover into the 10-mode plant's fourth mode (117 Hz), which the
+#: 3-mode design model leaves out, grows with observer speed: the slowest pole
+#: of the linearised loop (:meth:`CompositeLoop.linearized_poles`) is -3.6,
+#: -3.3, -2.9 and -2.5 1/s for observer decay rates of 10, 20, 30 and 40 1/s.
+DEFAULT_REQUIREMENTS = {
+    "decay_rate": 4.0,
+    "min_damping": 0.1,
+    "bandwidth": 2 * math.pi * 1.0,
+    "disturbance_bound": 0.05,
+    "inertia_uncertainty": 0.1,
+    "slow_observer_decay_rate": 40.0,
+    "fast_observer_decay_rate": 20.0,
+}
+
+
+@renamed_keywords(fast_decay_rate="decay_rate", fast_min_damping="min_damping",
+                  slow_bandwidth="bandwidth", slow_observer_decay="slow_observer_decay_rate",
+                  fast_observer_decay="fast_observer_decay_rate")
+def default_design(model, *, v_max=None, **requirements):
+    """All gains from :data:`DEFAULT_REQUIREMENTS` (the paper case's documented choices).
+
+    Parameters
+    ----------
+    model : TwoTimeScaleModel
+    v_max : float, optional
+        PZT voltage limit of the fast design [V] (default the arm's ``voltage_limit``).
+    **requirements
+        Overrides of :data:`DEFAULT_REQUIREMENTS` entries (same keys, the keywords of
+        :func:`design_all`). The keys of the first release (``fast_decay_rate``,
+        ``fast_min_damping``, ``slow_bandwidth``, ``slow_observer_decay``,
+        ``fast_observer_decay``) are deprecated aliases.
+
+    Returns
+    -------
+    smartbeam.design.DesignSet
+
+    Raises
+    ------
+    ValueError
+        If a key is not one of :data:`DEFAULT_REQUIREMENTS`.
+
+    Warns
+    -----
+    FutureWarning
+        If a deprecated key is used.
+
+    Examples
+    --------
+    >>> import smartbeam
+    >>> model = smartbeam.split(smartbeam.FlexibleArm(smartbeam.ArmParameters.paper(), 3))
+    >>> gains = default_design(model)
+    >>> bool(gains.fast_feedback.achieved["decay_rate"] >= 4.0 * (1 - 1e-6))
+    True
+    """
+    unknown = set(requirements) - set(DEFAULT_REQUIREMENTS)
+    if unknown:
+        raise ValueError(f"unknown design requirement(s) {sorted(unknown)}; allowed: "
+                         f"{sorted(DEFAULT_REQUIREMENTS)}")
+    d = {**DEFAULT_REQUIREMENTS, **requirements}
+    return design_all(model, v_max=model.arm.params.voltage_limit if v_max is None else v_max,
+                      **d)

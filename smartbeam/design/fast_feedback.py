@@ -1,0 +1,436 @@
+"""Fast-loop feedback: the guaranteed PZT state feedback of the fast subsystem.
+
+The fast loop (PZT actuator, paper section 3.2) is a state feedback
+``v_pa = -gain @ x_f`` on the fast subsystem of :func:`smartbeam.split`, with
+``x_f = [z_f; eps dz_f/dt]``. Its gain is found from linear matrix inequalities
+(:mod:`smartbeam.design.lmi`): a pole region (minimum decay rate, minimum damping
+ratio, maximum natural frequency), a PZT voltage limit ``|v_pa(t)| <= v_max`` for
+every initial fast state in a given set (by default the quasi-steady deflection of
+the paper's maneuver, :func:`maneuver_initial_set`), an optional gain bound and an
+objective. :class:`FastFeedbackProblem` re-solves without rebuilding;
+:func:`design_fast_feedback` is the one-shot design.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+
+import control
+import numpy as np
+
+from .documents import ResultFields, encode_result
+from .inputs import (
+    arm_limit,
+    fast_system,
+    input_column,
+    nonnegative,
+    positive,
+    quintic_peak_acceleration,
+)
+from .lmi import (
+    RegionEngine,
+    check_objective,
+    check_solver,
+    initial_set_vertices,
+    region_spec,
+    sort_poles,
+)
+
+__all__ = [
+    "FastFeedbackDesign",
+    "FastFeedbackProblem",
+    "design_fast_feedback",
+    "maneuver_initial_set",
+]
+
+
+def maneuver_initial_set(model, *, theta_f_deg=60.0, t_f=2.0, torque=None, shape="segment"):
+    """Default initial set of the fast loop: the quasi-steady deflection of a maneuver.
+
+    Under a hub torque ``tau`` the flexible coordinates settle at the
+    quasi-steady deflection ``z_s = H_qq^-1 H_qt tau`` (paper eq. 9). If the
+    torque jumps by ``-tau`` (a release, or the slow loop switching) the fast
+    state starts from ``z_f = -z_s`` with ``eps dz_f/dt = 0``. The default set
+    is the segment between ``+z_s`` and ``-z_s`` (zero rates) for the peak
+    torque of the paper's maneuver ``tau = M_tt * max|theta_d''|`` (quintic of
+    eq. 16, 60 deg in 2 s: about 0.44 N m for the paper's arm): every torque
+    jump of at most that size. It is conservative: a smooth maneuver excites
+    much less than a sudden jump. ``shape='box'`` gives the box
+    ``|z_f,i| <= |z_s,i|``, robust to errors in the deflection's shape but with
+    ``2 ** (n_modes - 1)`` LMIs (slow beyond 4 modes).
+
+    Parameters
+    ----------
+    model : TwoTimeScaleModel
+        The result of :func:`smartbeam.split`; its fast model must have the
+        input ``tau_f``.
+    theta_f_deg : float, optional
+        Maneuver angle [deg].
+    t_f : float, optional
+        Maneuver duration [s].
+    torque : float, optional
+        Torque [N m] whose quasi-steady deflection bounds the set; overrides
+        the maneuver.
+    shape : {'segment', 'box'}, optional
+        ``'segment'`` (default): the two vertices ``+-z_s``; ``'box'``: all
+        ``2 ** n_modes`` sign combinations of the amplitudes ``|z_s,i|``.
+
+    Returns
+    -------
+    ndarray, shape (2 n_modes, 2) or (2 n_modes, 2 ** n_modes)
+        The vertices, as columns (fast-state order of ``model.fast``).
+
+    Raises
+    ------
+    ValueError
+        If an argument is out of range.
+
+    Examples
+    --------
+    >>> import smartbeam
+    >>> model = smartbeam.split(smartbeam.FlexibleArm(smartbeam.ArmParameters.paper(), 2))
+    >>> maneuver_initial_set(model).shape
+    (4, 2)
+    >>> maneuver_initial_set(model, shape="box").shape
+    (4, 4)
+    """
+    fast = fast_system(model)
+    nonnegative("theta_f_deg", theta_f_deg)
+    t_f = positive("t_f", t_f, allow_none=False)
+    if torque is None:
+        inertia = positive("model.slow_inertia", getattr(model, "slow_inertia", None),
+                            allow_none=False)
+        torque = inertia * quintic_peak_acceleration(math.radians(theta_f_deg), t_f)
+    torque = nonnegative("torque", torque)
+    a = np.asarray(fast.A, dtype=float)
+    n2 = a.shape[0]
+    n = n2 // 2
+    per_torque = -np.linalg.solve(a, input_column(fast, "tau_f")[:, 0])
+    if shape == "segment":
+        z = per_torque[:n] * torque
+        return np.vstack([np.column_stack([z, -z]), np.zeros((n, 2))])
+    if shape != "box":
+        raise ValueError(f"shape must be 'box' or 'segment', got {shape!r}")
+    amplitude = np.abs(per_torque[:n]) * torque
+    signs = np.array(list(itertools.product((1.0, -1.0), repeat=n))).T  # (n, 2^n)
+    return np.vstack([signs * amplitude[:, None], np.zeros((n, signs.shape[1]))])
+
+
+# ----------------------------------------------------------------- fast feedback
+@dataclasses.dataclass(frozen=True, eq=False)
+class FastFeedbackDesign:
+    """A guaranteed state feedback of the fast subsystem, ``v_pa = -gain @ x_f``.
+
+    Attributes
+    ----------
+    gain : ndarray, shape (1, 2 n)
+        ``[K_p, K_d]`` [V per unit of z_f and of eps dz_f/dt].
+    closed_loop_poles : ndarray of complex
+        Eigenvalues of ``A - B gain`` (real time) [rad/s].
+    achieved : dict
+        Computed with numpy from the closed loop: ``decay_rate`` [1/s],
+        ``min_damping``, ``max_frequency`` [rad/s] (largest |pole|),
+        ``gain_norm`` (2-norm of ``gain``) and, when there is an initial set,
+        ``peak_voltage_bound`` [V] (the guaranteed bound on |v_pa(t)|: the
+        largest |v_pa| on the smallest multiple ``c X`` of the certificate that
+        contains the initial set, itself an invariant ellipsoid) and
+        ``initial_voltage_max`` [V] (largest |v_pa| at the vertices, t = 0).
+    requirements : dict
+        The specification (``None`` for absent requirements) and the objective.
+    X : ndarray, shape (2 n, 2 n)
+        Certificate: the invariant ellipsoid ``{x : x' X^-1 x <= 1}`` contains the
+        initial set, and ``A_K X + X A_K' + 2 decay_rate X < 0``.
+    Y : ndarray, shape (1, 2 n)
+        ``Y = -gain @ X``.
+    solver_report : dict
+        ``solver``, ``status``, ``fallback`` (SCS used), ``solve_time`` [s, in
+        the solver], ``compile_time`` [s, cvxpy], ``design_time`` [s, whole
+        design], ``objective_value``, ``iterations``, ``n_solves``.
+    state_labels : tuple of str
+        Fast-state names, in the order of the gain's columns.
+    initial_set : ndarray or None
+        Vertices (columns) of the initial set used for the voltage limit.
+
+    Examples
+    --------
+    >>> import smartbeam
+    >>> model = smartbeam.split(smartbeam.FlexibleArm(smartbeam.ArmParameters.paper(), 2))
+    >>> design = smartbeam.design_fast_feedback(model, decay_rate=2.0)
+    >>> bool(design.achieved["decay_rate"] >= 2.0), design.gain.shape
+    (True, (1, 4))
+    """
+
+    gain: np.ndarray
+    closed_loop_poles: np.ndarray
+    achieved: dict
+    requirements: dict
+    X: np.ndarray
+    Y: np.ndarray
+    solver_report: dict
+    state_labels: tuple
+    initial_set: np.ndarray | None = None
+
+    @property
+    def n_modes(self):
+        """Number of flexible modes."""
+        return self.gain.shape[1] // 2
+
+    @property
+    def K_p(self):
+        """Gain on z_f [V per unit z_f], shape (1, n)."""
+        return self.gain[:, : self.n_modes]
+
+    @property
+    def K_d(self):
+        """Gain on eps dz_f/dt [V per unit], shape (1, n)."""
+        return self.gain[:, self.n_modes:]
+
+    @property
+    def P(self):
+        """Lyapunov matrix ``X^-1`` of the invariant ellipsoid ``x' P x <= 1``."""
+        return np.linalg.inv(self.X)
+
+    def closed_loop(self, model):
+        """The fast loop closed by this gain, as a control.StateSpace (input tau_f, output v_ps).
+
+        Parameters
+        ----------
+        model : TwoTimeScaleModel
+            The model the gain was designed for.
+
+        Returns
+        -------
+        control.StateSpace
+            States as in ``model.fast``; outputs those of ``model.fast``
+            (``v_ps``) and ``v_pa``.
+        """
+        fast = fast_system(model)
+        a = np.asarray(fast.A) - input_column(fast, "v_pa") @ self.gain
+        idx = fast.find_input("tau_f")
+        b = np.asarray(fast.B)[:, [idx]] if idx is not None else np.zeros((a.shape[0], 1))
+        c = np.vstack([np.asarray(fast.C), -self.gain])
+        return control.ss(a, b, c, np.zeros((c.shape[0], 1)), inputs=["tau_f"],
+                          outputs=[*fast.output_labels, "v_pa"],
+                          states=list(fast.state_labels), name="fast_closed_loop")
+
+    def to_dict(self):
+        """JSON-ready dict of the design (``type`` 'FastFeedbackDesign'; conventions of
+        :mod:`smartbeam._json`: complex arrays as ``{re, im}``, non-finite as strings)."""
+        return encode_result("FastFeedbackDesign", {
+            "gain": self.gain, "closed_loop_poles": self.closed_loop_poles,
+            "achieved": self.achieved, "requirements": self.requirements,
+            "X": self.X, "Y": self.Y, "solver_report": self.solver_report,
+            "state_labels": list(self.state_labels), "initial_set": self.initial_set,
+        })
+
+    @classmethod
+    def from_dict(cls, data, *, source="data"):
+        """Inverse of :meth:`to_dict` (also reads the version-1 layout).
+
+        Raises
+        ------
+        smartbeam._json.FileFormatError
+            If ``data`` is not a FastFeedbackDesign dict or lacks a field (named);
+            ``source`` names the data in the message.
+        """
+        f = ResultFields(data, "FastFeedbackDesign", source)
+        return cls(
+            gain=f.array("gain"), closed_loop_poles=f.array("closed_loop_poles"),
+            achieved=f.mapping("achieved"), requirements=f.mapping("requirements"),
+            X=f.array("X"), Y=f.array("Y"), solver_report=f.mapping("solver_report"),
+            state_labels=f.labels("state_labels"),
+            initial_set=f.array("initial_set", optional=True),
+        )
+
+
+class FastFeedbackProblem:
+    """Reusable LMI design of the fast-loop PZT feedback.
+
+    Built once per model and initial set; :meth:`design` re-solves with new
+    requirement values through cvxpy Parameters, so the problem is not built or
+    canonicalised again (a problem is built once for each combination of
+    *present* requirements and objective).
+
+    Parameters
+    ----------
+    model : TwoTimeScaleModel
+        The result of :func:`smartbeam.split`.
+    initial_set : array_like or dict, optional
+        Initial fast states for the voltage limit: vertices of a polytope (a
+        list of vectors, or a (2n, N) array of columns, or an (N, 2n) array of
+        rows if N != 2n; state order of ``model.fast``), or ``{'ellipsoid': Q}``
+        for ``{x : x' Q^-1 x <= 1}``. Default: :func:`maneuver_initial_set`.
+    voltage_scale : float, optional
+        Voltage unit of the scaled problem [V]; default the arm's
+        ``voltage_limit`` (200 V), else 100 V.
+
+    Attributes
+    ----------
+    n_builds : int
+        Number of cvxpy problems built so far.
+    n_solves : int
+        Number of solver calls so far.
+
+    See Also
+    --------
+    design_fast_feedback : one-shot design.
+
+    Examples
+    --------
+    >>> import smartbeam
+    >>> model = smartbeam.split(smartbeam.FlexibleArm(smartbeam.ArmParameters.paper(), 2))
+    >>> problem = FastFeedbackProblem(model)
+    >>> d1 = problem.design(decay_rate=1.0, min_damping=0.02)
+    >>> d2 = problem.design(decay_rate=1.5, min_damping=0.02)
+    >>> problem.n_builds, d2.achieved["decay_rate"] >= 1.5
+    (1, True)
+    """
+
+    def __init__(self, model, *, initial_set=None, voltage_scale=None):
+        fast = fast_system(model)
+        self.model = model
+        self._a = np.asarray(fast.A, dtype=float)
+        self._b = input_column(fast, "v_pa")
+        self.state_labels = tuple(fast.state_labels)
+        n2 = self._a.shape[0]
+        if initial_set is None:
+            self.initial_set_kind = "maneuver"
+            initial_set = maneuver_initial_set(model) if fast.find_input("tau_f") is not None \
+                else None
+        else:
+            self.initial_set_kind = "user"
+        if initial_set is None:
+            self._vertices, self._ellipsoid = None, None
+        else:
+            self._vertices, self._ellipsoid = initial_set_vertices(initial_set, n2)
+        if voltage_scale is None:
+            voltage_scale = arm_limit(model, "voltage_limit") or 100.0
+        self.voltage_scale = positive("voltage_scale", voltage_scale, allow_none=False)
+        self._engine = RegionEngine.for_feedback(self._a, self._b, self._vertices,
+                                                 self._ellipsoid, self.voltage_scale)
+
+    @property
+    def n_builds(self):
+        return self._engine.n_builds
+
+    @property
+    def n_solves(self):
+        return self._engine.n_solves
+
+    @property
+    def initial_set(self):
+        """Vertices (columns) of the initial set, or None (ellipsoid or no set)."""
+        return None if self._vertices is None else self._vertices.copy()
+
+    def design(self, *, decay_rate=None, min_damping=None, max_frequency=None, v_max=None,
+               max_gain=None, objective="min_gain", solver="CLARABEL"):
+        """Design the gain; see :func:`design_fast_feedback` for the parameters."""
+        objective = check_objective(objective)
+        solver = check_solver(solver)
+        spec = region_spec(decay_rate, min_damping, max_frequency)
+        if v_max is None:
+            v_max = arm_limit(self.model, "voltage_limit")
+        v_max = positive("v_max", v_max, allow_inf=True)
+        if v_max is not None and math.isinf(v_max):
+            v_max = None
+        if v_max is not None and self._vertices is None and self._ellipsoid is None:
+            raise ValueError("v_max needs an initial_set (the model's fast subsystem has no "
+                             "'tau_f' input for the default one); pass initial_set=...")
+        if objective == "min_voltage" and self._vertices is None and self._ellipsoid is None:
+            raise ValueError("objective='min_voltage' needs an initial_set")
+        spec["v_max"] = v_max
+        spec["max_gain"] = positive("max_gain", max_gain)
+        engine = self._engine
+        out, ach, report, spec = engine.design(spec, objective, solver, "fast-loop feedback")
+        k = engine.gain(out)
+        poles = np.linalg.eigvals(self._a - self._b @ k)
+        x_phys = engine.physical_certificate(out)
+        y_phys = -k @ x_phys
+        requirements = dict(spec, objective=objective, initial_set=self.initial_set_kind)
+        return FastFeedbackDesign(
+            gain=k, closed_loop_poles=sort_poles(poles), achieved=ach,
+            requirements=requirements, X=0.5 * (x_phys + x_phys.T), Y=y_phys,
+            solver_report=report, state_labels=self.state_labels,
+            initial_set=self.initial_set,
+        )
+
+
+def design_fast_feedback(model, *, decay_rate=None, min_damping=None, max_frequency=None,
+                         v_max=None, initial_set=None, max_gain=None, objective="min_gain",
+                         solver="CLARABEL"):
+    """Design the fast-loop PZT feedback ``v_pa = -(K_p z_f + K_d eps dz_f/dt)`` by LMIs.
+
+    Parameters
+    ----------
+    model : TwoTimeScaleModel
+        The result of :func:`smartbeam.split`.
+    decay_rate : float, optional
+        Minimum decay rate alpha > 0 [1/s]: every closed-loop pole has
+        ``Re(s) <= -alpha``. Without it the closed loop is only required to be
+        stable.
+    min_damping : float, optional
+        Minimum damping ratio, 0 < zeta < 1 (poles in the cone of half-angle
+        ``acos(zeta)``).
+    max_frequency : float, optional
+        Maximum natural frequency r > 0 [rad/s] (poles in the disc ``|s| <= r``).
+    v_max : float, optional
+        PZT voltage limit [V]: ``|v_pa(t)| <= v_max`` for all t >= 0 from every
+        initial fast state in ``initial_set``. Default: the arm's
+        ``voltage_limit``; ``np.inf`` for no limit.
+    initial_set : array_like or dict, optional
+        See :class:`FastFeedbackProblem`; default :func:`maneuver_initial_set`.
+    max_gain : float, optional
+        Upper bound on ``||gain||_2`` in physical units (a sufficient LMI
+        condition, conservative by a factor of about 1.7 for the paper's arm).
+    objective : {'min_gain', 'min_voltage', 'max_decay', 'feasibility'}, optional
+        ``'min_gain'`` (default) minimises the bound ``K X K'`` with ``X >= I``
+        in the scaled coordinates (see :data:`OBJECTIVES`; if the floor
+        ``X >= I`` conflicts with the voltage limit it is lowered to 1e-2, then
+        dropped); ``'min_voltage'`` minimises the peak-voltage bound on the
+        invariant ellipsoid; ``'max_decay'`` finds the largest decay rate the
+        other requirements allow (bisection; ``decay_rate`` is then a lower
+        bound). ``solver_report['objective']`` says which one was solved.
+    solver : {'CLARABEL', 'SCS'}, optional
+        Conic solver; SCS is also the automatic fallback if Clarabel fails
+        numerically.
+
+    Returns
+    -------
+    FastFeedbackDesign
+
+    Raises
+    ------
+    ValueError
+        If an argument is out of range.
+    DesignInfeasibleError
+        If the specification cannot be met. ``err.requirement`` names the
+        requirement to relax first (limits before pole-region requirements),
+        ``err.relaxations`` maps every requirement whose relaxation alone is
+        enough to the value that would work, and the message says what to change.
+
+    See Also
+    --------
+    FastFeedbackProblem : re-solve with changed requirements without rebuilding.
+    design_fast_observer : the dual design for the fast observer.
+
+    Notes
+    -----
+    The LMIs are listed in the module docstring. The achieved region is
+    recomputed with numpy from ``A - B gain`` and checked against the
+    specification before returning.
+
+    Examples
+    --------
+    >>> import smartbeam
+    >>> model = smartbeam.split(smartbeam.FlexibleArm(smartbeam.ArmParameters.paper(), 3))
+    >>> d = design_fast_feedback(model, decay_rate=1.0, min_damping=0.02, v_max=200.0)
+    >>> d.achieved["decay_rate"] >= 1.0, d.achieved["peak_voltage_bound"] <= 200.0
+    (True, True)
+    """
+    problem = FastFeedbackProblem(model, initial_set=initial_set)
+    return problem.design(decay_rate=decay_rate, min_damping=min_damping,
+                          max_frequency=max_frequency, v_max=v_max, max_gain=max_gain,
+                          objective=objective, solver=solver)
+

@@ -1,0 +1,117 @@
+"""Design inputs: checked numbers, and the parts of a split model the designs read.
+
+Every design function checks its arguments with these helpers, so a bad value fails
+early with a message naming the argument (``ValueError``). They are public within
+:mod:`smartbeam.design` (the design modules share them) but not part of the flat API.
+"""
+
+from __future__ import annotations
+
+import math
+
+import control
+import numpy as np
+
+__all__ = [
+    "arm_limit",
+    "damping_ratio",
+    "fast_system",
+    "input_column",
+    "nonnegative",
+    "positive",
+    "quintic_peak_acceleration",
+]
+
+#: Peak of the quintic profile's normalised acceleration, max |s''(t)| t_f^2 /
+#: (theta_f - theta_0) = 10 / sqrt(3) (paper eq. 16).
+_QUINTIC_PEAK = 10.0 / math.sqrt(3.0)
+
+
+# ---------------------------------------------------------------------- validation
+def positive(name, value, *, allow_none=True, allow_inf=False):
+    """``value`` as a float > 0 (or None if ``allow_none``; ``inf`` if ``allow_inf``).
+
+    Raises
+    ------
+    ValueError
+        Naming ``name``, if ``value`` is not such a number.
+    """
+    if value is None:
+        if allow_none:
+            return None
+        raise ValueError(f"{name} is required: a number > 0")
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number > 0, got {value!r}") from None
+    if math.isnan(value) or value <= 0 or (math.isinf(value) and not allow_inf):
+        allowed = "> 0 (np.inf for no limit)" if allow_inf else "> 0 and finite"
+        raise ValueError(f"{name} must be {allowed}, got {value!r}")
+    return value
+
+
+def nonnegative(name, value):
+    """``value`` as a finite float >= 0; ``ValueError`` naming ``name`` otherwise."""
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number >= 0, got {value!r}") from None
+    if not math.isfinite(value) or value < 0:
+        raise ValueError(f"{name} must be >= 0 and finite, got {value!r}")
+    return value
+
+
+def damping_ratio(name, value):
+    """``value`` as a damping ratio 0 < zeta < 1 (None passes); ``ValueError`` otherwise."""
+    if value is None:
+        return None
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number with 0 < {name} < 1, got {value!r}") from None
+    if not 0.0 < value < 1.0:
+        raise ValueError(f"{name} must satisfy 0 < {name} < 1, got {value!r}")
+    return value
+
+
+# ------------------------------------------------------------------ model access
+def fast_system(model):
+    """The fast subsystem (``control.StateSpace``) of a split model.
+
+    Raises
+    ------
+    ValueError
+        If ``model`` has no ``fast`` state-space attribute (not from ``smartbeam.split``).
+    """
+    fast = getattr(model, "fast", None)
+    if not isinstance(fast, control.StateSpace):
+        raise ValueError(
+            "model must be the result of smartbeam.split(arm) (with a control.StateSpace "
+            f"'fast' attribute), got {type(model).__name__}"
+        )
+    return fast
+
+
+def input_column(sys, name):
+    """Column of ``sys.B`` of the input called ``name``, shape (n_states, 1)."""
+    idx = sys.find_input(name)
+    if idx is None:
+        raise ValueError(f"the fast model has no input {name!r} (inputs: {sys.input_labels})")
+    return np.asarray(sys.B, dtype=float)[:, [idx]]
+
+
+def arm_limit(model, field):
+    """A limit of the model's arm parameters (``voltage_limit``, ``torque_limit``) or None."""
+    params = getattr(getattr(model, "arm", None), "params", None)
+    value = getattr(params, field, None)
+    return None if value is None else float(value)
+
+
+# ---------------------------------------------------------------------- maneuver
+def quintic_peak_acceleration(theta_f, t_f, theta_0=0.0):
+    """Peak |acceleration| of the quintic rest-to-rest profile of paper eq. (16) [rad/s^2].
+
+    The default maneuver bound of the designs (the fast loop's initial set, the sliding
+    surface's reference acceleration): ``10 / sqrt(3) |theta_f - theta_0| / t_f^2``.
+    """
+    return _QUINTIC_PEAK * abs(theta_f - theta_0) / t_f**2

@@ -1,0 +1,271 @@
+"""Observer gains: the linear injections of the slow and fast observers.
+
+The observer gains (paper section 3.3, linear part) come from the dual of the
+feedback problem of :mod:`smartbeam.design.lmi`: the error dynamics ``A - L C``
+have the eigenvalues of ``A' - C' L'``, a state-feedback design for ``(A', C')``
+with the same pole regions (decay rate, damping ratio, natural frequency) and an
+optional bound on ``||L||``. :func:`design_slow_observer` estimates theta_dot from
+theta on the rigid body; :func:`design_fast_observer` estimates the fast state from
+the PZT sensor voltage ``v_ps``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import control
+import numpy as np
+
+from .documents import ResultFields, encode_result
+from .inputs import positive
+from .lmi import RegionEngine, check_objective, check_solver, region_spec, sort_poles
+
+__all__ = [
+    "ObserverDesign",
+    "design_fast_observer",
+    "design_observer_gains",
+    "design_slow_observer",
+]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ObserverDesign:
+    """Linear observer gain ``L`` with error dynamics ``e' = (A - L C) e``.
+
+    Attributes
+    ----------
+    gain : ndarray, shape (n_states, n_outputs)
+        L.
+    error_poles : ndarray of complex
+        Eigenvalues of ``A - L C`` [rad/s].
+    achieved : dict
+        ``decay_rate``, ``min_damping``, ``max_frequency``, ``gain_norm``
+        (numpy, from ``A - L C``).
+    requirements : dict
+        The specification and objective.
+    X : ndarray
+        Certificate: ``(A - L C)' X + X (A - L C) + 2 decay_rate X < 0`` (X is
+        the Lyapunov matrix of the error, V = e' X e).
+    Y : ndarray
+        ``Y = -L' X`` of the dual LMI.
+    solver_report : dict
+        As in :class:`FastFeedbackDesign`.
+    state_labels, output_labels : tuple of str
+        Names of the estimated states and of the outputs used.
+    subsystem : str or None
+        ``'slow'``, ``'fast'`` or None (a user system).
+
+    Examples
+    --------
+    >>> import smartbeam
+    >>> model = smartbeam.split(smartbeam.FlexibleArm(smartbeam.ArmParameters.paper(), 2))
+    >>> observer = smartbeam.design_slow_observer(model, decay_rate=40.0)
+    >>> bool(max(observer.error_poles.real) <= -40.0 * (1 - 1e-6))
+    True
+    """
+
+    gain: np.ndarray
+    error_poles: np.ndarray
+    achieved: dict
+    requirements: dict
+    X: np.ndarray
+    Y: np.ndarray
+    solver_report: dict
+    state_labels: tuple
+    output_labels: tuple
+    subsystem: str | None = None
+
+    def to_dict(self):
+        """JSON-ready dict of the design (``type`` 'ObserverDesign'; conventions of
+        :mod:`smartbeam._json`)."""
+        return encode_result("ObserverDesign", {
+            "gain": self.gain, "error_poles": self.error_poles, "achieved": self.achieved,
+            "requirements": self.requirements, "X": self.X, "Y": self.Y,
+            "solver_report": self.solver_report, "state_labels": list(self.state_labels),
+            "output_labels": list(self.output_labels), "subsystem": self.subsystem,
+        })
+
+    @classmethod
+    def from_dict(cls, data, *, source="data"):
+        """Inverse of :meth:`to_dict` (also reads the version-1 layout).
+
+        Raises
+        ------
+        smartbeam._json.FileFormatError
+            If ``data`` is not an ObserverDesign dict or lacks a field (named);
+            ``source`` names the data in the message.
+        """
+        f = ResultFields(data, "ObserverDesign", source)
+        subsystem = f.value("subsystem", None)
+        return cls(
+            gain=f.array("gain"), error_poles=f.array("error_poles"),
+            achieved=f.mapping("achieved"), requirements=f.mapping("requirements"),
+            X=f.array("X"), Y=f.array("Y"), solver_report=f.mapping("solver_report"),
+            state_labels=f.labels("state_labels"), output_labels=f.labels("output_labels"),
+            subsystem=None if subsystem is None else str(subsystem),
+        )
+
+
+def _observer_system(system_or_model, output):
+    """-> (StateSpace, output row indices, subsystem name)."""
+    if isinstance(system_or_model, control.StateSpace):
+        sys, subsystem = system_or_model, None
+    elif hasattr(system_or_model, "fast") and hasattr(system_or_model, "slow"):
+        if output == "theta":
+            sys, subsystem = system_or_model.slow, "slow"
+        elif output == "v_ps":
+            sys, subsystem = system_or_model.fast, "fast"
+        else:
+            raise ValueError("with a split model, output must be 'theta' (slow observer) or "
+                             f"'v_ps' (fast observer), got {output!r}")
+    else:
+        raise ValueError("system_or_model must be a control.StateSpace or the result of "
+                         f"smartbeam.split, got {type(system_or_model).__name__}")
+    labels = list(sys.output_labels)
+    if output is None:
+        rows = list(range(len(labels)))
+    else:
+        names = [output] if isinstance(output, (str, int, np.integer)) else list(output)
+        rows = []
+        for o in names:
+            if isinstance(o, (int, np.integer)) and 0 <= o < len(labels):
+                rows.append(int(o))
+            elif isinstance(o, str) and o in labels:
+                rows.append(labels.index(o))
+            else:
+                raise ValueError(f"output {o!r} is not an output of the system {labels}")
+    return sys, rows, subsystem
+
+
+def design_observer_gains(system_or_model, *, decay_rate, min_damping=None, max_frequency=None,
+                          output=None, max_gain=None, objective="min_gain", solver="CLARABEL"):
+    """Observer gain L by the dual LMIs: the error dynamics ``A - L C`` meet a pole region.
+
+    Parameters
+    ----------
+    system_or_model : control.StateSpace or TwoTimeScaleModel
+        The system whose states are estimated; with a split model, ``output``
+        picks the subsystem (``'theta'``: slow, ``'v_ps'``: fast).
+    decay_rate : float
+        Minimum decay rate of the estimation error [1/s], > 0.
+    min_damping : float, optional
+        Minimum damping ratio of the error poles, 0 < zeta < 1.
+    max_frequency : float, optional
+        Maximum |pole| of the error dynamics [rad/s], > decay_rate.
+    output : str, int or list, optional
+        Measured output(s) (names or indices); default all outputs.
+    max_gain : float, optional
+        Bound on ``||L||_2``.
+    objective : {'min_gain', 'max_decay', 'feasibility'}, optional
+        As in :func:`design_fast_feedback` (no voltage objective).
+    solver : {'CLARABEL', 'SCS'}, optional
+        Conic solver.
+
+    Returns
+    -------
+    ObserverDesign
+
+    Raises
+    ------
+    ValueError
+        If an argument is out of range.
+    DesignInfeasibleError
+        If the region cannot be met (e.g. an unobservable mode outside it).
+
+    See Also
+    --------
+    design_slow_observer, design_fast_observer
+
+    Examples
+    --------
+    >>> import control
+    >>> sys = control.ss([[0, 1], [0, 0]], [[0], [1]], [[1, 0]], [[0]])
+    >>> obs = design_observer_gains(sys, decay_rate=5.0, min_damping=0.7)
+    >>> obs.achieved["decay_rate"] >= 5.0, obs.gain.shape
+    (True, (2, 1))
+    """
+    objective = check_objective(objective, ("min_gain", "max_decay", "feasibility"))
+    solver = check_solver(solver)
+    decay_rate = positive("decay_rate", decay_rate, allow_none=False)
+    spec = region_spec(decay_rate, min_damping, max_frequency)
+    spec["max_gain"] = positive("max_gain", max_gain)
+    sys, rows, subsystem = _observer_system(system_or_model, output)
+    a = np.asarray(sys.A, dtype=float)
+    c = np.asarray(sys.C, dtype=float)[rows]
+    engine = RegionEngine.for_observer(a, c, omega_hint=decay_rate)
+    out, ach, report, spec = engine.design(spec, objective, solver, "observer")
+    gain = engine.gain(out).T  # L = K_dual'
+    poles = np.linalg.eigvals(a - gain @ c)
+    x_phys = engine.physical_certificate(out)
+    labels = list(sys.output_labels)
+    return ObserverDesign(
+        gain=gain, error_poles=sort_poles(poles), achieved=ach,
+        requirements=dict(spec, objective=objective), X=0.5 * (x_phys + x_phys.T),
+        Y=-gain.T @ x_phys, solver_report=report, state_labels=tuple(sys.state_labels),
+        output_labels=tuple(labels[r] for r in rows), subsystem=subsystem,
+    )
+
+
+def design_slow_observer(model, *, decay_rate, min_damping=None, max_frequency=None, **kwargs):
+    """Linear part of the slow observer: theta_dot from theta (A = [[0, 1], [0, 0]], C = [1, 0]).
+
+    Parameters
+    ----------
+    model : TwoTimeScaleModel
+        The result of :func:`smartbeam.split`.
+    decay_rate, min_damping, max_frequency
+        Error-pole region, see :func:`design_observer_gains`.
+    **kwargs
+        ``max_gain``, ``objective``, ``solver`` of :func:`design_observer_gains`.
+
+    Returns
+    -------
+    ObserverDesign
+        ``gain`` has shape (2, 1): ``[l_theta, l_theta_dot]``.
+
+    See Also
+    --------
+    design_observer_gains
+
+    Examples
+    --------
+    >>> import smartbeam
+    >>> model = smartbeam.split(smartbeam.FlexibleArm(smartbeam.ArmParameters.paper(), 2))
+    >>> design_slow_observer(model, decay_rate=10.0, min_damping=0.7).gain.shape
+    (2, 1)
+    """
+    return design_observer_gains(model, decay_rate=decay_rate, min_damping=min_damping,
+                                 max_frequency=max_frequency, output="theta", **kwargs)
+
+
+def design_fast_observer(model, *, decay_rate, min_damping=None, max_frequency=None, **kwargs):
+    """Linear part of the fast observer: z_f and eps dz_f/dt from v_ps (model.fast A, C).
+
+    Parameters
+    ----------
+    model : TwoTimeScaleModel
+        The result of :func:`smartbeam.split`.
+    decay_rate, min_damping, max_frequency
+        Error-pole region in real time, see :func:`design_observer_gains`.
+    **kwargs
+        ``max_gain``, ``objective``, ``solver`` of :func:`design_observer_gains`.
+
+    Returns
+    -------
+    ObserverDesign
+        ``gain`` has shape (2 n_modes, 1).
+
+    See Also
+    --------
+    design_observer_gains
+
+    Examples
+    --------
+    >>> import smartbeam
+    >>> model = smartbeam.split(smartbeam.FlexibleArm(smartbeam.ArmParameters.paper(), 2))
+    >>> design_fast_observer(model, decay_rate=5.0, min_damping=0.05).gain.shape
+    (4, 1)
+    """
+    return design_observer_gains(model, decay_rate=decay_rate, min_damping=min_damping,
+                                 max_frequency=max_frequency, output="v_ps", **kwargs)
+

@@ -1,0 +1,362 @@
+"""Sliding surface: lambda, k and alpha of the slow-loop sliding-mode law.
+
+The slow loop (paper section 3.1) is the sliding-mode law of eqs. (11)-(13) on the
+rigid body, with the erratum of eq. (12) corrected. :func:`design_sliding_surface`
+picks its slope, switching gain and boundary layer from a bandwidth and bounds on
+the disturbance and the inertia error, and checks that the bandwidth stays in the
+slow time scale of the two-time-scale split.
+
+References
+----------
+J.-J. E. Slotine and W. Li, *Applied Nonlinear Control*, Prentice Hall, 1991,
+chapter 7 (sliding surfaces and boundary layers).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import warnings
+
+import numpy as np
+
+from ..exceptions import DesignInfeasibleError, SeparationWarning, SplitError
+from .documents import ResultFields, encode_result
+from .inputs import arm_limit, fast_system, nonnegative, positive, quintic_peak_acceleration
+
+__all__ = [
+    "SEPARATION_THRESHOLD",
+    "SlidingModeDesign",
+    "design_sliding_surface",
+]
+
+#: Largest ratio of a slow-loop frequency to the slowest fast frequency for
+#: which the two-time-scale split is taken to hold (fallback; the value of
+#: ``smartbeam.model.timescale.SEPARATION_THRESHOLDS['ratio'][0]`` is used when available).
+SEPARATION_THRESHOLD = 0.2
+
+
+# ------------------------------------------------------------------ time scales
+def _slowest_fast_frequency(model):
+    """Smallest modulus of the fast subsystem's open-loop eigenvalues [rad/s]."""
+    value = getattr(model, "slowest_fast_frequency", None)
+    if value is not None:
+        return float(value)
+    eig = np.linalg.eigvals(np.asarray(fast_system(model).A, dtype=float))
+    return float(np.min(np.abs(eig)))
+
+
+def _separation(model, bandwidth):
+    """Separation of a slow frequency from the fast subsystem.
+
+    Returns (ratio, threshold, omega_fast, verdict, report). Uses the model's
+    ``separation_report`` when it has one (which raises SplitError if the
+    bandwidth reaches the fast time scale).
+    """
+    omega_fast = _slowest_fast_frequency(model)
+    ratio = bandwidth / omega_fast
+    try:
+        from ..model.timescale import SEPARATION_THRESHOLDS
+        threshold = float(SEPARATION_THRESHOLDS["ratio"][0])
+    except (ImportError, KeyError, TypeError):  # pragma: no cover - stand-in models
+        threshold = SEPARATION_THRESHOLD
+    report_fn = getattr(model, "separation_report", None)
+    if ratio >= 1.0:
+        raise SplitError(
+            f"bandwidth {bandwidth:.4g} rad/s reaches the slowest fast frequency "
+            f"{omega_fast:.4g} rad/s: the two-time-scale split does not hold; lower the "
+            f"bandwidth well below it (ratio < {threshold})")
+    if callable(report_fn):
+        report = report_fn(bandwidth)
+        verdict = getattr(report, "verdict", None)
+        ratio = float(getattr(report, "ratio", ratio))
+    else:
+        report = None
+        verdict = "holds" if ratio <= threshold else "marginal"
+    return ratio, threshold, omega_fast, verdict, report
+
+
+# ----------------------------------------------------------------------- slow loop
+@dataclasses.dataclass(frozen=True)
+class SlidingModeDesign:
+    """Parameters of the slow-loop sliding-mode law (paper eqs. 11-13, corrected).
+
+    ``sigma = slope * e + e_dot`` (e = theta - theta_d) and
+    ``tau = inertia * (theta_d'' - slope * e_dot) - switching_gain * sat(sigma / boundary_layer)``.
+    See :func:`design_sliding_surface` for the derivation.
+
+    Attributes
+    ----------
+    slope : float
+        lambda [rad/s].
+    switching_gain : float
+        k [N m].
+    boundary_layer : float
+        alpha [rad/s].
+    reaching_rate : float
+        eta [rad/s^2]: ``sigma dsigma/dt <= -eta |sigma|`` outside the layer.
+    inertia : float
+        Nominal M_theta_theta used by the law [kg m^2].
+    disturbance_bound : float
+        D [N m].
+    inertia_uncertainty : float
+        delta: the true inertia is in ``[(1 - delta), (1 + delta)] * inertia``.
+    max_reference_acceleration : float
+        A = max |theta_d''| [rad/s^2] for which the gain holds.
+    max_error_rate : float
+        E = max |e_dot| [rad/s] for which the gain holds.
+    tracking_error_bound : float
+        ``boundary_layer / slope`` [rad]: ultimate bound of |e| inside the layer.
+    boundary_layer_pole : float
+        Largest pole of the linear loop inside the layer,
+        ``k / ((1 - delta) inertia alpha)`` [rad/s].
+    peak_torque_bound : float
+        ``inertia * (A + lambda E) + k`` [N m].
+    separation_ratio : float
+        slope / slowest fast frequency.
+    separation_threshold : float
+        Ratio above which the split is doubtful (SeparationWarning).
+    slowest_fast_frequency : float
+        [rad/s].
+    separation_verdict : str
+        Verdict of the model's separation report for ``slope`` ('holds',
+        'marginal' or 'fails').
+
+    Examples
+    --------
+    >>> import smartbeam
+    >>> model = smartbeam.split(smartbeam.FlexibleArm(smartbeam.ArmParameters.paper(), 2))
+    >>> smc = smartbeam.design_sliding_surface(model, bandwidth=6.0, disturbance_bound=0.05)
+    >>> smc.slope, bool(smc.switching_gain >= 0.05)
+    (6.0, True)
+    """
+
+    slope: float
+    switching_gain: float
+    boundary_layer: float
+    reaching_rate: float
+    inertia: float
+    disturbance_bound: float
+    inertia_uncertainty: float
+    max_reference_acceleration: float
+    max_error_rate: float
+    tracking_error_bound: float
+    boundary_layer_pole: float
+    peak_torque_bound: float
+    separation_ratio: float
+    separation_threshold: float
+    slowest_fast_frequency: float
+    separation_verdict: str = "holds"
+
+    def sliding_variable(self, e, e_dot):
+        """sigma = lambda e + e_dot [rad/s]."""
+        return self.slope * np.asarray(e) + np.asarray(e_dot)
+
+    def torque(self, e, e_dot, theta_d_ddot):
+        """The control law tau(e, e_dot, theta_d'') [N m] (vectorised)."""
+        sigma = self.sliding_variable(e, e_dot)
+        return (self.inertia * (np.asarray(theta_d_ddot) - self.slope * np.asarray(e_dot))
+                - self.switching_gain * np.clip(sigma / self.boundary_layer, -1.0, 1.0))
+
+    def to_dict(self):
+        """JSON-ready dict of the design (``type`` 'SlidingModeDesign'; conventions of
+        :mod:`smartbeam._json`)."""
+        return encode_result("SlidingModeDesign", dataclasses.asdict(self))
+
+    @classmethod
+    def from_dict(cls, data, *, source="data"):
+        """Inverse of :meth:`to_dict` (also reads the version-1 layout).
+
+        Raises
+        ------
+        smartbeam._json.FileFormatError
+            If ``data`` is not a SlidingModeDesign dict or lacks a field (named);
+            ``source`` names the data in the message.
+        """
+        f = ResultFields(data, "SlidingModeDesign", source)
+        values = {}
+        for field in dataclasses.fields(cls):
+            if field.name == "separation_verdict":
+                values[field.name] = str(f.value(field.name, "holds"))
+            else:
+                values[field.name] = f.number(field.name)
+        return cls(**values)
+
+
+def design_sliding_surface(model, *, bandwidth, disturbance_bound=0.0, inertia_uncertainty=0.0,
+                           boundary_layer=None, reaching_rate=None,
+                           max_reference_acceleration=None, max_error_rate=None,
+                           torque_limit=None):
+    """Pick lambda, k and alpha of the slow-loop sliding-mode law from a bandwidth and bounds.
+
+    The slow subsystem is the rigid body ``M theta'' = tau + d`` (paper eq. 9,
+    with the erratum: the Schur complement is M_theta_theta) with an unknown
+    inertia ``M in [(1 - delta) M0, (1 + delta) M0]`` and a disturbance
+    ``|d| <= D``. With ``e = theta - theta_d``, ``sigma = lambda e + e_dot``
+    (eq. 11) and the law (eq. 12 corrected, eq. 13 with a continuous boundary
+    layer)::
+
+        tau = M0 (theta_d'' - lambda e_dot) - k sat(sigma / alpha),
+
+    let ``u = theta_d'' - lambda e_dot``. Then
+    ``dsigma/dt = lambda e_dot + theta'' - theta_d'' = ((M0 - M) u - k sat + d) / M``,
+    so for ``|sigma| >= alpha`` (sat = sign sigma)::
+
+        sigma dsigma/dt <= |sigma| (|M0 - M| |u| + D - k) / M.
+
+    The reaching condition ``sigma dsigma/dt <= -eta |sigma|`` therefore holds
+    for every admissible M and d if ``k >= |M0 - M| |u| + D + M eta`` for all of
+    them, i.e. with ``|u| <= A + lambda E``::
+
+        k = D + delta M0 (A + lambda E) + (1 + delta) M0 eta,
+
+    where A bounds |theta_d''| and E bounds |e_dot|. Trajectories that start in
+    the layer ``|sigma| <= alpha`` with ``|e| <= alpha / lambda`` (e.g. at rest on
+    the reference) stay there, so then ``|e| <= alpha / lambda`` and
+    ``|e_dot| <= |sigma| + lambda |e| <= 2 alpha``: the default E is 2 alpha.
+    Inside the layer (nominal M, d = 0) the loop is linear with poles -lambda
+    and ``-k / (M alpha)``.
+
+    Choices (documented defaults):
+
+    * ``lambda = bandwidth``: the sliding dynamics ``e' = -lambda e`` have the
+      requested bandwidth.
+    * ``eta = 0.1 A``: the switching term is a small fraction of the
+      feed-forward torque.
+    * ``alpha``: the thinnest boundary layer (smallest tracking error
+      ``alpha / lambda``) whose inner pole ``k / ((1 - delta) M0 alpha)`` stays
+      in the slow time scale, at ``threshold * omega_f`` (omega_f: slowest fast
+      frequency; threshold: the split's separation threshold, 0.2), but not
+      below lambda.
+
+    Parameters
+    ----------
+    model : TwoTimeScaleModel
+        The result of :func:`smartbeam.split` (uses ``slow_inertia`` and the fast
+        eigenvalues, and ``separation_report`` if it has one).
+    bandwidth : float
+        Desired tracking bandwidth lambda [rad/s], > 0.
+    disturbance_bound : float, optional
+        D >= 0 [N m].
+    inertia_uncertainty : float, optional
+        Relative inertia error delta, 0 <= delta < 1.
+    boundary_layer : float, optional
+        alpha > 0 [rad/s]; default from the rule above.
+    reaching_rate : float, optional
+        eta > 0 [rad/s^2]; default 0.1 A.
+    max_reference_acceleration : float, optional
+        A >= 0 [rad/s^2]; default the peak of the paper's maneuver (quintic,
+        60 deg in 2 s: 1.51 rad/s^2).
+    max_error_rate : float, optional
+        E >= 0 [rad/s]; default 2 alpha.
+    torque_limit : float, optional
+        Hub torque limit [N m]; default the arm's ``torque_limit``; ``np.inf``
+        for none.
+
+    Returns
+    -------
+    SlidingModeDesign
+
+    Raises
+    ------
+    ValueError
+        If an argument is out of range.
+    SplitError
+        If ``bandwidth`` reaches the slowest fast frequency (no time-scale split).
+    DesignInfeasibleError
+        If the peak-torque bound exceeds the torque limit (requirement
+        ``'torque_limit'``).
+
+    Warns
+    -----
+    SeparationWarning
+        If the model's ``separation_report(bandwidth)`` does not find that the
+        split holds (ratio to the slowest fast frequency above 0.2, or a
+        composite-model error above 10 %), or if a given boundary layer puts
+        the inner pole above 0.2 times the slowest fast frequency.
+
+    See Also
+    --------
+    design_slow_observer : the slow observer's linear gain.
+
+    Examples
+    --------
+    >>> import smartbeam
+    >>> model = smartbeam.split(smartbeam.FlexibleArm(smartbeam.ArmParameters.paper(), 3))
+    >>> smc = design_sliding_surface(model, bandwidth=4.0, disturbance_bound=0.05)
+    >>> smc.slope, smc.switching_gain > 0.05
+    (4.0, True)
+    """
+    lam = positive("bandwidth", bandwidth, allow_none=False)
+    dist = nonnegative("disturbance_bound", disturbance_bound)
+    delta = nonnegative("inertia_uncertainty", inertia_uncertainty)
+    if delta >= 1.0:
+        raise ValueError(f"inertia_uncertainty must satisfy 0 <= inertia_uncertainty < 1, "
+                         f"got {inertia_uncertainty!r}")
+    alpha = positive("boundary_layer", boundary_layer)
+    eta = positive("reaching_rate", reaching_rate)
+    if max_reference_acceleration is None:
+        acc = quintic_peak_acceleration(math.radians(60.0), 2.0)
+    else:
+        acc = nonnegative("max_reference_acceleration", max_reference_acceleration)
+    err_rate = None if max_error_rate is None else nonnegative("max_error_rate", max_error_rate)
+    if torque_limit is None:
+        torque_limit = arm_limit(model, "torque_limit")
+    torque_limit = positive("torque_limit", torque_limit, allow_inf=True)
+    inertia = positive("model.slow_inertia", getattr(model, "slow_inertia", None),
+                        allow_none=False)
+
+    ratio, threshold, omega_f, verdict, report = _separation(model, lam)
+    if verdict != "holds":
+        worst = getattr(report, "worst_error", None)
+        extra = "" if worst is None else f", worst composite error {worst:.2g}"
+        warnings.warn(
+            f"the two-time-scale split is {verdict} for bandwidth {lam:.4g} rad/s (ratio "
+            f"{ratio:.2f} to the slowest fast frequency {omega_f:.4g} rad/s, threshold "
+            f"{threshold:.2f}{extra}): the slow design may excite the flexible modes; lower "
+            "the bandwidth", SeparationWarning, stacklevel=2)
+    if eta is None:
+        if acc == 0:
+            raise ValueError("reaching_rate must be given (> 0) when "
+                             "max_reference_acceleration is 0")
+        eta = 0.1 * acc
+    pole_target = max(threshold * omega_f, lam)
+    # k = c0 + c1 alpha, with the default error-rate bound E = 2 alpha.
+    c0 = dist + delta * inertia * acc + (1.0 + delta) * inertia * eta
+    if err_rate is None:
+        c1 = 2.0 * delta * inertia * lam
+    else:
+        c0 += delta * inertia * lam * err_rate
+        c1 = 0.0
+    if alpha is None:
+        denom = (1.0 - delta) * inertia * pole_target - c1
+        if denom <= 0:
+            raise ValueError(
+                f"inertia_uncertainty={delta:.3g} is too large for bandwidth {lam:.4g} rad/s: "
+                "the boundary layer cannot keep its pole in the slow time scale; lower either")
+        alpha = c0 / denom
+    k = c0 + c1 * alpha
+    if err_rate is None:
+        err_rate = 2.0 * alpha
+    pole = k / ((1.0 - delta) * inertia * alpha)
+    if boundary_layer is not None and pole > threshold * omega_f * (1 + 1e-12):
+        warnings.warn(
+            f"boundary_layer={alpha:.4g} rad/s puts the inner-layer pole at {pole:.4g} rad/s, "
+            f"above {threshold:.2f} x the slowest fast frequency ({omega_f:.4g} rad/s); widen "
+            "the boundary layer", SeparationWarning, stacklevel=2)
+    peak = inertia * (acc + lam * err_rate) + k
+    if torque_limit is not None and not math.isinf(torque_limit) and peak > torque_limit:
+        raise DesignInfeasibleError(
+            f"the slow-loop torque bound {peak:.4g} N m exceeds torque_limit "
+            f"{torque_limit:.4g} N m: lower disturbance_bound, inertia_uncertainty, the "
+            "maneuver's acceleration or the bandwidth, or raise the torque limit",
+            requirement="torque_limit", status="torque_limit",
+            relaxations={"torque_limit": peak})
+    return SlidingModeDesign(
+        slope=lam, switching_gain=k, boundary_layer=alpha, reaching_rate=eta, inertia=inertia,
+        disturbance_bound=dist, inertia_uncertainty=delta, max_reference_acceleration=acc,
+        max_error_rate=err_rate, tracking_error_bound=alpha / lam, boundary_layer_pole=pole,
+        peak_torque_bound=peak, separation_ratio=ratio, separation_threshold=threshold,
+        slowest_fast_frequency=omega_f, separation_verdict=str(verdict),
+    )
+
