@@ -1,6 +1,7 @@
 """Uncertainty studies: reproducibility, chunking/executor independence, resumability."""
 
 import concurrent.futures
+import dataclasses
 import json
 
 import numpy as np
@@ -8,19 +9,25 @@ import pytest
 from matplotlib.figure import Figure
 
 from smartbeam import FlexibleArm, split
-from smartbeam.design import default_design
+from smartbeam._json import FileFormatError
+from smartbeam.design import default_design, design_all
 from smartbeam.loop.metrics import METRIC_NAMES
 from smartbeam.model.parameters import ArmParameters
 from smartbeam.studies import (
     DEFAULT_DISTRIBUTIONS,
+    STUDY_FORMAT,
     Normal,
     StudyResult,
     Uniform,
+    design_digest,
+    distribution_from_dict,
     monte_carlo,
     nominal_values,
     plot_histograms,
     plot_metric_vs_parameter,
+    plot_sliding_mode_study,
     plot_tip_envelope,
+    sliding_mode_study,
     summarize,
     sweep,
 )
@@ -107,12 +114,87 @@ def test_results_are_incremental_and_resumable(reference, design, tmp_path):
         monte_carlo(4, **{**kwargs, "seed": 9})
 
 
+def _strict(text):
+    return json.loads(text, parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
+
+
 def test_json_lines_are_strict_json(tmp_path, design):
     monte_carlo(2, distributions={"tip_mass": Uniform(0.0, 0.01)}, design=design,
                 out=tmp_path, **FAST)
     for path in tmp_path.glob("runs-*.jsonl"):
         for line in path.read_text().splitlines():
-            json.loads(line, parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
+            _strict(line)
+
+
+def test_every_study_file_carries_the_format_and_nan_survives(tmp_path, design):
+    """study.json, summary.json and every chunk header name the format; a failed run's
+    NaN metrics are written as "nan" (not null) and read back as NaN."""
+    res = monte_carlo(4, distributions={"tip_mass": Uniform(-0.1, 0.1)}, design=design, seed=2,
+                      chunk_size=2, out=tmp_path, **FAST)
+    assert res.failed.any()
+    expected = {"name": "smartbeam-study", "version": 2}
+    assert STUDY_FORMAT == expected
+    for name in ("study.json", "summary.json"):
+        assert _strict((tmp_path / name).read_text())["format"] == expected, name
+    lines = {}
+    for path in sorted(tmp_path.glob("runs-*.jsonl")):
+        header, *runs = [_strict(line) for line in path.read_text().splitlines()]
+        assert header["format"] == expected
+        assert header["runs"] == [runs[0]["index"], runs[-1]["index"]]
+        lines.update({r["index"]: r for r in runs})
+    bad = int(np.nonzero(res.failed)[0][0])
+    assert set(lines[bad]["metrics"].values()) == {"nan"}
+    loaded = StudyResult.load(tmp_path)
+    assert np.isnan(loaded.metric("tip_peak_mm")[bad])
+    _same(res, loaded)
+    # the summary on disk is the summary of the runs
+    on_disk = _strict((tmp_path / "summary.json").read_text())
+    assert on_disk["n_failed"] == int(res.failed.sum())
+    assert on_disk["metrics"]["tip_peak_mm"]["max"] == np.nanmax(res.metric("tip_peak_mm"))
+
+
+def _previous_release_folder(folder):
+    """A study folder as the previous release wrote it: study.json with "format": 1 and
+    chunk files without a header, NaN written as null."""
+    folder.mkdir()
+    (folder / "study.json").write_text(json.dumps({"kind": "monte_carlo", "format": 1,
+                                                   "seed": 0, "n_runs": 1}))
+    run = {"index": 0, "parameters": {"tip_mass": -0.01}, "seed": 1, "error": "bad",
+           "diverged": False, "diverged_at": None,
+           "metrics": dict.fromkeys(METRIC_NAMES, None)}
+    (folder / "runs-0000000-0000000.jsonl").write_text(json.dumps(run) + "\n")
+    return {p.name: p.read_bytes() for p in folder.iterdir()}
+
+
+def test_a_previous_release_folder_is_refused_not_resumed(tmp_path, design):
+    folder = tmp_path / "old"
+    before = _previous_release_folder(folder)
+    with pytest.raises(FileFormatError, match=r"study.json.*previous.*start a new folder"):
+        StudyResult.load(folder)
+    with pytest.raises(FileFormatError, match=r"study.json.*previous.*start a new folder"):
+        monte_carlo(1, distributions={"tip_mass": Uniform(0.0, 0.01)}, design=design,
+                    out=folder, **FAST)
+    assert {p.name: p.read_bytes() for p in folder.iterdir()} == before  # left untouched
+
+
+def test_study_files_of_another_format_are_refused_naming_the_file(tmp_path, design):
+    kwargs = dict(distributions={"tip_mass": Uniform(0.0, 0.01)}, design=design, chunk_size=1,
+                  out=tmp_path, **FAST)
+    monte_carlo(2, **kwargs)
+    info = json.loads((tmp_path / "study.json").read_text())
+    (tmp_path / "study.json").write_text(json.dumps({**info, "format": {
+        "name": "smartbeam-study", "version": 3}}))
+    with pytest.raises(FileFormatError, match=r"study.json has .* version 3"):
+        StudyResult.load(tmp_path)
+    (tmp_path / "study.json").write_text(json.dumps({**info, "format": {
+        "name": "smartbeam-comparison", "version": 2}}))
+    with pytest.raises(FileFormatError, match="study.json is not a 'smartbeam-study'"):
+        monte_carlo(2, **kwargs)
+    (tmp_path / "study.json").write_text(json.dumps(info))
+    chunk = sorted(tmp_path.glob("runs-*.jsonl"))[1]
+    chunk.write_text("\n".join(chunk.read_text().splitlines()[1:]) + "\n")  # no header
+    with pytest.raises(FileFormatError, match=chunk.name):
+        monte_carlo(2, **kwargs)
 
 
 def test_sweep_grid_order_traces_and_figures(design):
@@ -199,17 +281,33 @@ def test_distributions_and_names():
 
 
 def test_sliding_mode_bound_holds_within_the_design_assumptions(design):
-    from smartbeam.studies import plot_sliding_mode_study, sliding_mode_study
-
-    study = sliding_mode_study(boundary_factors=(0.5, 1.0, 2.0), tip_masses=(0.0, 0.02, 0.3),
-                               hub_inertias=(0.08,), disturbances=(0.05, 0.3), design=design,
-                               **FAST)
+    params = ArmParameters.paper()
+    factors, tips, hubs, torques = (0.5, 1.0, 2.0), (0.0, 0.02, 0.3), (0.08,), (0.05, 0.3)
+    study = sliding_mode_study(boundary_factors=factors, tip_masses=tips, hub_inertias=hubs,
+                               disturbances=torques, design=design, **FAST)
     d = study.design
     assert d["tracking_error_bound"] == pytest.approx(d["boundary_layer"] / d["slope"])
-    for row in study.rows:
-        if row["within_assumptions"]:
-            # the layer is never left, so |e| <= alpha / lambda
-            assert row["bound_holds"] and row["max_sigma_over_alpha"] < 1, row
+    # which rows the design's assumptions cover, from the inputs: a payload m at the tip
+    # adds m L^2 to the rigid inertia, a hub inertia its change; M0 is the design model's
+    m0 = split(FlexibleArm(params, 3)).slow_inertia
+    length = params.beam.length
+    error = ([0.0] * len(factors) + [(m - params.tip_mass) * length**2 / m0 for m in tips]
+             + [(h - params.hub_inertia) / m0 for h in hubs] + [0.0] * len(torques))
+    torque = [0.0] * (len(factors) + len(tips) + len(hubs)) + list(torques)
+    np.testing.assert_allclose([r["relative_inertia_error"] for r in study.rows], error,
+                               atol=1e-12)
+    assert [r["disturbance_Nm"] for r in study.rows] == torque
+    within = [abs(e) <= d["inertia_uncertainty"] and abs(t) <= d["disturbance_bound"] * (1 + 1e-9)
+              for e, t in zip(error, torque, strict=True)]
+    assert [r["within_assumptions"] for r in study.rows] == within
+    # the three boundary layers, payloads 0 and 20 g and hub 0.08 (|error| < 7 %, delta is
+    # 10 %) and the disturbance at the design's bound D = 0.05 N m; not 300 g nor 0.3 N m
+    assert d["inertia_uncertainty"] == 0.1 and d["disturbance_bound"] == 0.05
+    assert sum(within) == 3 + 2 + 1 + 1
+    for row in (r for r, w in zip(study.rows, within, strict=True) if w):
+        # the layer is never left, so |e| <= alpha / lambda
+        assert row["bound_holds"] and row["max_sigma_over_alpha"] < 1, row
+        assert row["max_error_rad"] <= row["bound_rad"], row
     bl = study.sweep("boundary_layer")
     assert np.all(np.diff(bl["max_error_rad"]) > 0)  # wider layer, larger error ...
     assert np.all(bl["max_error_rad"] < bl["bound_rad"])  # ... within the wider bound
@@ -225,7 +323,35 @@ def test_sliding_mode_bound_holds_within_the_design_assumptions(design):
 
 def test_design_digest_ignores_solver_timings():
     """A resumed study recomputes the default design: only the gains may count."""
-    from smartbeam.studies.montecarlo import _design_digest
-
     model = split(FlexibleArm(ArmParameters.paper(), 3))
-    assert _design_digest(default_design(model)) == _design_digest(default_design(model))
+    first, again = default_design(model), default_design(model)
+    a, b = first.to_dict(), again.to_dict()
+    timings = [k for k in a if isinstance(a[k], dict) and "solver_report" in a[k]]
+    assert timings and any(a[k]["solver_report"] != b[k]["solver_report"] for k in timings)
+    assert all(np.array_equal(x.gain, y.gain) for x, y in (
+        (first.fast_feedback, again.fast_feedback), (first.slow_observer, again.slow_observer),
+        (first.fast_observer, again.fast_observer)))
+    assert design_digest(first) == design_digest(again)
+    other = design_all(model, decay_rate=2.0)
+    assert not np.array_equal(other.fast_feedback.gain, first.fast_feedback.gain)
+    assert design_digest(other) != design_digest(first)
+
+
+def test_resume_recomputes_the_default_design_and_refuses_another(tmp_path):
+    kwargs = dict(distributions={"tip_mass": Uniform(0.0, 0.01)}, chunk_size=1, out=tmp_path,
+                  **FAST)
+    monte_carlo(1, **kwargs)  # the default design, computed here ...
+    seen = []
+    monte_carlo(2, progress=lambda d, n: seen.append(d), **kwargs)  # ... and again: resumes
+    assert seen == [1, 2]
+    model = split(FlexibleArm(ArmParameters.paper(), 3))
+    with pytest.raises(ValueError, match=r"different study \(differs in \['design'\]\)"):
+        monte_carlo(2, design=design_all(model, decay_rate=2.0), **kwargs)
+
+
+def test_distributions_round_trip_through_the_study_file(tmp_path, design):
+    dists = {"density": Normal(2840.0, 50.0, low=0.0), "tip_mass": Uniform(0.0, 0.01)}
+    monte_carlo(1, distributions=dists, design=design, out=tmp_path, **FAST)
+    info = StudyResult.load(tmp_path).info
+    assert {k: distribution_from_dict(v) for k, v in info["distributions"].items()} == dists
+    assert info["params"]["beam"] == dataclasses.asdict(ArmParameters.paper().beam)

@@ -1,9 +1,25 @@
 """Stage 4, studies: Monte Carlo and sweeps, the controller comparison and the
-sliding-mode claim study."""
+sliding-mode claim study.
+
+One concept per module: :mod:`~smartbeam.studies.scenario` (what a run varies and
+how it is drawn), :mod:`~smartbeam.studies.runner` (chunks, executors, the resumable
+study folder), :mod:`~smartbeam.studies.montecarlo` (:func:`monte_carlo`,
+:func:`sweep`, :class:`StudyResult`), :mod:`~smartbeam.studies.figures`,
+:mod:`~smartbeam.studies.sliding_claim` and :mod:`~smartbeam.studies.comparison`.
+Every public name of these modules is re-exported here.
+"""
 
 from .comparison import *  # noqa: F403
 from .comparison import __all__ as _comparison
+from .figures import *  # noqa: F403
+from .figures import __all__ as _figures
 from .montecarlo import *  # noqa: F403
 from .montecarlo import __all__ as _montecarlo
+from .runner import *  # noqa: F403
+from .runner import __all__ as _runner
+from .scenario import *  # noqa: F403
+from .scenario import __all__ as _scenario
+from .sliding_claim import *  # noqa: F403
+from .sliding_claim import __all__ as _sliding_claim
 
-__all__ = [*_montecarlo, *_comparison]
+__all__ = [*_scenario, *_runner, *_montecarlo, *_figures, *_sliding_claim, *_comparison]

@@ -1,0 +1,237 @@
+"""Figures of the studies: each plot function takes a result and returns the figure.
+
+:func:`plot_tip_envelope`, :func:`plot_histograms` and :func:`plot_metric_vs_parameter`
+draw a :class:`~smartbeam.studies.StudyResult` (Monte Carlo or sweep);
+:func:`write_study_figures` writes them as PNG files. :func:`plot_sliding_mode_study`
+draws a :class:`~smartbeam.studies.SlidingModeStudy`. Nothing here computes: the
+numbers behind every figure are the result's.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ..loop.metrics import METRIC_NAMES
+from .montecarlo import StudyResult
+from .scenario import PARAMETERS
+from .sliding_claim import SlidingModeStudy
+
+__all__ = [
+    "plot_histograms",
+    "plot_metric_vs_parameter",
+    "plot_sliding_mode_study",
+    "plot_tip_envelope",
+    "write_study_figures",
+]
+
+
+def _figure(width=6.4, height=3.6):
+    fig = Figure(figsize=(width, height), layout="constrained")
+    return fig
+
+
+def plot_tip_envelope(result: StudyResult, *, percentiles=(5, 95), t_f=None, ax=None):
+    """Envelope of the tip deflection over the runs: min-max, a percentile band, the median.
+
+    Parameters
+    ----------
+    result : StudyResult
+        A study run with ``traces=True``.
+    percentiles : (float, float), optional
+        Inner band (default 5 and 95 %).
+    t_f : float, optional
+        Maneuver end, marked with a vertical line (default from the study settings).
+    ax : matplotlib.axes.Axes, optional
+        Draw into these axes instead of a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> t = np.linspace(0.0, 1.0, 11)
+    >>> res = StudyResult([], info={"settings": {"t_f": 0.5}}, trace_time=t,
+    ...                   tip_traces=np.outer([1.0, 2.0, 3.0], np.sin(t)) * 1e-3)
+    >>> len(plot_tip_envelope(res).axes)
+    1
+    """
+    if result.tip_traces is None:
+        raise ValueError("result holds no traces: run the study with traces=True")
+    tip = 1e3 * result.tip_traces[np.all(np.isfinite(result.tip_traces), axis=1)]
+    if tip.size == 0:
+        raise ValueError("result holds no finite trace")
+    t = result.trace_time
+    fig = _figure() if ax is None else ax.figure
+    ax = fig.add_subplot() if ax is None else ax
+    lo, hi = np.percentile(tip, percentiles, axis=0)
+    ax.fill_between(t, tip.min(axis=0), tip.max(axis=0), color="#1b9e77", alpha=0.18,
+                    linewidth=0, label="min - max")
+    ax.fill_between(t, lo, hi, color="#1b9e77", alpha=0.45, linewidth=0,
+                    label=f"{percentiles[0]:g} - {percentiles[1]:g} %")
+    ax.plot(t, np.median(tip, axis=0), color="#222222", linewidth=1.0, label="median")
+    t_f = result.info.get("settings", {}).get("t_f") if t_f is None else t_f
+    if t_f is not None:
+        ax.axvline(t_f, color="#999999", linewidth=0.8, linestyle=(0, (4, 2)))
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("tip deflection [mm]")
+    ax.set_title(f"tip response over {tip.shape[0]} runs")
+    ax.legend(loc="upper right")
+    return fig
+
+
+def plot_histograms(result: StudyResult, metrics=("tip_settling_time_s", "tip_rms_after_tf_mm",
+                                                  "max_tracking_error_deg", "peak_voltage_V"),
+                    *, bins=30):
+    """Histograms of metrics over the runs (finite values).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> recs = [{"index": i, "parameters": {"tip_mass": 0.01 * i}, "seed": 0,
+    ...          "diverged": False, "diverged_at": float("nan"),
+    ...          "metrics": {m: 0.1 * (i + 1) for m in METRIC_NAMES}} for i in range(3)]
+    >>> res = StudyResult(recs, info={"kind": "monte_carlo"})
+    >>> len(plot_histograms(res, ["peak_voltage_V"]).axes)
+    1
+    """
+    metrics = list(metrics)
+    for name in metrics:
+        if name not in METRIC_NAMES:
+            raise ValueError(f"metrics may only name {METRIC_NAMES}, got {name!r}")
+    cols = min(2, len(metrics))
+    rows = math.ceil(len(metrics) / cols)
+    fig = _figure(3.3 * cols, 2.6 * rows)
+    for k, name in enumerate(metrics):
+        ax = fig.add_subplot(rows, cols, k + 1)
+        x = result.metric(name)
+        finite = x[np.isfinite(x)]
+        if finite.size:
+            ax.hist(finite, bins=bins, color="#7570b3", alpha=0.85)
+        extra = x.size - finite.size
+        ax.set_title(name + (f" ({extra} not finite)" if extra else ""))
+        ax.set_ylabel("runs")
+    return fig
+
+
+def plot_metric_vs_parameter(result: StudyResult, metric, parameter, *, ax=None):
+    """A metric against a varied parameter: scatter (Monte Carlo) or lines (sweeps).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> recs = [{"index": i, "parameters": {"tip_mass": 0.01 * i}, "seed": 0,
+    ...          "diverged": False, "diverged_at": float("nan"),
+    ...          "metrics": {m: 0.1 * (i + 1) for m in METRIC_NAMES}} for i in range(3)]
+    >>> res = StudyResult(recs, info={"kind": "monte_carlo"})
+    >>> fig = plot_metric_vs_parameter(res, "peak_voltage_V", "tip_mass")
+    >>> fig.axes[0].get_xlabel()
+    'tip_mass [kg]'
+    """
+    y = result.metric(metric)
+    x = result.values(parameter)
+    fig = _figure(4.8, 3.4) if ax is None else ax.figure
+    ax = fig.add_subplot() if ax is None else ax
+    if result.info.get("kind") == "sweep":
+        others = [p for p in result.parameter_names if p != parameter
+                  and p in result.info.get("grid", {})]
+        keys = [tuple(rec["parameters"].get(p) for p in others) for rec in result.records]
+        for key in dict.fromkeys(keys):
+            sel = np.array([k == key for k in keys])
+            order = np.argsort(x[sel])
+            label = ", ".join(f"{p}={v:.3g}" for p, v in zip(others, key, strict=True))
+            ax.plot(x[sel][order], y[sel][order], marker="o", markersize=3,
+                    label=label or None)
+        if others:
+            ax.legend(fontsize=7)
+    else:
+        ax.scatter(x, y, s=6, color="#d95f02", alpha=0.7)
+    unit = PARAMETERS[parameter][1]
+    ax.set_xlabel(f"{parameter} [{unit}]")
+    ax.set_ylabel(metric)
+    return fig
+
+
+
+def plot_sliding_mode_study(study: SlidingModeStudy):
+    """Tracking error against the bound ``alpha / lambda`` for the three sweeps.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> rows = [{"sweep": "boundary_layer", "value": f, "max_error_rad": 1e-4 * f,
+    ...          "bound_rad": 0.01 * f} for f in (0.5, 1.0, 2.0)]
+    >>> len(plot_sliding_mode_study(SlidingModeStudy(rows, design={})).axes)
+    1
+    """
+    sweeps = [s for s in ("boundary_layer", "inertia", "disturbance")
+              if any(r["sweep"] == s for r in study.rows)]
+    fig = _figure(3.2 * len(sweeps), 3.0)
+    axes = fig.subplots(1, len(sweeps), squeeze=False)[0]
+    xlabels = {"boundary_layer": "alpha / alpha_design",
+               "inertia": "plant inertia / model inertia - 1",
+               "disturbance": "disturbance torque [N m]"}
+    for ax, name in zip(axes, sweeps, strict=True):
+        s = study.sweep(name)
+        x = s["value"] if name == "boundary_layer" else (
+            s["relative_inertia_error"] if name == "inertia" else s["disturbance_Nm"])
+        order = np.argsort(x)
+        ax.semilogy(x[order], np.degrees(s["max_error_rad"][order]), marker="o",
+                    markersize=3, color="#1b9e77", label="max |e| (simulated)")
+        ax.semilogy(x[order], np.degrees(s["bound_rad"][order]), color="#d95f02",
+                    linestyle=(0, (5, 2)), label="alpha / lambda (theory)")
+        if name == "inertia":
+            d = study.design["inertia_uncertainty"]
+            ax.axvspan(-d, d, color="#dddddd", alpha=0.5, linewidth=0, label="design delta")
+        if name == "disturbance":
+            ax.axvline(study.design["disturbance_bound"], color="#999999", linewidth=0.8,
+                       label="design D")
+            ax.axvline(study.design["switching_gain"], color="#7570b3", linewidth=0.8,
+                       linestyle=(0, (1, 1)), label="switching gain k")
+        ax.set_xlabel(xlabels[name])
+        ax.set_ylabel("tracking error [deg]")
+        ax.legend(fontsize=6.5)
+    return fig
+
+
+def write_study_figures(result: StudyResult, out, *, metric="tip_rms_after_tf_mm", dpi=150):
+    """Write the study's figures as PNG files into ``out``; returns ``{name: path}``.
+
+    ``tip_envelope.png`` (if the study kept traces), ``histograms.png`` and one
+    ``<metric>_vs_<parameter>.png`` per varied parameter.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from smartbeam.studies import sweep
+    >>> res = sweep({"tip_mass": [0.0, 0.05]}, plant_modes=4, sample_rate=2000.0, t_end=2.6)
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     sorted(write_study_figures(res, tmp))
+    ['histograms', 'tip_rms_after_tf_mm_vs_tip_mass']
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {}
+    figures = {}
+    if result.tip_traces is not None:
+        figures["tip_envelope"] = plot_tip_envelope(result)
+    figures["histograms"] = plot_histograms(result)
+    for name in result.parameter_names:
+        figures[f"{metric}_vs_{name}"] = plot_metric_vs_parameter(result, metric, name)
+    for name, fig in figures.items():
+        paths[name] = out / f"{name}.png"
+        fig.savefig(paths[name], dpi=dpi)
+    return paths

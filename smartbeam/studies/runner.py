@@ -1,0 +1,606 @@
+"""Running a study: chunks of runs on an executor, written to a resumable folder.
+
+:func:`run_study` takes a :class:`StudySpec` (everything a worker needs to build
+and simulate a run) and a list of runs ``(index, values, noise_seed)``, cuts
+them into chunks and simulates every chunk as one batch
+(:func:`~smartbeam.loop.batch.simulate_batch`).
+
+Scale-out
+    ``executor`` is any :class:`concurrent.futures.Executor`: ``None`` runs
+    the chunks in this process, ``'process'`` uses a
+    :class:`~concurrent.futures.ProcessPoolExecutor` with ``jobs`` workers
+    (started with ``spawn``, with single-threaded BLAS: one process per core is
+    faster than BLAS threads competing for the cores -- when passing your own
+    process pool, set ``OPENBLAS_NUM_THREADS=1`` for its workers too), and an
+    executor object is used as given (and not shut down). A Dask cluster works
+    unchanged through its executor::
+
+        from dask.distributed import Client
+        client = Client("scheduler-address:8786")   # or Client() for a local cluster
+        result = monte_carlo(10_000, executor=client.get_executor(), out="mc")
+
+    Results are written by the calling process, so workers need no shared
+    file system; they need smartbeam installed.
+
+The study folder (``out=DIR``)
+    ``DIR/study.json`` records the study's settings; every finished chunk is
+    written at once as ``DIR/runs-<first>-<last>.jsonl`` -- a header line
+    ``{"format": ..., "runs": [first, last]}`` and then one JSON object per run --
+    plus ``runs-<first>-<last>.npz`` with the decimated tip traces if requested;
+    ``DIR/summary.json`` holds the statistics of a finished study. Every JSON
+    file is written with :mod:`smartbeam._json` (``NaN`` as ``"nan"``) and
+    carries the format :data:`STUDY_FORMAT`. Re-running the same call skips the
+    runs already on disk; an interrupted study keeps every chunk that finished.
+    A folder of the previous release (study format 1, ``NaN`` written as
+    ``null``) is refused, not resumed: start a new folder (the same call
+    reproduces the same runs).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import contextlib
+import dataclasses
+import hashlib
+import json
+import math
+import multiprocessing
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .. import _json
+from ..design.core import default_design
+from ..loop.batch import simulate_batch
+from ..loop.composite import CompositeLoop
+from ..loop.factory import build_loop
+from ..loop.laws import CompositeController
+from ..loop.metrics import METRIC_NAMES
+from ..model.arm import FlexibleArm
+from ..model.parameters import ArmParameters
+from ..model.timescale import split
+from ..trajectory import QuinticTrajectory
+from .scenario import apply_law_values, apply_values, run_disturbances
+
+__all__ = [
+    "STUDY_FORMAT",
+    "StudySpec",
+    "check_chunking",
+    "check_executor",
+    "design_digest",
+    "make_spec",
+    "params_digest",
+    "read_study",
+    "run_study",
+    "write_summary",
+]
+
+#: The ``format`` header of every JSON file of a study folder (study.json, summary.json,
+#: the chunk files' first line).
+STUDY_FORMAT = {"name": "smartbeam-study", "version": 2}
+
+_PREVIOUS_FORMAT = 1  # the unnamed integer format of the previous release
+
+
+# ----------------------------------------------------------------------- the spec
+@dataclass(frozen=True)
+class StudySpec:
+    """Everything a worker needs to build and run a chunk (picklable).
+
+    Build it with :func:`make_spec` (which checks the arguments).
+
+    Attributes
+    ----------
+    params : ArmParameters
+        Nominal parameters (the design's and, with a scenario's values applied,
+        each run's plant).
+    design : DesignSet
+        The nominal gains.
+    design_modes, plant_modes : int
+    sample_rate : float
+        Loop rate [Hz].
+    theta_f_deg, t_f, t_end, torque_start : float
+        Maneuver [deg], its time, the simulated time and the disturbance start [s].
+    pzt : bool
+    trace_decimate : int or None
+        Keep every ``trace_decimate``-th sample of the tip (None: no traces).
+
+    Examples
+    --------
+    >>> spec = make_spec(None, "gains", plant_modes=4, sample_rate=2000.0, t_end=2.6,
+    ...                  traces=True, trace_rate=100.0)
+    >>> spec.trace_decimate, spec.settings()["t_end"]
+    (20, 2.6)
+    """
+
+    params: ArmParameters
+    design: object
+    design_modes: int
+    plant_modes: int
+    sample_rate: float
+    theta_f_deg: float
+    t_f: float
+    t_end: float
+    torque_start: float
+    pzt: bool
+    trace_decimate: int | None
+
+    def settings(self):
+        """The settings as recorded in ``study.json``."""
+        return {"design_modes": self.design_modes, "plant_modes": self.plant_modes,
+                "sample_rate_Hz": self.sample_rate, "theta_f_deg": self.theta_f_deg,
+                "t_f": self.t_f, "t_end": self.t_end, "torque_start": self.torque_start,
+                "pzt": self.pzt, "trace_decimate": self.trace_decimate}
+
+    def trace_time(self):
+        """Times of the kept tip traces [s], or None."""
+        if not self.trace_decimate:
+            return None
+        t = np.arange(round(self.t_end * self.sample_rate) + 1) / self.sample_rate
+        return t[::self.trace_decimate]
+
+
+def make_spec(params, design, *, design_modes=3, plant_modes=10, sample_rate=10_000.0,
+              theta_f_deg=60.0, t_f=2.0, t_end=None, torque_start=0.0, pzt=True,
+              traces=False, trace_rate=100.0):
+    """A checked :class:`StudySpec` (arguments as in :func:`~smartbeam.studies.monte_carlo`).
+
+    ``params`` None is :meth:`ArmParameters.paper`; ``design`` None is
+    :func:`~smartbeam.design.default_design` on ``design_modes`` modes; ``t_end``
+    None is ``t_f + 3``.
+
+    Raises
+    ------
+    ValueError
+        Naming the bad argument.
+
+    Examples
+    --------
+    >>> make_spec(None, "gains", t_f=2.0, t_end=1.0)
+    Traceback (most recent call last):
+    ...
+    ValueError: t_end must be a finite number > t_f = 2.0 [s], got 1.0
+    """
+    params = ArmParameters.paper() if params is None else params
+    if not isinstance(params, ArmParameters):
+        raise ValueError(f"params must be an ArmParameters, got {type(params).__name__}")
+    if t_end is None:
+        t_end = t_f + 3.0
+    if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > t_f):
+        raise ValueError(f"t_end must be a finite number > t_f = {t_f!r} [s], got {t_end!r}")
+    if not (trace_rate > 0):
+        raise ValueError(f"trace_rate must be > 0 [Hz], got {trace_rate!r}")
+    if design is None:
+        design = default_design(split(FlexibleArm(params, design_modes)))
+    decimate = max(1, round(sample_rate / trace_rate)) if traces else None
+    return StudySpec(params=params, design=design, design_modes=int(design_modes),
+                     plant_modes=int(plant_modes), sample_rate=float(sample_rate),
+                     theta_f_deg=float(theta_f_deg), t_f=float(t_f), t_end=float(t_end),
+                     torque_start=float(torque_start), pzt=bool(pzt),
+                     trace_decimate=decimate)
+
+
+def design_digest(design):
+    """A short hash of a design's gains, recorded in ``study.json``.
+
+    A resumed study recomputes its default design; the solver reports
+    (``solver_report`` entries, which hold timings) are left out, so only the gains
+    and settings count.
+
+    Parameters
+    ----------
+    design : DesignSet or object
+        Anything with a ``to_dict()`` (otherwise its ``repr`` is hashed).
+
+    Returns
+    -------
+    str
+        16 hexadecimal digits.
+
+    Examples
+    --------
+    >>> class Gains:
+    ...     def __init__(self, k, seconds):
+    ...         self.k, self.seconds = k, seconds
+    ...     def to_dict(self):
+    ...         return {"k": self.k, "solver_report": {"solve_time": self.seconds}}
+    >>> design_digest(Gains(2.0, 0.1)) == design_digest(Gains(2.0, 0.3))
+    True
+    >>> design_digest(Gains(2.0, 0.1)) == design_digest(Gains(2.5, 0.1))
+    False
+    """
+    def strip(value):
+        if isinstance(value, dict):
+            return {k: strip(v) for k, v in value.items() if k != "solver_report"}
+        if isinstance(value, (list, tuple)):
+            return [strip(v) for v in value]
+        return value
+
+    to_dict = getattr(design, "to_dict", None)
+    data = _json.encode(strip(to_dict())) if to_dict else repr(design)
+    text = json.dumps(data, sort_keys=True, allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def params_digest(params):
+    """The nominal parameters as recorded in ``study.json`` (encoded JSON form).
+
+    Examples
+    --------
+    >>> params_digest(ArmParameters.paper())["hub_inertia"] == ArmParameters.paper().hub_inertia
+    True
+    """
+    return _json.encode(dataclasses.asdict(params))
+
+
+# ------------------------------------------------------------------- argument checks
+def check_chunking(n_runs, chunk_size):
+    """Raise ValueError unless ``n_runs`` and ``chunk_size`` are integers >= 1.
+
+    Examples
+    --------
+    >>> check_chunking(10, 0)
+    Traceback (most recent call last):
+    ...
+    ValueError: chunk_size must be an integer >= 1, got 0
+    """
+    if isinstance(n_runs, bool) or not isinstance(n_runs, (int, np.integer)) or n_runs < 1:
+        raise ValueError(f"n_runs must be an integer >= 1, got {n_runs!r}")
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) \
+            or chunk_size < 1:
+        raise ValueError(f"chunk_size must be an integer >= 1, got {chunk_size!r}")
+
+
+def check_executor(executor, jobs):
+    """Raise ValueError unless ``executor`` is None, ``'process'`` or an executor (with a
+    ``submit`` method), and ``jobs`` None or an integer >= 1 for ``'process'``.
+
+    Examples
+    --------
+    >>> check_executor("threads", None)
+    Traceback (most recent call last):
+    ...
+    ValueError: executor must be None, 'process' or a concurrent.futures.Executor, got 'threads'
+    """
+    _executor(executor, jobs, create=False)
+
+
+def _executor(executor, jobs, *, create=True):
+    if executor is None:
+        return None, False
+    if executor == "process":
+        if jobs is not None and (not isinstance(jobs, int) or jobs < 1):
+            raise ValueError(f"jobs must be None or an integer >= 1, got {jobs!r}")
+        if not create:
+            return None, False
+        # fresh interpreters (spawn) so that the single-threaded BLAS set in _blas_env
+        # applies: one process per core beats BLAS threads fighting over the cores
+        return concurrent.futures.ProcessPoolExecutor(
+            max_workers=jobs, mp_context=multiprocessing.get_context("spawn")), True
+    if isinstance(executor, str):
+        raise ValueError(f"executor must be None, 'process' or a concurrent.futures.Executor, "
+                         f"got {executor!r}")
+    if not hasattr(executor, "submit"):
+        raise ValueError(f"executor must be None, 'process' or a concurrent.futures.Executor, "
+                         f"got {type(executor).__name__}")
+    return executor, False
+
+
+_BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextlib.contextmanager
+def _blas_env(active):
+    """Single-threaded BLAS for worker processes started meanwhile (unless the user chose)."""
+    saved = {k: os.environ.get(k) for k in _BLAS_THREADS}
+    if active:
+        for k in _BLAS_THREADS:
+            os.environ.setdefault(k, "1")
+    try:
+        yield
+    finally:
+        if active:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
+
+
+@contextlib.contextmanager
+def _shutdown(pool):
+    try:
+        yield
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+# ---------------------------------------------------------------------- one chunk
+def _run_chunk(spec: StudySpec, runs):
+    """Build and simulate one chunk: runs = [(index, values, noise_seed), ...].
+
+    Returns (records, traces or None). Top level, so that process pools can pickle it.
+    """
+    nominal = build_loop(spec.design, spec.params, plant_modes=spec.plant_modes,
+                         pzt=spec.pzt, sample_rate=spec.sample_rate)
+    traj = QuinticTrajectory.from_degrees(0.0, spec.theta_f_deg, spec.t_f)
+    loops, dists, ok, records = [], [], [], []
+    for index, values, seed in runs:
+        rec = {"index": int(index), "parameters": {k: float(v) for k, v in values.items()},
+               "seed": int(seed)}
+        try:
+            plant_params = apply_values(spec.params, values)
+            slow = apply_law_values(nominal.controller.slow, values)
+            loop = CompositeLoop(FlexibleArm(plant_params, spec.plant_modes), nominal.model,
+                                 CompositeController(slow, nominal.controller.fast),
+                                 nominal.slow_observer, nominal.fast_observer,
+                                 sample_rate=spec.sample_rate)
+            dist = run_disturbances(values, seed, spec.torque_start)
+        except ValueError as exc:
+            rec["error"] = str(exc)
+            records.append(rec)
+            continue
+        loops.append(loop)
+        dists.append(dist)
+        ok.append(len(records))
+        records.append(rec)
+    traces = None
+    if spec.trace_decimate:
+        traces = np.full((len(records), spec.trace_time().size), np.nan)
+    if loops:
+        res = simulate_batch(loops, traj, spec.t_end, dists,
+                             traces=("tip",) if spec.trace_decimate else None,
+                             decimate=spec.trace_decimate or 1)
+        for j, pos in enumerate(ok):
+            records[pos]["diverged"] = bool(res.diverged[j])
+            records[pos]["diverged_at"] = float(res.diverged_at[j])
+            records[pos]["metrics"] = {k: float(v) for k, v in res.run(j).items()}
+            if traces is not None:
+                traces[pos] = res.traces["tip"][j]
+    for rec in records:
+        rec.setdefault("diverged", False)
+        rec.setdefault("diverged_at", math.nan)
+        rec.setdefault("metrics", dict.fromkeys(METRIC_NAMES, math.nan))
+    return records, traces
+
+
+def _chunks(indices, chunk_size):
+    """Consecutive runs of indices cut into chunks of at most chunk_size."""
+    chunks, current = [], []
+    for i in indices:
+        if current and (i != current[-1] + 1 or len(current) == chunk_size):
+            chunks.append(current)
+            current = []
+        current.append(i)
+    if current:
+        chunks.append(current)
+    return chunks
+
+
+# ------------------------------------------------------------------- the folder
+def _check_document(raw, path):
+    """Check the format header of a study file, with a clear word for the previous release."""
+    previous = isinstance(raw, dict) and (raw.get("format") == _PREVIOUS_FORMAT
+                                          or ("format" not in raw and "index" in raw))
+    if previous:
+        raise _json.FileFormatError(
+            f"{path} was written by the previous smartbeam release (study format "
+            f"{_PREVIOUS_FORMAT}, NaN written as null), which this release neither reads "
+            f"nor resumes; start a new folder (out=...): the same call reproduces the same "
+            f"runs")
+    _json.check_format(raw, STUDY_FORMAT["name"], {STUDY_FORMAT["version"]}, source=str(path))
+
+
+def _read_info(path):
+    raw = _json.read(path)
+    _check_document(raw, path)
+    return raw
+
+
+def _read_chunk(path):
+    """Records of one chunk file (decoded), after checking its header line."""
+    lines = [line for line in path.read_text().splitlines() if line.strip()]
+    docs = []
+    for number, line in enumerate(lines, start=1):
+        try:
+            docs.append(json.loads(line))
+        except json.JSONDecodeError as err:
+            raise _json.FileFormatError(f"{path} is not valid JSON lines (line {number}: "
+                                        f"{err.msg})") from err
+    if not docs:
+        raise _json.FileFormatError(f"{path} is empty (no format header)")
+    _check_document(docs[0], path)
+    return [_json.decode(doc) for doc in docs[1:]]
+
+
+def _write_chunk(out, records, traces, trace_time):
+    first, last = records[0]["index"], records[-1]["index"]
+    stem = out / f"runs-{first:07d}-{last:07d}"
+    if traces is not None:
+        tmp = stem.with_name(stem.name + ".tmp.npz")
+        np.savez(tmp, time=trace_time, tip=traces)
+        os.replace(tmp, stem.with_suffix(".npz"))
+    header = {"format": STUDY_FORMAT, "runs": [first, last]}
+    lines = [json.dumps(_json.encode(doc), allow_nan=False) for doc in [header, *records]]
+    tmp = stem.with_name(stem.name + ".jsonl.tmp")
+    tmp.write_text("".join(line + "\n" for line in lines))
+    os.replace(tmp, stem.with_suffix(".jsonl"))  # the .jsonl marks the chunk as done
+
+
+def _done_indices(out):
+    return {int(rec["index"]) for path in out.glob("runs-*.jsonl") for rec in _read_chunk(path)}
+
+
+def _prepare_out(out, info):
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "study.json"
+    if not path.exists() and any(out.glob("runs-*.jsonl")):
+        raise ValueError(
+            f"out={str(out)!r} holds run files but no study.json, so they cannot be checked "
+            "against this study's settings; use a new folder or remove the run files")
+    new = _json.encode(info)
+    if path.exists():
+        old = _read_info(path)
+        keys = [k for k in new if k != "n_runs"]
+        diff = [k for k in keys if old.get(k) != new[k]]
+        if diff:
+            raise ValueError(
+                f"out={str(out)!r} holds a different study (differs in {diff}); use a new "
+                "folder or the same settings to resume")
+    _json.write(path, info)
+    return out
+
+
+def read_study(out):
+    """Read a study folder written with ``out=`` (complete or not).
+
+    Returns
+    -------
+    dict
+        ``records`` (decoded, sorted by index), ``info`` (``study.json``),
+        ``trace_time`` and ``tip_traces`` (None unless every run has a trace): the
+        fields of :class:`~smartbeam.studies.StudyResult`.
+
+    Raises
+    ------
+    ValueError
+        If ``out`` holds no ``study.json``.
+    smartbeam._json.FileFormatError
+        For a file of another format or version (naming the file), e.g. a folder of
+        the previous release.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from smartbeam.studies import sweep
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     res = sweep({"tip_mass": [0.0, 0.05]}, out=tmp, plant_modes=4,
+    ...                 sample_rate=2000.0, t_end=2.6)
+    ...     back = read_study(tmp)
+    >>> [r["parameters"] for r in back["records"]] == [r["parameters"] for r in res.records]
+    True
+    """
+    out = Path(out)
+    info_path = out / "study.json"
+    if not info_path.exists():
+        raise ValueError(f"out={str(out)!r} holds no study (no study.json)")
+    info = _json.decode(_read_info(info_path))
+    records, traces, t_tr = [], {}, None
+    for path in sorted(out.glob("runs-*.jsonl")):
+        chunk = _read_chunk(path)
+        records.extend(chunk)
+        npz = path.with_suffix(".npz")
+        if npz.exists():
+            with np.load(npz) as data:
+                t_tr = data["time"]
+                for rec, row in zip(chunk, data["tip"], strict=True):
+                    traces[rec["index"]] = row
+    records.sort(key=lambda r: r["index"])
+    tip = None
+    if traces and len(traces) == len(records):
+        tip = np.array([traces[r["index"]] for r in records])
+    return {"records": records, "info": info, "trace_time": t_tr, "tip_traces": tip}
+
+
+def write_summary(out, summary):
+    """Write ``summary`` (see :func:`~smartbeam.studies.summarize`) as ``out/summary.json``
+    with the :data:`STUDY_FORMAT` header; returns the path.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     _json.read(write_summary(tmp, {"n_runs": 0}))["format"] == STUDY_FORMAT
+    True
+    """
+    path = Path(out) / "summary.json"
+    _json.write(path, {"format": STUDY_FORMAT, **summary})
+    return path
+
+
+# ---------------------------------------------------------------------- the runner
+def run_study(spec, info, run_list, *, executor=None, jobs=None, chunk_size=100, out=None,
+              progress=None):
+    """Simulate the runs of a study, chunk by chunk, on an executor (see the module notes).
+
+    Parameters
+    ----------
+    spec : StudySpec
+    info : dict
+        The study's settings, written to ``out/study.json``; a folder holding a study
+        whose settings differ (except in ``n_runs``) is refused.
+    run_list : list of (int, dict, int)
+        ``(index, values, noise_seed)`` of every run, indices ``0 .. n - 1`` in order.
+    executor, jobs, chunk_size, out, progress : optional
+        As in :func:`~smartbeam.studies.monte_carlo`.
+
+    Returns
+    -------
+    dict
+        ``records``, ``info``, ``trace_time``, ``tip_traces`` of the first
+        ``len(run_list)`` runs: the fields of :class:`~smartbeam.studies.StudyResult`.
+
+    Examples
+    --------
+    >>> from smartbeam.studies import nominal_values
+    >>> spec = make_spec(None, None, plant_modes=4, sample_rate=2000.0, t_end=2.6)
+    >>> runs = [(0, {"tip_mass": 0.0}, 1), (1, {"tip_mass": -1.0}, 2)]
+    >>> res = run_study(spec, {"kind": "example"}, runs)
+    >>> [("error" in r, r["diverged"]) for r in res["records"]]
+    [(False, False), (True, False)]
+    """
+    n_runs = len(run_list)
+    trace_time = spec.trace_time()
+    done = set()
+    if out is not None:
+        out = _prepare_out(out, info)
+        done = _done_indices(out) & set(range(n_runs))
+    todo = [i for i in range(n_runs) if i not in done]
+    chunks = _chunks(todo, chunk_size)
+    collected = {}  # in memory when out is None
+    finished = len(done)
+    if progress is not None:
+        progress(finished, n_runs)
+
+    def handle(records, traces):
+        nonlocal finished
+        if out is not None:
+            _write_chunk(out, records, traces, trace_time)
+        else:
+            for j, rec in enumerate(records):
+                collected[rec["index"]] = (rec, None if traces is None else traces[j])
+        finished += len(records)
+        if progress is not None:
+            progress(finished, n_runs)
+
+    pool, owned = _executor(executor, jobs)
+    with _blas_env(owned), _shutdown(pool if owned else None):
+        if pool is None:
+            for chunk in chunks:
+                handle(*_run_chunk(spec, [run_list[i] for i in chunk]))
+        else:
+            futures = [pool.submit(_run_chunk, spec, [run_list[i] for i in chunk])
+                       for chunk in chunks]
+            try:
+                for fut in concurrent.futures.as_completed(futures):
+                    handle(*fut.result())
+            except BaseException:
+                for fut in futures:
+                    fut.cancel()
+                raise
+
+    if out is not None:
+        result = read_study(out)
+        result["records"] = [r for r in result["records"] if r["index"] < n_runs]
+        if result["tip_traces"] is not None:
+            result["tip_traces"] = result["tip_traces"][:n_runs]
+        return result
+    records = [collected[i][0] for i in range(n_runs)]
+    tip = None
+    if spec.trace_decimate:
+        tip = np.array([collected[i][1] for i in range(n_runs)])
+    return {"records": records, "info": info, "trace_time": trace_time, "tip_traces": tip}
