@@ -10,22 +10,26 @@ import pytest
 import scipy.linalg
 from matplotlib.figure import Figure
 
-from smartbeam.loop import Disturbances
-from smartbeam.report.paper import paper_loop
-from smartbeam.studies.comparison import (
-    CONTROLLERS,
-    CompensatorLoop,
-    compare_controllers,
-    comparison_table,
-    controller_loops,
+from smartbeam._json import FileFormatError
+from smartbeam.design import (
     first_mode_summary,
     lqr_fast_feedback,
-    plot_comparison,
-    plot_sensitivity,
     ppf_compensator,
     srf_compensator,
     tune_ppf,
     tune_srf,
+)
+from smartbeam.loop import CompensatorLoop, Disturbances
+from smartbeam.loop.metrics import tip_settling_time
+from smartbeam.report.paper import paper_loop
+from smartbeam.studies import (
+    CONTROLLERS,
+    ComparisonResult,
+    compare_controllers,
+    comparison_table,
+    controller_loops,
+    plot_comparison,
+    plot_sensitivity,
     write_comparison,
 )
 from smartbeam.trajectory import QuinticTrajectory
@@ -166,6 +170,58 @@ def test_comparison_table_and_figures(tmp_path):
     data = json.loads(paths["json"].read_text(),
                       parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
     assert len(data["rows"]) == len(res.rows) and paths["figure"].exists()
+    assert data["format"] == {"name": "smartbeam-comparison", "version": 2}
+    back = ComparisonResult.load(tmp_path)
+    assert back.settings == res.settings
+    for a, b in zip(back.rows, res.rows, strict=True):
+        assert a.keys() == b.keys()
+        for key, value in b.items():
+            assert a[key] == value or (value != value and a[key] != a[key]), key
+    np.testing.assert_array_equal(back.tunings["lqr"]["gain"], res.tunings["lqr"]["gain"])
+    np.testing.assert_array_equal(back.tunings["lqr"]["poles"], res.tunings["lqr"]["poles"])
+    assert back.tunings["ppf"]["back_off"] == res.tunings["ppf"]["back_off"]
+    assert comparison_table(back) == table
+
+
+def test_comparison_settling_times_name_their_band():
+    """The comparison's settling times are the 0.05 mm and 0.01 mm bands, named so; the
+    paper's ``tip_settling_time_s`` (the 1 mm band) is not reported under another band."""
+    res = compare_controllers(modulus_factors=(1.0,), controllers=("none", "pd"),
+                              plant_modes=4, sample_rate=RATE, t_end=3.0)
+    t_f = res.settings["t_f"]
+    for name in ("none", "pd"):
+        row, resp = res.row(name), res.responses[name]
+        tip = resp.outputs[resp.output_labels.index("tip")]
+        assert "tip_settling_time_s" not in row and "tip_settling_time_fine_s" not in row
+        assert row["tip_settling_time_50um_s"] == tip_settling_time(resp.time, tip, t_f, 5e-5)
+        assert row["tip_settling_time_10um_s"] == tip_settling_time(resp.time, tip, t_f, 1e-5)
+        # a narrower band is entered no earlier, and the 1 mm band earlier still
+        assert row["tip_settling_time_10um_s"] >= row["tip_settling_time_50um_s"] \
+            >= tip_settling_time(resp.time, tip, t_f, 1e-3)
+    # the PZT loop settles the 0.05 mm band strictly sooner than no PZT control
+    assert res.row("pd")["tip_settling_time_50um_s"] < res.row("none")["tip_settling_time_50um_s"]
+    table = comparison_table(res).splitlines()
+    assert "| settle 0.05 mm [s] | settle 0.01 mm [s] |" in table[0]
+    row = res.row("pd")
+    assert f"| {row['tip_settling_time_50um_s']:.3f} | {row['tip_settling_time_10um_s']:.3f} |" \
+        in table[3]
+    with pytest.raises(ValueError, match="metric must be one of"):
+        plot_sensitivity(res, "tip_settling_time_s")
+    fig = plot_sensitivity(res, "tip_settling_time_50um_s")
+    assert [line.get_ydata()[0] for line in fig.axes[0].get_lines()] == \
+        [res.row(c)["tip_settling_time_50um_s"] for c in ("none", "pd")]
+
+
+def test_comparison_file_of_another_format_is_refused(tmp_path):
+    rows = [{"controller": "pd", "modulus_factor": 1.0, "tip_rms_after_tf_mm": 0.02}]
+    path = write_comparison(ComparisonResult(rows), tmp_path)["json"]
+    data = json.loads(path.read_text())
+    path.write_text(json.dumps({**data, "format": {"name": "smartbeam-study", "version": 2}}))
+    with pytest.raises(FileFormatError, match="comparison.json is not a 'smartbeam-comparison'"):
+        ComparisonResult.load(tmp_path)
+    path.write_text(json.dumps({k: v for k, v in data.items() if k != "format"}))
+    with pytest.raises(FileFormatError, match="comparison.json"):
+        ComparisonResult.load(path)
 
 
 def test_bad_arguments(base):
@@ -177,6 +233,10 @@ def test_bad_arguments(base):
         _loop(base, control.ss(np.eye(2), np.eye(2), np.eye(2), np.zeros((2, 2))))
     with pytest.raises(ValueError, match="controllers may only name"):
         controller_loops(controllers=("h_infinity",))
+    with pytest.raises(ValueError, match="different bands"):
+        compare_controllers(settle_threshold=1e-5, fine_threshold=1e-5)
+    with pytest.raises(ValueError, match="threshold must be a finite number > 0"):
+        compare_controllers(settle_threshold=-1.0)
     with pytest.raises(ValueError, match="too slow"):
         CompensatorLoop(base.plant, base.model, base.controller.slow, base.slow_observer,
                         srf_compensator(0.3, 5000.0), sample_rate=RATE)

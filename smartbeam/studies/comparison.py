@@ -34,6 +34,18 @@ largest damping of the poles near the first mode.
 with a perturbed beam modulus (the controllers stay tuned to the nominal
 model) and tabulates residual settling, RMS tip after ``t_f``, peak voltage and
 the linearised closed loop's stability and first-mode damping.
+
+Settling bands
+    The residual vibration of this maneuver stays far below the paper's 1 mm band
+    (``tip_settling_time_s`` of :func:`smartbeam.loop.metrics.response_metrics`), so
+    the comparison reports settling into narrower bands, under names that say the
+    band: ``tip_settling_time_50um_s`` and ``tip_settling_time_10um_s`` by default
+    (:func:`settling_time_key`).
+
+Files
+    :func:`write_comparison` writes ``comparison.json`` with :mod:`smartbeam._json`
+    and the format header :data:`COMPARISON_FORMAT`; :meth:`ComparisonResult.load`
+    reads it back (and refuses another format or version, naming the file).
 """
 
 from __future__ import annotations
@@ -41,10 +53,11 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
-import numpy as np
 from matplotlib.figure import Figure
 
+from .. import _json
 from ..design.compensators import (
     first_mode_summary,
     lqr_fast_feedback,
@@ -66,6 +79,7 @@ from ..model.timescale import split
 from ..trajectory import QuinticTrajectory
 
 __all__ = [
+    "COMPARISON_FORMAT",
     "CONTROLLERS",
     "ComparisonResult",
     "compare_controllers",
@@ -73,12 +87,20 @@ __all__ = [
     "controller_loops",
     "plot_comparison",
     "plot_sensitivity",
+    "settling_time_key",
     "tune_alternatives",
     "write_comparison",
 ]
 
 #: Names of the compared fast-loop controllers, in table order.
 CONTROLLERS = ("none", "pd", "lqr", "ppf", "srf")
+
+#: The ``format`` header of ``comparison.json`` (version 1 was the unversioned file of
+#: the previous release, whose ``tip_settling_time_s`` meant the 0.05 mm band).
+COMPARISON_FORMAT = {"name": "smartbeam-comparison", "version": 2}
+
+#: Default settling bands of :func:`compare_controllers` [m]: 0.05 mm and 0.01 mm.
+_DEFAULT_BANDS = (5e-5, 1e-5)
 
 
 # ------------------------------------------------------------------- the comparison
@@ -226,15 +248,45 @@ def controller_loops(params=None, *, plant_params=None, design_modes=3, plant_mo
     return loops, tunings
 
 
-#: The response metrics a comparison row carries (see :func:`smartbeam.response_metrics`).
-_ROW_METRICS = ("tip_settling_time_s", "tip_settling_time_fine_s", "tip_rms_after_tf_mm",
-                "tip_peak_after_tf_mm", "peak_voltage_V", "max_tracking_error_deg")
+def settling_time_key(threshold):
+    """Row key of the tip settling time into the band ``|tip| < threshold`` [m].
+
+    The band is in micrometres in the name, so that one name has one meaning (the
+    paper's ``tip_settling_time_s`` is the 1 mm band).
+
+    Examples
+    --------
+    >>> settling_time_key(5e-5), settling_time_key(1e-5), settling_time_key(2.5e-6)
+    ('tip_settling_time_50um_s', 'tip_settling_time_10um_s', 'tip_settling_time_2p5um_s')
+    """
+    try:
+        value = float(threshold)
+    except (TypeError, ValueError):
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"threshold must be a finite number > 0 [m], got {threshold!r}")
+    micrometres = f"{round(value * 1e6, 6):g}".replace(".", "p")
+    return f"tip_settling_time_{micrometres}um_s"
 
 
-def _response_metrics(resp, t_f, settle_threshold, fine_threshold):
-    metrics = response_metrics(resp, t_f, settle_threshold=settle_threshold,
-                               fine_threshold=fine_threshold)
-    return {key: metrics[key] for key in _ROW_METRICS}
+#: The threshold-free response metrics a comparison row carries (see
+#: :func:`smartbeam.loop.metrics.response_metrics`); the settling times come in addition.
+_ROW_METRICS = ("tip_rms_after_tf_mm", "tip_peak_after_tf_mm", "peak_voltage_V",
+                "max_tracking_error_deg")
+
+
+def _row_metric_names(bands):
+    return (*(settling_time_key(b) for b in bands), *_ROW_METRICS)
+
+
+def _response_metrics(resp, t_f, bands):
+    """The row's metrics: one call of response_metrics, its two settling times renamed
+    by their bands."""
+    settle, fine = bands
+    metrics = response_metrics(resp, t_f, settle_threshold=settle, fine_threshold=fine)
+    return {settling_time_key(settle): metrics["tip_settling_time_s"],
+            settling_time_key(fine): metrics["tip_settling_time_fine_s"],
+            **{key: metrics[key] for key in _ROW_METRICS}}
 
 
 @dataclass
@@ -245,7 +297,9 @@ class ComparisonResult:
     ----------
     rows : list of dict
         One per (controller, modulus factor): ``controller``, ``modulus_factor``,
-        the response metrics (``tip_settling_time_s``, ``tip_settling_time_fine_s``,
+        the response metrics (the settling times into the two bands of the
+        comparison, by default ``tip_settling_time_50um_s`` and
+        ``tip_settling_time_10um_s`` -- see :func:`settling_time_key` --,
         ``tip_rms_after_tf_mm``, ``tip_peak_after_tf_mm``, ``peak_voltage_V``,
         ``max_tracking_error_deg``; NaN if the run diverged, with ``diverged``
         True) and the linearised loop's ``max_real_part_per_s``, ``min_damping``,
@@ -279,19 +333,52 @@ class ComparisonResult:
                          f"modulus_factor={modulus_factor!r}")
 
     def to_dict(self):
-        """JSON-serialisable form (rows, tunings without the compensator objects, settings)."""
-        tun = {}
-        for k, v in self.tunings.items():
-            tun[k] = {kk: (np.asarray(vv).tolist() if isinstance(vv, np.ndarray)
-                           and np.isrealobj(vv) else vv)
-                      for kk, vv in v.items() if kk not in ("compensator", "poles")}
-        return {"rows": self.rows, "tunings": tun, "settings": self.settings}
+        """The ``comparison.json`` document: rows, tunings (without the compensator
+        objects) and settings, encoded by :mod:`smartbeam._json` (strict JSON, NaN as
+        ``"nan"``), with the :data:`COMPARISON_FORMAT` header."""
+        tun = {k: {kk: vv for kk, vv in v.items() if kk != "compensator"}
+               for k, v in self.tunings.items()}
+        return _json.encode({"format": COMPARISON_FORMAT, "rows": self.rows,
+                             "tunings": tun, "settings": self.settings})
+
+    @classmethod
+    def from_dict(cls, data, *, source="data"):
+        """Inverse of :meth:`to_dict` (no responses; arrays of the tunings as lists).
+
+        Raises :class:`~smartbeam._json.FileFormatError`, naming ``source``, for a
+        document of another format or version.
+        """
+        _json.check_format(data, COMPARISON_FORMAT["name"], {COMPARISON_FORMAT["version"]},
+                           source=source)
+        data = _json.decode(data)
+        return cls(rows=data["rows"], tunings=data.get("tunings", {}),
+                   settings=data.get("settings", {}))
+
+    @classmethod
+    def load(cls, path):
+        """Read ``comparison.json`` (a folder written by :func:`write_comparison`, or the
+        file itself).
+
+        Examples
+        --------
+        >>> import tempfile
+        >>> rows = [{"controller": "pd", "modulus_factor": 1.0, "tip_rms_after_tf_mm": 0.02,
+        ...          "tip_settling_time_50um_s": float("inf")}]
+        >>> with tempfile.TemporaryDirectory() as tmp:
+        ...     back = ComparisonResult.load(write_comparison(ComparisonResult(rows), tmp)["json"])
+        >>> back.rows == rows
+        True
+        """
+        path = Path(path)
+        if path.is_dir():
+            path = path / "comparison.json"
+        return cls.from_dict(_json.read(path), source=str(path))
 
 
 def compare_controllers(params=None, *, modulus_factors=(0.8, 1.0, 1.2), controllers=CONTROLLERS,
                         design_modes=3, plant_modes=10, sample_rate=10_000.0, theta_f_deg=60.0,
-                        t_f=2.0, t_end=5.0, disturbances=None, settle_threshold=5e-5,
-                        fine_threshold=1e-5):
+                        t_f=2.0, t_end=5.0, disturbances=None,
+                        settle_threshold=_DEFAULT_BANDS[0], fine_threshold=_DEFAULT_BANDS[1]):
     """Run every fast-loop controller on the maneuver, nominal and with a perturbed modulus.
 
     The controllers are designed/tuned on the nominal parameters; the plant's
@@ -309,8 +396,10 @@ def compare_controllers(params=None, *, modulus_factors=(0.8, 1.0, 1.2), control
         As for the paper case.
     disturbances : Disturbances, optional
     settle_threshold, fine_threshold : float, optional
-        Tip thresholds of the settling times [m] (default 0.05 and 0.01 mm: the
-        residual vibration of this maneuver stays below 1 mm).
+        Tip bands of the two settling times [m] (default 0.05 and 0.01 mm: the
+        residual vibration of this maneuver stays below the paper's 1 mm). The rows
+        name them by the band: ``settling_time_key(settle_threshold)``, by default
+        ``tip_settling_time_50um_s``, and ``tip_settling_time_10um_s``.
 
     Returns
     -------
@@ -325,6 +414,11 @@ def compare_controllers(params=None, *, modulus_factors=(0.8, 1.0, 1.2), control
     True
     """
     params = ArmParameters.paper() if params is None else params
+    bands = (settle_threshold, fine_threshold)
+    keys = [settling_time_key(b) for b in bands]  # checks the bands
+    if keys[0] == keys[1]:
+        raise ValueError(f"settle_threshold and fine_threshold must be different bands, got "
+                         f"{settle_threshold!r} and {fine_threshold!r}")
     factors = [float(f) for f in modulus_factors]
     if not factors or not all(math.isfinite(f) and f > 0 for f in factors):
         raise ValueError(f"modulus_factors must hold numbers > 0, got {modulus_factors!r}")
@@ -345,12 +439,12 @@ def compare_controllers(params=None, *, modulus_factors=(0.8, 1.0, 1.2), control
             row = {"controller": name, "modulus_factor": factor}
             try:
                 resp = loop.simulate(traj, t_end, disturbances=disturbances)
-                row.update(_response_metrics(resp, t_f, settle_threshold, fine_threshold))
+                row.update(_response_metrics(resp, t_f, bands))
                 row["diverged"] = False
                 if math.isclose(factor, 1.0):
                     responses[name] = resp
             except SimulationDivergedError:
-                row.update(dict.fromkeys(_ROW_METRICS, math.nan))
+                row.update(dict.fromkeys(_row_metric_names(bands), math.nan))
                 row["diverged"] = True
             lin = first_mode_summary(loop.linearized_poles(), w1)
             row.update(max_real_part_per_s=lin["max_real_part_per_s"],
@@ -367,21 +461,27 @@ def compare_controllers(params=None, *, modulus_factors=(0.8, 1.0, 1.2), control
                             settings=settings)
 
 
-_TABLE_COLUMNS = (
-    ("controller", "controller", "{}"),
-    ("modulus_factor", "E/E0", "{:.2f}"),
-    ("tip_settling_time_s", "settle 0.05 mm [s]", "{:.3f}"),
-    ("tip_settling_time_fine_s", "settle 0.01 mm [s]", "{:.3f}"),
-    ("tip_rms_after_tf_mm", "RMS tip after t_f [mm]", "{:.4f}"),
-    ("peak_voltage_V", "peak |v_pa| [V]", "{:.1f}"),
-    ("max_real_part_per_s", "max Re(pole) [1/s]", "{:.3f}"),
-    ("first_mode_damping", "mode-1 damping", "{:.4f}"),
-    ("min_damping", "min damping", "{:.4f}"),
-)
+def _table_columns(settings):
+    """(key, heading, format) of the table; the settling bands from the settings."""
+    bands = (settings.get("settle_threshold_m", _DEFAULT_BANDS[0]),
+             settings.get("fine_threshold_m", _DEFAULT_BANDS[1]))
+    return (
+        ("controller", "controller", "{}"),
+        ("modulus_factor", "E/E0", "{:.2f}"),
+        *((settling_time_key(b), f"settle {1e3 * b:g} mm [s]", "{:.3f}") for b in bands),
+        ("tip_rms_after_tf_mm", "RMS tip after t_f [mm]", "{:.4f}"),
+        ("peak_voltage_V", "peak |v_pa| [V]", "{:.1f}"),
+        ("max_real_part_per_s", "max Re(pole) [1/s]", "{:.3f}"),
+        ("first_mode_damping", "mode-1 damping", "{:.4f}"),
+        ("min_damping", "min damping", "{:.4f}"),
+    )
 
 
 def comparison_table(result: ComparisonResult, *, fmt="markdown"):
     """The comparison as a text table.
+
+    The settling columns are the bands of ``result.settings`` (default 0.05 and
+    0.01 mm).
 
     Parameters
     ----------
@@ -395,20 +495,24 @@ def comparison_table(result: ComparisonResult, *, fmt="markdown"):
 
     Examples
     --------
-    >>> rows = [{"controller": "none", "modulus_factor": 1.0, "tip_settling_time_s": 1.0,
-    ...          "tip_settling_time_fine_s": 2.0, "tip_rms_after_tf_mm": 0.1,
+    >>> rows = [{"controller": "none", "modulus_factor": 1.0,
+    ...          "tip_settling_time_50um_s": 1.0, "tip_settling_time_10um_s": 2.0,
+    ...          "tip_rms_after_tf_mm": 0.1,
     ...          "peak_voltage_V": 0.0, "max_real_part_per_s": -0.1,
     ...          "first_mode_damping": 0.1, "min_damping": 0.005}]
+    >>> print(comparison_table(ComparisonResult(rows)).splitlines()[0])  # doctest: +ELLIPSIS
+    | controller | E/E0 | settle 0.05 mm [s] | settle 0.01 mm [s] | ...
     >>> print(comparison_table(ComparisonResult(rows)).splitlines()[2])
     | none | 1.00 | 1.000 | 2.000 | 0.1000 | 0.0 | -0.100 | 0.1000 | 0.0050 |
     """
     if fmt not in ("markdown", "rst"):
         raise ValueError(f"fmt must be 'markdown' or 'rst', got {fmt!r}")
-    head = [h for _, h, _ in _TABLE_COLUMNS]
+    columns = _table_columns(result.settings)
+    head = [h for _, h, _ in columns]
     body = []
     for r in result.rows:
         cells = []
-        for key, _, f in _TABLE_COLUMNS:
+        for key, _, f in columns:
             v = r.get(key, math.nan)
             if isinstance(v, float) and not math.isfinite(v):
                 cells.append("diverged" if r.get("diverged") else str(v))
@@ -469,6 +573,13 @@ def plot_comparison(result: ComparisonResult):
 def plot_sensitivity(result: ComparisonResult, metric="tip_rms_after_tf_mm"):
     """A metric of every controller against the plant's modulus factor.
 
+    Parameters
+    ----------
+    result : ComparisonResult
+    metric : str, optional
+        A numeric entry of the rows, e.g. ``tip_rms_after_tf_mm`` (default),
+        ``peak_voltage_V``, ``tip_settling_time_50um_s`` or ``first_mode_damping``.
+
     Returns
     -------
     matplotlib.figure.Figure
@@ -480,6 +591,11 @@ def plot_sensitivity(result: ComparisonResult, metric="tip_rms_after_tf_mm"):
     >>> len(plot_sensitivity(ComparisonResult(rows)).axes[0].get_lines())
     1
     """
+    available = sorted({k for r in result.rows for k, v in r.items()
+                        if isinstance(v, (int, float)) and not isinstance(v, bool)}
+                       - {"modulus_factor"})
+    if metric not in available:
+        raise ValueError(f"metric must be one of the rows' entries {available}, got {metric!r}")
     fig = Figure(figsize=(4.8, 3.4), layout="constrained")
     ax = fig.add_subplot()
     names = list(dict.fromkeys(r["controller"] for r in result.rows))
@@ -494,30 +610,14 @@ def plot_sensitivity(result: ComparisonResult, metric="tip_rms_after_tf_mm"):
     return fig
 
 
-def _jsonable(value):
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, (np.floating, float)):
-        v = float(value)
-        return v if math.isfinite(v) else ("nan" if math.isnan(v) else
-                                           ("inf" if v > 0 else "-inf"))
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    if isinstance(value, complex):
-        return [value.real, value.imag]
-    return value
-
-
 def write_comparison(result: ComparisonResult, out, *, dpi=150):
     """Write the comparison into ``out``; returns ``{name: path}``.
 
-    ``comparison.json`` (rows, tunings, settings; strict JSON, non-finite numbers
-    as strings), ``comparison.md`` (:func:`comparison_table`), ``comparison.png``
-    (:func:`plot_comparison`) and ``sensitivity.png`` (:func:`plot_sensitivity`).
+    ``comparison.json`` (:meth:`ComparisonResult.to_dict`: rows, tunings, settings;
+    strict JSON, non-finite numbers as strings, the :data:`COMPARISON_FORMAT` header;
+    read it with :meth:`ComparisonResult.load`), ``comparison.md``
+    (:func:`comparison_table`), ``comparison.png`` (:func:`plot_comparison`) and
+    ``sensitivity.png`` (:func:`plot_sensitivity`).
 
     Examples
     --------
@@ -527,13 +627,10 @@ def write_comparison(result: ComparisonResult, out, *, dpi=150):
     ...     sorted(write_comparison(ComparisonResult(rows), tmp))
     ['json', 'sensitivity', 'table']
     """
-    import json
-    from pathlib import Path
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"json": out / "comparison.json", "table": out / "comparison.md"}
-    paths["json"].write_text(json.dumps(_jsonable(result.to_dict()), indent=2))
+    _json.write(paths["json"], result.to_dict())
     paths["table"].write_text(comparison_table(result) + "\n")
     if result.responses:
         paths["figure"] = out / "comparison.png"
