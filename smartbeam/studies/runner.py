@@ -109,7 +109,7 @@ class StudySpec:
 
     Examples
     --------
-    >>> spec = make_spec(None, "gains", plant_modes=4, sample_rate=2000.0, t_end=2.6,
+    >>> spec = make_spec(None, None, plant_modes=4, sample_rate=2000.0, t_end=2.6,
     ...                  traces=True, trace_rate=100.0)
     >>> spec.trace_decimate, spec.settings()["t_end"]
     (20, 2.6)
@@ -158,7 +158,7 @@ def make_spec(params, design, *, design_modes=3, plant_modes=10, sample_rate=10_
 
     Examples
     --------
-    >>> make_spec(None, "gains", t_f=2.0, t_end=1.0)
+    >>> make_spec(None, None, t_f=2.0, t_end=1.0)
     Traceback (most recent call last):
     ...
     ValueError: t_end must be a finite number > t_f = 2.0 [s], got 1.0
@@ -546,7 +546,6 @@ def run_study(spec, info, run_list, *, executor=None, jobs=None, chunk_size=100,
 
     Examples
     --------
-    >>> from smartbeam.studies import nominal_values
     >>> spec = make_spec(None, None, plant_modes=4, sample_rate=2000.0, t_end=2.6)
     >>> runs = [(0, {"tip_mass": 0.0}, 1), (1, {"tip_mass": -1.0}, 2)]
     >>> res = run_study(spec, {"kind": "example"}, runs)
