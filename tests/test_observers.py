@@ -82,9 +82,9 @@ def test_io_system_signals_and_discrete_update(model):
     phi, gamma = obs.discretize(1e-4)
     x, u = np.array([0.1, 0.2]), np.array([0.3, 0.1000005])
     s = np.clip((u[1] - x[0]) / obs.boundary, -1, 1)
-    assert sys._rhs(0, x, u) == pytest.approx(phi @ x + gamma @ [u[0], u[1], s])
+    assert sys.dynamics(0, x, u) == pytest.approx(phi @ x + gamma @ [u[0], u[1], s])
     cont = obs.io_system()
-    assert cont._rhs(0, x, u) == pytest.approx(obs.derivative(x, u[:1], u[1]))
+    assert cont.dynamics(0, x, u) == pytest.approx(obs.derivative(x, u[:1], u[1]))
 
 
 def test_fast_observer_signals(model):
@@ -93,7 +93,7 @@ def test_fast_observer_signals(model):
     assert obs.state_labels == ["z1", "z2", "z3", "eps_dz1", "eps_dz2", "eps_dz3"]
 
 
-def test_unstable_gain_is_refused(model):
+def test_unstable_gain_wrong_length_or_empty_boundary_is_refused(model):
     with pytest.raises(ValueError, match="does not stabilise"):
         slow_observer(model, [-1.0, 10.0])
     with pytest.raises(ValueError, match="gain must hold 2"):
@@ -139,7 +139,28 @@ def test_wrong_sign_or_destabilising_switching_is_refused(model):
     good = slow_observer(model, [60.0, 900.0])
     with pytest.raises(ValueError, match="C @ switching"):
         slow_observer(model, [60.0, 900.0], switching=-good.switching)
-    # rho / delta acts as extra gain inside the layer; a huge one is still stable in
-    # continuous time for the slow observer, so check the inner poles are the faster ones
+    # Inside the boundary layer the error sees the gain k = L + rho / delta; on the slow
+    # model (a double integrator, C = [1, 0]) its characteristic polynomial is
+    # s^2 + k1 s + k2. rho = [0, -1000] with delta = 1 keeps C @ rho = 0 (allowed) but
+    # makes k2 = 900 - 1000 < 0: a positive real root.
+    gain, rho, delta = np.array([60.0, 900.0]), np.array([0.0, -1000.0]), 1.0
+    k = gain + rho / delta
+    assert np.max(np.roots([1.0, k[0], k[1]]).real) > 0
+    with pytest.raises(ValueError, match="destabilises the error dynamics inside"):
+        slow_observer(model, gain, switching=rho, boundary=delta)
+    # the same switching with a wider layer (k2 = 900 - 1 > 0) is accepted
+    slow_observer(model, gain, switching=rho, boundary=1000.0)
+
+
+def test_inner_error_poles_are_those_of_the_boundary_layer_gain(model):
+    """Outside the layer the error poles are the roots of s^2 + L1 s + L2; inside, of
+    s^2 + k1 s + k2 with k = L + rho / delta. rho / delta acts as extra gain: a strong
+    switching term (eta = 50) is still stable in continuous time, with faster poles."""
     strong = slow_observer(model, [60.0, 900.0], eta=50.0)
+    k = strong.gain + strong.switching / strong.boundary
+    assert np.sort_complex(strong.error_poles) == pytest.approx(
+        np.sort_complex(np.roots([1.0, 60.0, 900.0])), abs=1e-5)
+    assert np.sort_complex(strong.inner_error_poles) == pytest.approx(
+        np.sort_complex(np.roots([1.0, k[0], k[1]])), rel=1e-9)
+    assert np.max(strong.inner_error_poles.real) < 0
     assert np.max(np.abs(strong.inner_error_poles)) > np.max(np.abs(strong.error_poles))

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from smartbeam import ArmParameters
+from smartbeam._json import decode, encode
 from smartbeam.loop.metrics import tip_settling_time
 from smartbeam.report.paper import paper_loop, run_paper_case
 from smartbeam.trajectory import QuinticTrajectory
@@ -25,7 +26,44 @@ def test_metrics_keys(result):
         assert math.isfinite(m[key]), key
     for key in ("tip_settling_time_s", "tip_rms_after_tf_mm"):
         assert set(m[key]) == {"with_pzt", "without_pzt"}
-    json.dumps(m, default=str)  # serialisable
+    _assert_json_round_trip(m)
+
+
+def _same(a, b, path="metrics"):
+    """Equal structures; NaN equals NaN (the codec writes it as the string "nan")."""
+    assert type(a) is type(b), f"{path}: {type(a).__name__} != {type(b).__name__}"
+    if isinstance(a, dict):
+        assert a.keys() == b.keys(), path
+        for key in a:
+            _same(a[key], b[key], f"{path}/{key}")
+    elif isinstance(a, list):
+        assert len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b)):
+            _same(x, y, f"{path}[{i}]")
+    elif isinstance(a, float) and math.isnan(a):
+        assert math.isnan(b), path
+    else:
+        assert a == b, path
+
+
+def _assert_json_round_trip(metrics):
+    """Strict JSON (no NaN/Infinity literals, no fallback for unknown types) that reads
+    back to the same metrics, value for value and type for type."""
+    text = json.dumps(encode(metrics), allow_nan=False)
+    _same(decode(json.loads(text)), metrics)
+
+
+# a run ending 50 ms after the maneuver: the late-window metrics are undefined (NaN) and
+# the fine settling threshold is never met (inf); numpy warns about the empty window
+@pytest.mark.filterwarnings("ignore:Mean of empty slice:RuntimeWarning",
+                            "ignore:invalid value encountered:RuntimeWarning")
+def test_metrics_with_non_finite_values_survive_the_json_round_trip():
+    m = run_paper_case(t_end=2.05).metrics
+    assert math.isinf(m["tip_settling_time_fine_s"]["with_pzt"])
+    assert math.isnan(m["tip_rms_late_mm"]["with_pzt"])
+    with pytest.raises(ValueError):  # plain JSON has no literal for them
+        json.dumps(m, allow_nan=False)
+    _assert_json_round_trip(m)
 
 
 def test_accurate_tracking(result):
