@@ -7,6 +7,7 @@ Build (offline, warnings are errors)::
 
 from __future__ import annotations
 
+import shutil
 import sys
 from importlib import metadata
 from pathlib import Path
@@ -19,8 +20,13 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 # Import the working tree's package even if it is not installed.
 sys.path.insert(0, str(ROOT))
-# Local Sphinx helpers (the gallery's figure scraper).
+# Local Sphinx helpers (the gallery's figure scraper, the API pages' checks).
 sys.path.insert(0, str(HERE / "_ext"))
+
+# docs/generated holds only what autosummary and smartbeam_api write at each build: clear
+# it, so that a page of a name no longer listed (or of an old module path) cannot linger
+# as a document outside every toctree.
+shutil.rmtree(HERE / "generated", ignore_errors=True)
 
 # -- Project information -----------------------------------------------------
 project = "smartbeam"
@@ -39,11 +45,20 @@ extensions = [
     "sphinx.ext.mathjax",
     "numpydoc",
     "sphinx_gallery.gen_gallery",
+    # The API pages' bookkeeping (docs/_ext/smartbeam_api.py): every name of
+    # smartbeam.__all__ and of each documented namespace's __all__ is listed on a page of
+    # docs/api (a warning, so an error with -W, names what is missing); the flat-API
+    # table of docs/api/index.rst; references to other paths of a documented object.
+    "smartbeam_api",
 ]
 
 exclude_patterns = ["_build", "_ext", "examples", "Thumbs.db", ".DS_Store", "**.ipynb_checkpoints"]
 templates_path = ["_templates"]
-nitpicky = False
+# Every reference to a smartbeam object must resolve (docs/_ext/smartbeam_api.py maps the
+# other paths of a documented object to its documented name): a broken one is an error
+# with -W. References to other packages are not checked (no intersphinx: offline build).
+nitpicky = True
+nitpick_ignore_regex = [(r"py:.*", r"(?!smartbeam\.).*")]
 default_role = "literal"
 
 # Equation numbers in the theory page: "(1)" placed at the right.
@@ -51,7 +66,7 @@ math_number_all = False
 math_eqref_format = "({number})"
 
 # -- autodoc / autosummary / numpydoc -----------------------------------------
-autosummary_generate = True  # writes into docs/generated (gitignored)
+autosummary_generate = True  # docs/api/*.rst write their pages into docs/generated (gitignored)
 autosummary_imported_members = True
 autodoc_default_options = {"members": True, "inherited-members": False}
 autodoc_typehints = "none"  # numpydoc's Parameters sections carry the types
@@ -105,12 +120,9 @@ html_show_sourcelink = False
 html_last_updated_fmt = None
 
 
-# -- Docstring and API checks -------------------------------------------------
+# -- Docstrings --------------------------------------------------------------
 import re  # noqa: E402
 
-from sphinx.util import logging as sphinx_logging  # noqa: E402
-
-_LOGGER = sphinx_logging.getLogger("smartbeam-docs")
 _LITERAL = re.compile(r"(``.*?``|`[^`]*`)")
 _PIPE = re.compile(r"(?<![\\|])\|(?!\|)")
 
@@ -142,69 +154,5 @@ def _escape_bars(app, what, name, obj, options, lines):
             in_block, block_indent = True, indent
 
 
-def _check_api_page(app):
-    """Warn (an error with -W) if a name of smartbeam.__all__ is missing from api.rst."""
-    import smartbeam
-
-    text = (HERE / "api.rst").read_text(encoding="utf-8")
-    listed = set(re.findall(r"^\s{3}(\w+)\s*$", text, flags=re.MULTILINE))
-    missing = [n for n in smartbeam.__all__ if n not in listed]
-    if missing:
-        _LOGGER.warning("docs/api.rst does not list these names of smartbeam.__all__: %s",
-                        ", ".join(missing))
-
-
-#: Modules that get a page of their own (everything in their __all__).
-API_MODULES = ("analysis", "plotting", "design", "controllers", "observers", "trajectory",
-               "simulate", "paper", "paper_figures", "batch", "studies", "alternatives",
-               "export")
-
-
-def _write_module_pages():
-    """Write docs/generated/smartbeam.<module>.rst from each module's ``__all__``.
-
-    (autosummary's own module pages resolve an already-imported submodule as an
-    attribute of the package and then fail; these pages avoid that.)
-    """
-    import importlib
-    import inspect
-
-    out = HERE / "generated"
-    out.mkdir(exist_ok=True)
-    for short in API_MODULES:
-        name = f"smartbeam.{short}"
-        module = importlib.import_module(name)
-        groups = {"Classes": [], "Functions": [], "Exceptions": [], "data": []}
-        for member in module.__all__:
-            obj = getattr(module, member)
-            if inspect.isclass(obj) and issubclass(obj, BaseException):
-                groups["Exceptions"].append(member)
-            elif inspect.isclass(obj):
-                groups["Classes"].append(member)
-            elif callable(obj):
-                groups["Functions"].append(member)
-            else:
-                groups["data"].append(member)
-        lines = [name, "=" * len(name), "", f".. automodule:: {name}", "   :no-members:", "",
-                 f".. currentmodule:: {name}", ""]
-        for title in ("Classes", "Functions", "Exceptions"):
-            if groups[title]:
-                lines += [f".. rubric:: {title}", "", ".. autosummary::", "   :toctree: .",
-                          "   :nosignatures:", ""]
-                lines += [f"   {m}" for m in groups[title]] + [""]
-        if groups["data"]:
-            lines += [".. rubric:: Module attributes", ""]
-            for m in groups["data"]:
-                lines += [f".. autodata:: {m}", ""]
-        text = "\n".join(lines)
-        path = out / f"{name}.rst"
-        if not path.exists() or path.read_text(encoding="utf-8") != text:
-            path.write_text(text, encoding="utf-8")
-
-
-_write_module_pages()
-
-
 def setup(app):
     app.connect("autodoc-process-docstring", _escape_bars, priority=400)
-    app.connect("builder-inited", _check_api_page)

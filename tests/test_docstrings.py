@@ -1,10 +1,24 @@
-"""Every public name documents itself with an example (the examples run as doctests)."""
+"""Every public name documents itself with an example (the examples run as doctests), and
+the API reference (docs/api/*.rst) lists every public name."""
 
+import importlib.util
 import inspect
+from pathlib import Path
 
 import pytest
 
 import smartbeam
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+
+
+def _api_checks():
+    """docs/_ext/smartbeam_api.py: the checks the documentation build runs."""
+    path = DOCS / "_ext" / "smartbeam_api.py"
+    spec = importlib.util.spec_from_file_location("smartbeam_api", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 @pytest.mark.parametrize("name", [n for n in smartbeam.__all__
@@ -14,3 +28,37 @@ def test_public_api_has_numpydoc_examples(name):
     doc = inspect.getdoc(getattr(smartbeam, name)) or ""
     assert "Examples\n--------" in doc, f"{name} has no Examples section"
     assert ">>>" in doc
+
+
+def test_api_pages_list_every_public_name():
+    """Every name of smartbeam.__all__ (and of each documented stage's __all__) is on a
+    page of docs/api, every entry there exists, and the architecture page names every
+    module file."""
+    assert _api_checks().problems() == []
+
+
+def test_api_check_sees_a_missing_name(tmp_path):
+    """The check is not vacuous: drop one flat name from a copy of the pages and it is
+    reported, by name; list a name that does not exist and that is reported too."""
+    api = _api_checks()
+    for page in api.api_pages():
+        (tmp_path / page.name).write_text(page.read_text())
+    loop_page = tmp_path / "loop.rst"
+    text = loop_page.read_text()
+    assert "\n   build_loop\n" in text
+    loop_page.write_text(text.replace("\n   build_loop\n", "\n   no_such_function\n"))
+    found = api.problems(tmp_path)
+    assert any("smartbeam.__all__" in p and "build_loop" in p for p in found)
+    assert any("smartbeam.loop.no_such_function, which does not exist" in p for p in found)
+    assert api.listed_names()["smartbeam.model.FlexibleArm"] == "model.rst"
+
+
+def test_every_flat_name_is_documented_at_its_stage():
+    """The documented name of each flat name is the same object (the convention of
+    docs/api/index.rst: smartbeam.<stage>.<name>)."""
+    api = _api_checks()
+    documented = api.documented_objects()
+    for name in smartbeam.__all__:
+        qualified = documented[id(getattr(smartbeam, name))]
+        assert qualified.rpartition(".")[0] in api.NAMESPACES, (name, qualified)
+        assert api.lookup(qualified) is getattr(smartbeam, name)
