@@ -15,7 +15,7 @@ same sliding-mode hub loop, maneuver and 10-mode plant, nominal and with a
 # PPF and SRF are output-feedback compensators on the collocated sensor; each
 # is tuned on the design model and then backed off until the 10-mode loop is
 # stable (SRF at full gain destabilises the unmodelled modes).
-from smartbeam.studies.comparison import (
+from smartbeam.studies import (
     compare_controllers,
     comparison_table,
     plot_comparison,

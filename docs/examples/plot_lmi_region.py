@@ -2,7 +2,7 @@
 LMI pole regions of the fast PZT loop
 =====================================
 
-:func:`smartbeam.design_fast_feedback` finds the PZT state feedback
+:func:`smartbeam.design.design_fast_feedback` finds the PZT state feedback
 :math:`v_{pa} = -K x_f` whose closed-loop poles lie in a region (minimum decay
 rate, minimum damping ratio, maximum natural frequency) with
 :math:`|v_{pa}| \\le 200` V guaranteed for the states a maneuver creates (see

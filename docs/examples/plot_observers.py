@@ -19,7 +19,7 @@ rate of the linear design.
 import numpy as np
 
 import smartbeam
-from smartbeam.report.figures import plot_fast_observer, plot_slow_observer
+from smartbeam.report import plot_fast_observer, plot_slow_observer
 
 result = smartbeam.run_paper_case()
 loop = result.loop

@@ -5,7 +5,7 @@ The paper's maneuver, with and without the PZT loop
 The composite controller turns the hub 60° in 2 s along the quintic reference
 of eq. (16): a sliding-mode law on the hub torque (slow loop) and an LMI-designed
 state feedback on the PZT actuator (fast loop), both fed by sliding-mode
-observers. :func:`smartbeam.run_paper_case` designs every gain on the 3-mode
+observers. :func:`smartbeam.report.run_paper_case` designs every gain on the 3-mode
 model, closes the loop around a 10-mode plant at 10 kHz and runs the maneuver
 twice: with the PZT loop and with the motor alone (see :ref:`theory-composite`
 and :ref:`theory-simulation`).
@@ -15,9 +15,9 @@ and :ref:`theory-simulation`).
 # Run the case
 # ------------
 # The two 5 s runs take about a second each; the gains come from the
-# requirements in :data:`smartbeam.report.paper.PAPER_DESIGN`.
+# requirements in :data:`smartbeam.report.PAPER_DESIGN`.
 import smartbeam
-from smartbeam.report.figures import plot_control_effort, plot_hub_angle, plot_tip_and_sensor
+from smartbeam.report import plot_control_effort, plot_hub_angle, plot_tip_and_sensor
 
 result = smartbeam.run_paper_case()
 runs = result.metrics["runs"]

@@ -5,7 +5,7 @@ The sliding-mode claim, tested
 Inside the boundary layer the tracking error obeys ``|e| <= alpha / lambda``
 once the sliding variable has reached it, for every inertia error and
 disturbance the switching gain was designed for
-(:func:`smartbeam.design_sliding_surface`). This example measures the
+(:func:`smartbeam.design.design_sliding_surface`). This example measures the
 tracking error on the 10-mode plant as the boundary layer, the payload and
 the disturbance torque change, and draws the bound the theory predicts.
 """
