@@ -38,7 +38,7 @@ def _same(a, b, path="metrics"):
             _same(a[key], b[key], f"{path}/{key}")
     elif isinstance(a, list):
         assert len(a) == len(b), path
-        for i, (x, y) in enumerate(zip(a, b)):
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
             _same(x, y, f"{path}[{i}]")
     elif isinstance(a, float) and math.isnan(a):
         assert math.isnan(b), path
