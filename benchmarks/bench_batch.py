@@ -35,11 +35,13 @@ import time
 import numpy as np
 
 from smartbeam import FlexibleArm, split
-from smartbeam.design import default_design, paper_loop
-from smartbeam.loop import CompositeLoop, Disturbances
-from smartbeam.loop.metrics import METRIC_NAMES, run_metrics, simulate_batch
+from smartbeam.design import default_design
+from smartbeam.loop import Disturbances, simulate_batch
+from smartbeam.loop.metrics import METRIC_NAMES, run_metrics
 from smartbeam.model.parameters import ArmParameters
-from smartbeam.studies import DEFAULT_DISTRIBUTIONS, _apply
+from smartbeam.report import paper_loop
+from smartbeam.studies import DEFAULT_DISTRIBUTIONS
+from smartbeam.studies.scenario import apply_values
 from smartbeam.trajectory import QuinticTrajectory
 
 T_END = 5.0
@@ -63,9 +65,7 @@ def _loops(design, plants, n_runs, first=0):
     for i in range(first, first + n_runs):
         j = i % len(plants)
         if j not in built:
-            built[j] = CompositeLoop(FlexibleArm(_apply(params, plants[j]), 10), nominal.model,
-                                     nominal.controller, nominal.slow_observer,
-                                     nominal.fast_observer)
+            built[j] = nominal.replace(plant=FlexibleArm(apply_values(params, plants[j]), 10))
         loops.append(built[j])
     return loops
 

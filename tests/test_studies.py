@@ -15,12 +15,10 @@ from smartbeam.loop.metrics import METRIC_NAMES
 from smartbeam.model.parameters import ArmParameters
 from smartbeam.studies import (
     DEFAULT_DISTRIBUTIONS,
-    STUDY_FORMAT,
     Normal,
     StudyResult,
     Uniform,
     design_digest,
-    distribution_from_dict,
     monte_carlo,
     nominal_values,
     plot_histograms,
@@ -31,6 +29,8 @@ from smartbeam.studies import (
     summarize,
     sweep,
 )
+from smartbeam.studies.runner import STUDY_FORMAT
+from smartbeam.studies.scenario import distribution_from_dict
 
 FAST = dict(plant_modes=4, sample_rate=2000.0, t_end=2.6)
 DISTS = {"hub_inertia": Uniform(0.08, 0.12), "tip_mass": Uniform(0.0, 0.05),

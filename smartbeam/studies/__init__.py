@@ -6,7 +6,8 @@ how it is drawn), :mod:`~smartbeam.studies.runner` (chunks, executors, the resum
 study folder), :mod:`~smartbeam.studies.montecarlo` (:func:`monte_carlo`,
 :func:`sweep`, :class:`StudyResult`), :mod:`~smartbeam.studies.figures`,
 :mod:`~smartbeam.studies.sliding_claim` and :mod:`~smartbeam.studies.comparison`.
-Every public name of these modules is re-exported here.
+The user-facing names are re-exported here; the building blocks of the study machinery
+(spec, runner, value application) stay public in their own modules.
 """
 
 from .comparison import *  # noqa: F403
@@ -15,11 +16,29 @@ from .figures import *  # noqa: F403
 from .figures import __all__ as _figures
 from .montecarlo import *  # noqa: F403
 from .montecarlo import __all__ as _montecarlo
-from .runner import *  # noqa: F403
-from .runner import __all__ as _runner
-from .scenario import *  # noqa: F403
-from .scenario import __all__ as _scenario
+from .runner import design_digest, read_study
+from .scenario import (
+    DEFAULT_DISTRIBUTIONS,
+    PARAMETERS,
+    Normal,
+    Uniform,
+    default_distributions,
+    nominal_values,
+)
 from .sliding_claim import *  # noqa: F403
 from .sliding_claim import __all__ as _sliding_claim
 
-__all__ = [*_scenario, *_runner, *_montecarlo, *_figures, *_sliding_claim, *_comparison]
+__all__ = [
+    "DEFAULT_DISTRIBUTIONS",
+    "PARAMETERS",
+    "Normal",
+    "Uniform",
+    "default_distributions",
+    "design_digest",
+    "nominal_values",
+    "read_study",
+    *_montecarlo,
+    *_figures,
+    *_sliding_claim,
+    *_comparison,
+]
