@@ -123,7 +123,7 @@ def test_lqr_matches_the_pd_first_mode_decay(base):
     res = lqr_fast_feedback(model, reference_gain=base.controller.fast.gain)
     fast = model.fast
     b = fast.B[:, [0]]
-    pd = first_mode_summary(np.linalg.eigvals(fast.A - b @ base.controller.fast.gain[None]),
+    pd = first_mode_summary(np.linalg.eigvals(fast.A - b @ base.controller.fast.gain),
                             float(model.fast_frequencies[0]))
     assert res["decay_rate"] == pytest.approx(pd["first_mode_decay_per_s"], rel=1e-3)
     q = _energy(model)

@@ -59,7 +59,7 @@ def test_fast_feedback_acts_on_z_minus_quasi_steady():
     z = np.array([0.5, -0.25])  # exactly the quasi-steady deflection of tau = 1
     assert law.voltage(z, np.zeros(2), 1.0) == pytest.approx(0.0)
     assert law.voltage(np.zeros(2), [1.0, 1.0], 0.0) == pytest.approx(-7.0)
-    assert law.K_p == pytest.approx([1, 2]) and law.K_d == pytest.approx([3, 4])
+    assert law.K_p.ravel() == pytest.approx([1, 2]) and law.K_d.ravel() == pytest.approx([3, 4])
     limited = FastFeedback([1e6, 0, 0, 0], [0.0, 0.0], voltage_limit=200.0)
     assert limited.voltage([1.0, 0.0], [0.0, 0.0], 0.0) == pytest.approx(-200.0)
 

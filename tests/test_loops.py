@@ -82,8 +82,9 @@ def test_law_coefficients_are_the_laws_derivatives(composite):
     assert c_acc == pytest.approx(law.inertia, rel=1e-9)
     fast = composite.controller.fast
     state_gain, tau_gain = fast.affine_coefficients()
-    np.testing.assert_allclose(state_gain, -fast.gain, rtol=1e-12)
-    assert tau_gain == pytest.approx(float(fast.K_p @ fast.quasi_steady_gain), rel=1e-12)
+    np.testing.assert_allclose(state_gain, -fast.gain.ravel(), rtol=1e-12)
+    assert tau_gain == pytest.approx(float(fast.K_p.ravel() @ fast.quasi_steady_gain),
+                                     rel=1e-12)
 
 
 def test_batch_of_srf_loops_equals_single_runs(srf):
@@ -130,3 +131,23 @@ def test_replace_keeps_the_kind_and_changes_only_what_is_named(composite):
     faster = composite.replace(sample_rate=2 * RATE)
     assert isinstance(faster, CompositeLoop) and faster.sample_rate == 2 * RATE
     assert faster.controller is composite.controller and faster.plant is composite.plant
+
+
+def test_the_design_result_is_the_law_the_loop_runs():
+    """One type per concept: the loop's laws are the design results (arm limits set)."""
+    from smartbeam.design import FastFeedbackDesign, SlidingModeDesign
+    from smartbeam.loop import FastFeedback, SlidingModeController
+
+    assert SlidingModeDesign is SlidingModeController and FastFeedbackDesign is FastFeedback
+    params = ArmParameters.paper()
+    model = split(FlexibleArm(params, 2))
+    gains = design_all(model, decay_rate=1.0, min_damping=0.02, bandwidth=6.0)
+    loop = build_loop(gains, params, plant_modes=4, sample_rate=RATE)
+    assert loop.slow_law == gains.sliding_mode  # inertia and torque limit already the arm's
+    assert np.array_equal(loop.controller.fast.gain, gains.fast_feedback.gain)
+    np.testing.assert_array_equal(gains.fast_feedback.quasi_steady_gain,
+                                  model.quasi_steady_gain)
+    again = type(gains).from_dict(gains.to_dict())
+    assert again.sliding_mode == gains.sliding_mode
+    np.testing.assert_array_equal(again.fast_feedback.quasi_steady_gain,
+                                  gains.fast_feedback.quasi_steady_gain)

@@ -13,14 +13,12 @@ objective. :class:`FastFeedbackProblem` re-solves without rebuilding;
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 import math
 
-import control
 import numpy as np
 
-from .documents import ResultFields, encode_result
+from ..loop.laws import FastFeedback
 from .inputs import (
     arm_limit,
     fast_system,
@@ -119,130 +117,9 @@ def maneuver_initial_set(model, *, theta_f_deg=60.0, t_f=2.0, torque=None, shape
 
 
 # ----------------------------------------------------------------- fast feedback
-@dataclasses.dataclass(frozen=True, eq=False)
-class FastFeedbackDesign:
-    """A guaranteed state feedback of the fast subsystem, ``v_pa = -gain @ x_f``.
-
-    Attributes
-    ----------
-    gain : ndarray, shape (1, 2 n)
-        ``[K_p, K_d]`` [V per unit of z_f and of eps dz_f/dt].
-    closed_loop_poles : ndarray of complex
-        Eigenvalues of ``A - B gain`` (real time) [rad/s].
-    achieved : dict
-        Computed with numpy from the closed loop: ``decay_rate`` [1/s],
-        ``min_damping``, ``max_frequency`` [rad/s] (largest |pole|),
-        ``gain_norm`` (2-norm of ``gain``) and, when there is an initial set,
-        ``peak_voltage_bound`` [V] (the guaranteed bound on |v_pa(t)|: the
-        largest |v_pa| on the smallest multiple ``c X`` of the certificate that
-        contains the initial set, itself an invariant ellipsoid) and
-        ``initial_voltage_max`` [V] (largest |v_pa| at the vertices, t = 0).
-    requirements : dict
-        The specification (``None`` for absent requirements) and the objective.
-    X : ndarray, shape (2 n, 2 n)
-        Certificate: the invariant ellipsoid ``{x : x' X^-1 x <= 1}`` contains the
-        initial set, and ``A_K X + X A_K' + 2 decay_rate X < 0``.
-    Y : ndarray, shape (1, 2 n)
-        ``Y = -gain @ X``.
-    solver_report : dict
-        ``solver``, ``status``, ``fallback`` (SCS used), ``solve_time`` [s, in
-        the solver], ``compile_time`` [s, cvxpy], ``design_time`` [s, whole
-        design], ``objective_value``, ``iterations``, ``n_solves``.
-    state_labels : tuple of str
-        Fast-state names, in the order of the gain's columns.
-    initial_set : ndarray or None
-        Vertices (columns) of the initial set used for the voltage limit.
-
-    Examples
-    --------
-    >>> import smartbeam
-    >>> model = smartbeam.split(smartbeam.FlexibleArm(smartbeam.ArmParameters.paper(), 2))
-    >>> design = smartbeam.design_fast_feedback(model, decay_rate=2.0)
-    >>> bool(design.achieved["decay_rate"] >= 2.0), design.gain.shape
-    (True, (1, 4))
-    """
-
-    gain: np.ndarray
-    closed_loop_poles: np.ndarray
-    achieved: dict
-    requirements: dict
-    X: np.ndarray
-    Y: np.ndarray
-    solver_report: dict
-    state_labels: tuple
-    initial_set: np.ndarray | None = None
-
-    @property
-    def n_modes(self):
-        """Number of flexible modes."""
-        return self.gain.shape[1] // 2
-
-    @property
-    def K_p(self):
-        """Gain on z_f [V per unit z_f], shape (1, n)."""
-        return self.gain[:, : self.n_modes]
-
-    @property
-    def K_d(self):
-        """Gain on eps dz_f/dt [V per unit], shape (1, n)."""
-        return self.gain[:, self.n_modes:]
-
-    @property
-    def P(self):
-        """Lyapunov matrix ``X^-1`` of the invariant ellipsoid ``x' P x <= 1``."""
-        return np.linalg.inv(self.X)
-
-    def closed_loop(self, model):
-        """The fast loop closed by this gain, as a control.StateSpace (input tau_f, output v_ps).
-
-        Parameters
-        ----------
-        model : TwoTimeScaleModel
-            The model the gain was designed for.
-
-        Returns
-        -------
-        control.StateSpace
-            States as in ``model.fast``; outputs those of ``model.fast``
-            (``v_ps``) and ``v_pa``.
-        """
-        fast = fast_system(model)
-        a = np.asarray(fast.A) - input_column(fast, "v_pa") @ self.gain
-        idx = fast.find_input("tau_f")
-        b = np.asarray(fast.B)[:, [idx]] if idx is not None else np.zeros((a.shape[0], 1))
-        c = np.vstack([np.asarray(fast.C), -self.gain])
-        return control.ss(a, b, c, np.zeros((c.shape[0], 1)), inputs=["tau_f"],
-                          outputs=[*fast.output_labels, "v_pa"],
-                          states=list(fast.state_labels), name="fast_closed_loop")
-
-    def to_dict(self):
-        """JSON-ready dict of the design (``type`` 'FastFeedbackDesign'; conventions of
-        :mod:`smartbeam._json`: complex arrays as ``{re, im}``, non-finite as strings)."""
-        return encode_result("FastFeedbackDesign", {
-            "gain": self.gain, "closed_loop_poles": self.closed_loop_poles,
-            "achieved": self.achieved, "requirements": self.requirements,
-            "X": self.X, "Y": self.Y, "solver_report": self.solver_report,
-            "state_labels": list(self.state_labels), "initial_set": self.initial_set,
-        })
-
-    @classmethod
-    def from_dict(cls, data, *, source="data"):
-        """Inverse of :meth:`to_dict` (also reads the version-1 layout).
-
-        Raises
-        ------
-        smartbeam._json.FileFormatError
-            If ``data`` is not a FastFeedbackDesign dict or lacks a field (named);
-            ``source`` names the data in the message.
-        """
-        f = ResultFields(data, "FastFeedbackDesign", source)
-        return cls(
-            gain=f.array("gain"), closed_loop_poles=f.array("closed_loop_poles"),
-            achieved=f.mapping("achieved"), requirements=f.mapping("requirements"),
-            X=f.array("X"), Y=f.array("Y"), solver_report=f.mapping("solver_report"),
-            state_labels=f.labels("state_labels"),
-            initial_set=f.array("initial_set", optional=True),
-        )
+#: The design result of :func:`design_fast_feedback` is the law the loop runs: one class,
+#: :class:`smartbeam.loop.FastFeedback`, under its design name.
+FastFeedbackDesign = FastFeedback
 
 
 class FastFeedbackProblem:
@@ -350,7 +227,9 @@ class FastFeedbackProblem:
         y_phys = -k @ x_phys
         requirements = dict(spec, objective=objective, initial_set=self.initial_set_kind)
         return FastFeedbackDesign(
-            gain=k, closed_loop_poles=sort_poles(poles), achieved=ach,
+            gain=k, quasi_steady_gain=getattr(self.model, "quasi_steady_gain", None),
+            voltage_limit=math.inf if v_max is None else v_max,
+            closed_loop_poles=sort_poles(poles), achieved=ach,
             requirements=requirements, X=0.5 * (x_phys + x_phys.T), Y=y_phys,
             solver_report=report, state_labels=self.state_labels,
             initial_set=self.initial_set,

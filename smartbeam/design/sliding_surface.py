@@ -14,14 +14,13 @@ chapter 7 (sliding surfaces and boundary layers).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import warnings
 
 import numpy as np
 
 from ..exceptions import DesignInfeasibleError, SeparationWarning, SplitError
-from .documents import ResultFields, encode_result
+from ..loop.laws import SlidingModeController
 from .inputs import arm_limit, fast_system, nonnegative, positive, quintic_peak_acceleration
 
 __all__ = [
@@ -77,110 +76,9 @@ def _separation(model, bandwidth):
 
 
 # ----------------------------------------------------------------------- slow loop
-@dataclasses.dataclass(frozen=True)
-class SlidingModeDesign:
-    """Parameters of the slow-loop sliding-mode law (paper eqs. 11-13, corrected).
-
-    ``sigma = slope * e + e_dot`` (e = theta - theta_d) and
-    ``tau = inertia * (theta_d'' - slope * e_dot) - switching_gain * sat(sigma / boundary_layer)``.
-    See :func:`design_sliding_surface` for the derivation.
-
-    Attributes
-    ----------
-    slope : float
-        lambda [rad/s].
-    switching_gain : float
-        k [N m].
-    boundary_layer : float
-        alpha [rad/s].
-    reaching_rate : float
-        eta [rad/s^2]: ``sigma dsigma/dt <= -eta |sigma|`` outside the layer.
-    inertia : float
-        Nominal M_theta_theta used by the law [kg m^2].
-    disturbance_bound : float
-        D [N m].
-    inertia_uncertainty : float
-        delta: the true inertia is in ``[(1 - delta), (1 + delta)] * inertia``.
-    max_reference_acceleration : float
-        A = max |theta_d''| [rad/s^2] for which the gain holds.
-    max_error_rate : float
-        E = max |e_dot| [rad/s] for which the gain holds.
-    tracking_error_bound : float
-        ``boundary_layer / slope`` [rad]: ultimate bound of |e| inside the layer.
-    boundary_layer_pole : float
-        Largest pole of the linear loop inside the layer,
-        ``k / ((1 - delta) inertia alpha)`` [rad/s].
-    peak_torque_bound : float
-        ``inertia * (A + lambda E) + k`` [N m].
-    separation_ratio : float
-        slope / slowest fast frequency.
-    separation_threshold : float
-        Ratio above which the split is doubtful (SeparationWarning).
-    slowest_fast_frequency : float
-        [rad/s].
-    separation_verdict : str
-        Verdict of the model's separation report for ``slope`` ('holds',
-        'marginal' or 'fails').
-
-    Examples
-    --------
-    >>> import smartbeam
-    >>> model = smartbeam.split(smartbeam.FlexibleArm(smartbeam.ArmParameters.paper(), 2))
-    >>> smc = smartbeam.design_sliding_surface(model, bandwidth=6.0, disturbance_bound=0.05)
-    >>> smc.slope, bool(smc.switching_gain >= 0.05)
-    (6.0, True)
-    """
-
-    slope: float
-    switching_gain: float
-    boundary_layer: float
-    reaching_rate: float
-    inertia: float
-    disturbance_bound: float
-    inertia_uncertainty: float
-    max_reference_acceleration: float
-    max_error_rate: float
-    tracking_error_bound: float
-    boundary_layer_pole: float
-    peak_torque_bound: float
-    separation_ratio: float
-    separation_threshold: float
-    slowest_fast_frequency: float
-    separation_verdict: str = "holds"
-
-    def sliding_variable(self, e, e_dot):
-        """sigma = lambda e + e_dot [rad/s]."""
-        return self.slope * np.asarray(e) + np.asarray(e_dot)
-
-    def torque(self, e, e_dot, theta_d_ddot):
-        """The control law tau(e, e_dot, theta_d'') [N m] (vectorised)."""
-        sigma = self.sliding_variable(e, e_dot)
-        return (self.inertia * (np.asarray(theta_d_ddot) - self.slope * np.asarray(e_dot))
-                - self.switching_gain * np.clip(sigma / self.boundary_layer, -1.0, 1.0))
-
-    def to_dict(self):
-        """JSON-ready dict of the design (``type`` 'SlidingModeDesign'; conventions of
-        :mod:`smartbeam._json`)."""
-        return encode_result("SlidingModeDesign", dataclasses.asdict(self))
-
-    @classmethod
-    def from_dict(cls, data, *, source="data"):
-        """Inverse of :meth:`to_dict` (also reads the version-1 layout).
-
-        Raises
-        ------
-        smartbeam._json.FileFormatError
-            If ``data`` is not a SlidingModeDesign dict or lacks a field (named);
-            ``source`` names the data in the message.
-        """
-        f = ResultFields(data, "SlidingModeDesign", source)
-        values = {}
-        for field in dataclasses.fields(cls):
-            if field.name == "separation_verdict":
-                values[field.name] = str(f.value(field.name, "holds"))
-            else:
-                values[field.name] = f.number(field.name)
-        return cls(**values)
+#: The design result of :func:`design_sliding_surface` is the law the loop runs: one
+#: class, :class:`smartbeam.loop.SlidingModeController`, under its design name.
+SlidingModeDesign = SlidingModeController
 
 
 def design_sliding_surface(model, *, bandwidth, disturbance_bound=0.0, inertia_uncertainty=0.0,
@@ -353,9 +251,10 @@ def design_sliding_surface(model, *, bandwidth, disturbance_bound=0.0, inertia_u
             requirement="torque_limit", status="torque_limit",
             relaxations={"torque_limit": peak})
     return SlidingModeDesign(
-        slope=lam, switching_gain=k, boundary_layer=alpha, reaching_rate=eta, inertia=inertia,
+        slope=lam, switching_gain=k, boundary_layer=alpha, inertia=inertia,
+        torque_limit=math.inf if torque_limit is None else torque_limit, reaching_rate=eta,
         disturbance_bound=dist, inertia_uncertainty=delta, max_reference_acceleration=acc,
-        max_error_rate=err_rate, tracking_error_bound=alpha / lam, boundary_layer_pole=pole,
+        max_error_rate=err_rate, boundary_layer_pole=pole,
         peak_torque_bound=peak, separation_ratio=ratio, separation_threshold=threshold,
         slowest_fast_frequency=omega_f, separation_verdict=str(verdict),
     )

@@ -98,7 +98,7 @@ class CompositeLoop(SampledLoop):
             v_max = min(law.voltage_limit, self.plant.params.voltage_limit)
             fast = self.model.fast
             b_v = fast.B[:, [fast.find_input("v_pa")]]
-            poles.append(np.linalg.eigvals(fast.A - b_v @ law.gain[None, :]))
+            poles.append(np.linalg.eigvals(fast.A - b_v @ law.gain))
         return FastChannel(A=phi, B=b, C=c, tau_gain=tau_gain, voltage_limit=v_max,
                            output_row=fo.C, boundary=fo.boundary, poles=np.concatenate(poles),
                            state_labels=tuple(fo.state_labels), estimates_fast_state=True)

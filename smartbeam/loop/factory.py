@@ -3,6 +3,7 @@ around a validation plant."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -12,7 +13,7 @@ from ..model.parameters import ArmParameters
 from ..model.timescale import split
 from .certify import check_loop
 from .composite import CompositeLoop
-from .laws import CompositeController, FastFeedback, SlidingModeController
+from .laws import CompositeController
 from .observers import fast_observer, slow_observer
 
 __all__ = ["build_loop", "design_model"]
@@ -120,13 +121,11 @@ def build_loop(design, params=None, *, plant_modes=10, plant_params=None,
         raise ValueError(f"plant_modes must be an integer >= the design's {model.n_modes} "
                          f"modes, got {plant_modes!r}")
     plant = FlexibleArm(params if plant_params is None else plant_params, int(plant_modes))
-    smc = design.sliding_mode
-    slow = SlidingModeController(
-        slope=smc.slope, switching_gain=smc.switching_gain, boundary_layer=smc.boundary_layer,
-        inertia=model.slow_inertia, torque_limit=params.torque_limit,
-    )
-    fast = FastFeedback(np.ravel(design.fast_feedback.gain), model.quasi_steady_gain,
-                        params.voltage_limit) if pzt else None
+    # the design results are the laws the loop runs; only the arm's limits are set here
+    slow = dataclasses.replace(design.sliding_mode, inertia=model.slow_inertia,
+                               torque_limit=params.torque_limit)
+    fast = dataclasses.replace(design.fast_feedback, quasi_steady_gain=model.quasi_steady_gain,
+                               voltage_limit=params.voltage_limit) if pzt else None
     loop = CompositeLoop(
         plant, model, CompositeController(slow, fast),
         slow_observer(model, np.ravel(design.slow_observer.gain)),

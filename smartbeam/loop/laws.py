@@ -26,8 +26,9 @@ inline the same arithmetic for speed; tests check them equal to these methods.
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import control
 import numpy as np
@@ -83,9 +84,18 @@ def affine_coefficients(function, n_args, *, step):
     return coeffs, origin
 
 
+_NAN = math.nan
+
+
 @dataclass(frozen=True)
 class SlidingModeController:
-    """Sliding-mode tracking law of the slow (rigid) subsystem.
+    """Sliding-mode tracking law of the slow (rigid) subsystem, with its design report.
+
+    ``sigma = slope e + e_dot`` (e = theta - theta_d) and
+    ``tau = inertia (theta_d'' - slope e_dot) - switching_gain sat(sigma / boundary_layer)``,
+    saturated at ``torque_limit``. :func:`smartbeam.design_sliding_surface` returns this
+    object with every field filled (``smartbeam.design.SlidingModeDesign`` is the same
+    class); built by hand, the design-report fields are NaN.
 
     Parameters
     ----------
@@ -99,6 +109,28 @@ class SlidingModeController:
         Model inertia M_tt used by the equivalent control [kg m^2].
     torque_limit : float, optional
         Saturation of the hub torque [N m] (``inf``: none).
+    reaching_rate : float, optional
+        eta [rad/s^2]: ``sigma dsigma/dt <= -eta |sigma|`` outside the layer.
+    disturbance_bound : float, optional
+        D [N m] the switching gain covers.
+    inertia_uncertainty : float, optional
+        delta: the true inertia is in ``[(1 - delta), (1 + delta)] * inertia``.
+    max_reference_acceleration : float, optional
+        A = max |theta_d''| [rad/s^2] for which the gain holds.
+    max_error_rate : float, optional
+        E = max |e_dot| [rad/s] for which the gain holds.
+    boundary_layer_pole : float, optional
+        Largest pole of the linear loop inside the layer,
+        ``k / ((1 - delta) inertia alpha)`` [rad/s].
+    peak_torque_bound : float, optional
+        ``inertia * (A + lambda E) + k`` [N m].
+    separation_ratio, separation_threshold : float, optional
+        slope / slowest fast frequency, and the ratio above which the split is doubtful.
+    slowest_fast_frequency : float, optional
+        [rad/s].
+    separation_verdict : str, optional
+        Verdict of the model's separation report for ``slope`` ('holds', 'marginal',
+        'fails'; 'unknown' when built by hand).
 
     Examples
     --------
@@ -106,6 +138,8 @@ class SlidingModeController:
     ...                             boundary_layer=0.5, inertia=0.29)
     >>> float(smc.torque(e=0.0, e_dot=0.0, accel_d=1.0))   # pure feedforward
     0.29
+    >>> smc.tracking_error_bound                             # alpha / lambda [rad]
+    0.1
     """
 
     slope: float
@@ -113,6 +147,17 @@ class SlidingModeController:
     boundary_layer: float
     inertia: float
     torque_limit: float = math.inf
+    reaching_rate: float = _NAN
+    disturbance_bound: float = _NAN
+    inertia_uncertainty: float = _NAN
+    max_reference_acceleration: float = _NAN
+    max_error_rate: float = _NAN
+    boundary_layer_pole: float = _NAN
+    peak_torque_bound: float = _NAN
+    separation_ratio: float = _NAN
+    separation_threshold: float = _NAN
+    slowest_fast_frequency: float = _NAN
+    separation_verdict: str = "unknown"
 
     def __post_init__(self):
         _check_positive("SlidingModeController", "slope", self.slope)
@@ -125,12 +170,21 @@ class SlidingModeController:
                 f"SlidingModeController.torque_limit must be > 0, got {self.torque_limit!r}"
             )
 
+    @property
+    def tracking_error_bound(self) -> float:
+        """``boundary_layer / slope`` [rad]: ultimate bound of |e| inside the layer."""
+        return self.boundary_layer / self.slope
+
     def sigma(self, e, e_dot):
         """Sliding variable sigma = lambda e + e_dot [rad/s]."""
         return self.slope * e + e_dot
 
+    def sliding_variable(self, e, e_dot):
+        """sigma = lambda e + e_dot [rad/s] (vectorised; same as :meth:`sigma`)."""
+        return self.sigma(np.asarray(e), np.asarray(e_dot))
+
     def torque(self, e, e_dot, accel_d):
-        """Hub torque [N m] (saturated at ``torque_limit``)."""
+        """Hub torque [N m] (saturated at ``torque_limit``; vectorised)."""
         sigma = self.sigma(e, e_dot)
         tau = self.inertia * (accel_d - self.slope * e_dot) \
             - self.switching_gain * sat(sigma / self.boundary_layer)
@@ -143,63 +197,171 @@ class SlidingModeController:
         Evaluated from :meth:`torque` itself (see :func:`affine_coefficients`).
         """
         step = 1e-6 * self.boundary_layer / max(self.slope, 1.0)
-        step = min(step, 1e-6 * self.torque_limit / max(self.inertia, 1.0)
-                   if math.isfinite(self.torque_limit) else step)
+        if math.isfinite(self.torque_limit):
+            step = min(step, 1e-6 * self.torque_limit / max(self.inertia, 1.0))
         c, _ = affine_coefficients(self.torque, 3, step=step)
         return tuple(float(x) for x in c)
 
+    def to_dict(self):
+        """JSON-ready dict (``type`` 'SlidingModeDesign'; :mod:`smartbeam._json` conventions)."""
+        from ..design.documents import encode_result
 
-@dataclass(frozen=True)
+        return encode_result("SlidingModeDesign", dataclasses.asdict(self))
+
+    @classmethod
+    def from_dict(cls, data, *, source="data"):
+        """Inverse of :meth:`to_dict` (also reads the version-1 layout).
+
+        Raises
+        ------
+        smartbeam.FileFormatError
+            If ``data`` is not a SlidingModeDesign dict or lacks a field (named);
+            ``source`` names the data in the message.
+        """
+        from ..design.documents import ResultFields
+
+        f = ResultFields(data, "SlidingModeDesign", source)
+        values = {}
+        for field_ in dataclasses.fields(cls):
+            if field_.name == "separation_verdict":
+                values[field_.name] = str(f.value(field_.name, "holds"))
+            elif field_.name == "torque_limit":  # version 1 did not record it
+                values[field_.name] = f.number(field_.name, math.inf)
+            else:
+                values[field_.name] = f.number(field_.name)
+        return cls(**values)
+
+
+@dataclass(frozen=True, eq=False)
 class FastFeedback:
-    """PD law of the fast subsystem on the PZT: v_pa = -(K_p z_f + K_d eps dz_f/dt).
+    """PD law of the fast subsystem on the PZT, ``v_pa = -(K_p z_f + K_d eps dz_f/dt)``, with
+    its design report.
+
+    ``z_f = z - z_s`` with the quasi-steady deflection ``z_s = quasi_steady_gain tau``.
+    :func:`smartbeam.design_fast_feedback` returns this object with its certificate
+    (``smartbeam.design.FastFeedbackDesign`` is the same class); built by hand, the
+    report fields are empty.
 
     Parameters
     ----------
-    gain : array_like, shape (2n,)
-        ``[K_p, K_d]`` acting on the fast state ``[z_f, eps dz_f/dt]`` [V per unit].
-    quasi_steady_gain : array_like, shape (n,)
-        ``z_s`` per unit slow torque (``TwoTimeScaleModel.quasi_steady_gain``).
+    gain : array_like, shape (1, 2n) or (2n,)
+        ``[K_p, K_d]`` acting on the fast state ``[z_f, eps dz_f/dt]`` [V per unit];
+        stored as shape (1, 2n), python-control's convention for a gain.
+    quasi_steady_gain : array_like, shape (n,), optional
+        ``z_s`` per unit slow torque (``TwoTimeScaleModel.quasi_steady_gain``); needed to
+        run the law.
     voltage_limit : float, optional
         Saturation of the actuator voltage [V].
+    closed_loop_poles : ndarray of complex, optional
+        Eigenvalues of ``A - B gain`` of the design model (real time) [rad/s].
+    achieved : dict, optional
+        Computed with numpy from the closed loop: ``decay_rate`` [1/s], ``min_damping``,
+        ``max_frequency`` [rad/s], ``gain_norm`` and, with an initial set,
+        ``peak_voltage_bound`` [V] (the bound on |v_pa(t)| for the design model under
+        this state feedback, unforced, from the initial set) and ``initial_voltage_max``.
+    requirements : dict, optional
+        The specification and the objective.
+    X : ndarray, optional
+        Certificate: the invariant ellipsoid ``{x : x' X^-1 x <= 1}`` contains the
+        initial set, and ``A_K X + X A_K' + 2 decay_rate X < 0``.
+    Y : ndarray, optional
+        ``Y = -gain @ X``.
+    solver_report : dict, optional
+    state_labels : tuple of str, optional
+    initial_set : ndarray or None, optional
+        Vertices (columns) of the initial set used for the voltage limit.
+
+    Examples
+    --------
+    >>> law = FastFeedback([1.0, 2.0], quasi_steady_gain=[0.5], voltage_limit=10.0)
+    >>> law.gain.shape, float(law.voltage([3.0], [0.0], 2.0))   # z_f = 3 - 0.5 * 2 = 2
+    ((1, 2), -2.0)
     """
 
     gain: np.ndarray
-    quasi_steady_gain: np.ndarray
+    quasi_steady_gain: np.ndarray | None = None
     voltage_limit: float = math.inf
+    closed_loop_poles: np.ndarray | None = None
+    achieved: dict = field(default_factory=dict)
+    requirements: dict = field(default_factory=dict)
+    X: np.ndarray | None = None
+    Y: np.ndarray | None = None
+    solver_report: dict = field(default_factory=dict)
+    state_labels: tuple = ()
+    initial_set: np.ndarray | None = None
 
     def __post_init__(self):
-        gain = np.asarray(self.gain, dtype=float).ravel()
-        qsg = np.asarray(self.quasi_steady_gain, dtype=float).ravel()
-        if gain.size != 2 * qsg.size or not np.all(np.isfinite(gain)):
-            raise ValueError(
-                f"FastFeedback.gain must hold 2n = {2 * qsg.size} finite numbers, "
-                f"got shape {np.shape(self.gain)}"
-            )
+        gain = np.asarray(self.gain, dtype=float)
+        if gain.ndim > 2 or (gain.ndim == 2 and gain.shape[0] != 1):
+            raise ValueError(f"FastFeedback.gain must have shape (1, 2n) or (2n,), got "
+                             f"{gain.shape}")
+        gain = gain.reshape(1, -1)
+        if self.quasi_steady_gain is None and (gain.size % 2 or not np.all(np.isfinite(gain))):
+            raise ValueError(f"FastFeedback.gain must hold 2n finite numbers, got shape "
+                             f"{np.shape(self.gain)}")
+        if self.quasi_steady_gain is not None:
+            qsg = np.asarray(self.quasi_steady_gain, dtype=float).ravel()
+            if gain.size != 2 * qsg.size or not np.all(np.isfinite(gain)) \
+                    or not np.all(np.isfinite(qsg)):
+                raise ValueError(
+                    f"FastFeedback.gain must hold 2n = {2 * qsg.size} finite numbers "
+                    f"(n = len(quasi_steady_gain)), got shape {np.shape(self.gain)}")
+            object.__setattr__(self, "quasi_steady_gain", qsg)
         if not self.voltage_limit > 0:
             raise ValueError(f"FastFeedback.voltage_limit must be > 0, got {self.voltage_limit!r}")
         object.__setattr__(self, "gain", gain)
-        object.__setattr__(self, "quasi_steady_gain", qsg)
 
     @property
     def n_modes(self) -> int:
         """Number of fast modes the law acts on."""
-        return self.quasi_steady_gain.size
+        return self.gain.shape[1] // 2
 
     @property
     def K_p(self):
-        """Proportional gain on z_f."""
-        return self.gain[: self.n_modes]
+        """Gain on z_f [V per unit z_f], shape (1, n)."""
+        return self.gain[:, : self.n_modes]
 
     @property
     def K_d(self):
-        """Derivative gain on eps dz_f/dt."""
-        return self.gain[self.n_modes:]
+        """Gain on eps dz_f/dt [V per unit], shape (1, n)."""
+        return self.gain[:, self.n_modes:]
+
+    @property
+    def P(self):
+        """Lyapunov matrix ``X^-1`` of the invariant ellipsoid ``x' P x <= 1``."""
+        return np.linalg.inv(self.X)
+
+    def closed_loop(self, model):
+        """The fast loop of ``model`` closed by this gain, as a ``control.StateSpace``
+        (input ``tau_f``; outputs those of ``model.fast`` and ``v_pa``).
+
+        Parameters
+        ----------
+        model : TwoTimeScaleModel
+            The model the gain was designed for.
+        """
+        fast = model.fast
+        b_v = np.asarray(fast.B, dtype=float)[:, [fast.find_input("v_pa")]]
+        a = np.asarray(fast.A) - b_v @ self.gain
+        idx = fast.find_input("tau_f")
+        b = np.asarray(fast.B)[:, [idx]] if idx is not None else np.zeros((a.shape[0], 1))
+        c = np.vstack([np.asarray(fast.C), -self.gain])
+        return control.ss(a, b, c, np.zeros((c.shape[0], 1)), inputs=["tau_f"],
+                          outputs=[*fast.output_labels, "v_pa"],
+                          states=list(fast.state_labels), name="fast_closed_loop")
+
+    def _require_quasi_steady(self):
+        if self.quasi_steady_gain is None:
+            raise ValueError("FastFeedback.quasi_steady_gain is not set: use "
+                             "dataclasses.replace(law, quasi_steady_gain="
+                             "model.quasi_steady_gain) to run the law")
 
     def raw_voltage(self, z, eps_dz, tau_s):
         """The PD law before the voltage limit [V]: ``-(K_p z_f + K_d eps dz/dt)`` with
         ``z_f = z - z_s(tau_s)``."""
+        self._require_quasi_steady()
         z_f = np.asarray(z) - np.multiply.outer(np.asarray(tau_s), self.quasi_steady_gain)
-        return -(z_f @ self.K_p + np.asarray(eps_dz) @ self.K_d)
+        return -(z_f @ self.K_p[0] + np.asarray(eps_dz) @ self.K_d[0])
 
     def voltage(self, z, eps_dz, tau_s):
         """Actuator voltage [V] from the full z (estimate), eps dz/dt and the slow torque."""
@@ -225,6 +387,41 @@ class FastFeedback:
 
         c, _ = affine_coefficients(law, 2 * n + 1, step=1.0)
         return c[:2 * n], float(c[2 * n])
+
+    def to_dict(self):
+        """JSON-ready dict (``type`` 'FastFeedbackDesign'; :mod:`smartbeam._json`)."""
+        from ..design.documents import encode_result
+
+        return encode_result("FastFeedbackDesign", {
+            "gain": self.gain, "quasi_steady_gain": self.quasi_steady_gain,
+            "voltage_limit": self.voltage_limit, "closed_loop_poles": self.closed_loop_poles,
+            "achieved": self.achieved, "requirements": self.requirements,
+            "X": self.X, "Y": self.Y, "solver_report": self.solver_report,
+            "state_labels": list(self.state_labels), "initial_set": self.initial_set,
+        })
+
+    @classmethod
+    def from_dict(cls, data, *, source="data"):
+        """Inverse of :meth:`to_dict` (also reads the version-1 layout, which did not
+        record ``quasi_steady_gain`` and ``voltage_limit``).
+
+        Raises
+        ------
+        smartbeam.FileFormatError
+            If ``data`` is not a FastFeedbackDesign dict or lacks a field (named).
+        """
+        from ..design.documents import ResultFields
+
+        f = ResultFields(data, "FastFeedbackDesign", source)
+        return cls(
+            gain=f.array("gain"), quasi_steady_gain=f.array("quasi_steady_gain", optional=True),
+            voltage_limit=f.number("voltage_limit", math.inf),
+            closed_loop_poles=f.array("closed_loop_poles"),
+            achieved=f.mapping("achieved"), requirements=f.mapping("requirements"),
+            X=f.array("X"), Y=f.array("Y"), solver_report=f.mapping("solver_report"),
+            state_labels=f.labels("state_labels"),
+            initial_set=f.array("initial_set", optional=True),
+        )
 
 
 @dataclass(frozen=True)
