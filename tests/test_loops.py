@@ -151,3 +151,22 @@ def test_the_design_result_is_the_law_the_loop_runs():
     assert again.sliding_mode == gains.sliding_mode
     np.testing.assert_array_equal(again.fast_feedback.quasi_steady_gain,
                                   gains.fast_feedback.quasi_steady_gain)
+
+
+def test_monte_carlo_of_the_srf_loop_matches_its_single_runs(srf):
+    """A Monte Carlo study takes any loop: each run is the SRF loop on the run's plant."""
+    from smartbeam import monte_carlo
+    from smartbeam.studies import Uniform
+
+    traj = QuinticTrajectory.paper()
+    res = monte_carlo(3, distributions={"tip_mass": Uniform(0.0, 0.1)}, loop=srf, t_end=2.5,
+                      seed=4)
+    assert res.info["loop"] == "compensator_loop"
+    for i, tip_mass in enumerate(res.values("tip_mass")):
+        plant = FlexibleArm(srf.plant.params.replace(tip_mass=float(tip_mass)),
+                            srf.plant.n_modes)
+        single = run_metrics(srf.replace(plant=plant).simulate(traj, 2.5), traj)
+        for key in ("tip_rms_after_tf_mm", "peak_voltage_V", "peak_torque_Nm"):
+            assert res.metric(key)[i] == pytest.approx(single[key], rel=1e-8), key
+    with pytest.raises(ValueError, match="either loop or params"):
+        monte_carlo(2, loop=srf, params=ArmParameters.paper())

@@ -227,6 +227,11 @@ class SampledLoop:
     def _init_args(self) -> dict:  # pragma: no cover - abstract
         raise NotImplementedError
 
+    def with_slow_law(self, law):  # pragma: no cover - abstract
+        """The same loop with another slow sliding-mode law (a
+        :class:`~smartbeam.loop.SlidingModeController`)."""
+        raise NotImplementedError
+
     def _extra_outputs(self, hist, tau):
         """Labels and rows of outputs a loop adds to :data:`BASE_OUTPUTS`."""
         return [], []

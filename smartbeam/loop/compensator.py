@@ -78,6 +78,10 @@ class CompensatorLoop(SampledLoop):
                 "slow_observer": self.slow_observer, "compensator": self.compensator,
                 "voltage_limit": self._voltage_limit, "sample_rate": self.sample_rate}
 
+    def with_slow_law(self, law):
+        """The same loop with another slow sliding-mode law."""
+        return self.replace(slow=law)
+
     def _discrete(self):
         comp = self.compensator
         if comp.isdtime(strict=True):

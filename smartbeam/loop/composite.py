@@ -77,6 +77,10 @@ class CompositeLoop(SampledLoop):
                 "slow_observer": self.slow_observer, "fast_observer": self.fast_observer,
                 "sample_rate": self.sample_rate}
 
+    def with_slow_law(self, law):
+        """The same loop with another slow sliding-mode law."""
+        return self.replace(controller=CompositeController(law, self.controller.fast))
+
     def _fast_channel(self):
         fo = self.fast_observer
         if fo is None:

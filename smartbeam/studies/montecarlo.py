@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..loop.export import export_controller
 from ..loop.metrics import METRIC_NAMES
 from .runner import (
     STUDY_FORMAT,
@@ -202,7 +203,18 @@ def _info(kind, seed, n_runs, spec, entries, fixed):
     return {"format": STUDY_FORMAT, "kind": kind, "seed": int(seed), "n_runs": n_runs,
             **entries, "fixed": {k: float(v) for k, v in sorted(fixed.items())},
             "settings": spec.settings(), "params": params_digest(spec.params),
-            "design": design_digest(spec.design)}
+            "design": design_digest(spec.design if spec.loop is None else _LoopGains(spec.loop)),
+            **({"loop": spec.loop.kind} if spec.loop is not None else {})}
+
+
+class _LoopGains:
+    """A given loop's controller as a design for the digest: its exported form."""
+
+    def __init__(self, loop):
+        self.loop = loop
+
+    def to_dict(self):
+        return export_controller(self.loop)
 
 
 def _run(spec, info, run_list, out, **kwargs):
@@ -216,7 +228,7 @@ def monte_carlo(n_runs, *, distributions=None, fixed=None, seed=0, executor=None
                 chunk_size=100, out=None, progress=None, params=None, design=None,
                 design_modes=3, plant_modes=10, sample_rate=10_000.0, theta_f_deg=60.0,
                 t_f=2.0, t_end=5.0, torque_start=0.0, pzt=True, traces=False,
-                trace_rate=100.0):
+                trace_rate=100.0, loop=None):
     """Monte Carlo study of the nominal design on randomly perturbed plants.
 
     Parameters
@@ -262,6 +274,12 @@ def monte_carlo(n_runs, *, distributions=None, fixed=None, seed=0, executor=None
         :func:`~smartbeam.studies.plot_tip_envelope`).
     trace_rate : float, optional
         Rate of the kept traces [Hz] (default 100).
+    loop : SampledLoop, optional
+        Study this loop instead of the composite loop of ``design``: any loop kind
+        (composite, motor-only, LQR, PPF, SRF; see :func:`smartbeam.studies.controller_loops`).
+        Each run replaces its plant (and its slow law's boundary layer or switching gain
+        when the scenario varies them); ``params``, ``design``, ``plant_modes``,
+        ``sample_rate`` and ``pzt`` come from the loop.
 
     Returns
     -------
@@ -294,7 +312,7 @@ def monte_carlo(n_runs, *, distributions=None, fixed=None, seed=0, executor=None
     spec = make_spec(params, design, design_modes=design_modes, plant_modes=plant_modes,
                      sample_rate=sample_rate, theta_f_deg=theta_f_deg, t_f=t_f, t_end=t_end,
                      torque_start=torque_start, pzt=pzt, traces=traces,
-                     trace_rate=trace_rate)
+                     trace_rate=trace_rate, loop=loop)
     check_run_values(spec.params, fixed, torque_start, "fixed")
     check_distributions(spec.params, dists)
     run_list = []
@@ -311,7 +329,7 @@ def monte_carlo(n_runs, *, distributions=None, fixed=None, seed=0, executor=None
 def sweep(grid, *, fixed=None, seed=0, executor=None, jobs=None, chunk_size=100, out=None,
           progress=None, params=None, design=None, design_modes=3, plant_modes=10,
           sample_rate=10_000.0, theta_f_deg=60.0, t_f=2.0, t_end=5.0, torque_start=0.0,
-          pzt=True, traces=False, trace_rate=100.0):
+          pzt=True, traces=False, trace_rate=100.0, loop=None):
     """Full-factorial sweep of the nominal design over a grid of parameter values.
 
     Parameters
@@ -321,7 +339,8 @@ def sweep(grid, *, fixed=None, seed=0, executor=None, jobs=None, chunk_size=100,
         the runs are the Cartesian product, in ``itertools.product`` order of the names
         as given.
     fixed, seed, executor, jobs, chunk_size, out, progress, params, design, design_modes,
-    plant_modes, sample_rate, theta_f_deg, t_f, t_end, torque_start, pzt, traces, trace_rate
+    plant_modes, sample_rate, theta_f_deg, t_f, t_end, torque_start, pzt, traces, trace_rate,
+    loop
         As in :func:`monte_carlo` (``seed`` only seeds the measurement noise).
 
     Returns
@@ -352,7 +371,7 @@ def sweep(grid, *, fixed=None, seed=0, executor=None, jobs=None, chunk_size=100,
     spec = make_spec(params, design, design_modes=design_modes, plant_modes=plant_modes,
                      sample_rate=sample_rate, theta_f_deg=theta_f_deg, t_f=t_f, t_end=t_end,
                      torque_start=torque_start, pzt=pzt, traces=traces,
-                     trace_rate=trace_rate)
+                     trace_rate=trace_rate, loop=loop)
     check_run_values(spec.params, fixed, torque_start, "fixed")
     for name, values in zip(grid, axes, strict=True):
         for value in values:

@@ -53,10 +53,9 @@ import numpy as np
 
 from .. import _json
 from ..design import default_design
+from ..loop.base import SampledLoop
 from ..loop.batch import simulate_batch
-from ..loop.composite import CompositeLoop
 from ..loop.factory import build_loop
-from ..loop.laws import CompositeController
 from ..loop.metrics import METRIC_NAMES
 from ..model.arm import FlexibleArm
 from ..model.parameters import ArmParameters
@@ -106,6 +105,9 @@ class StudySpec:
     pzt : bool
     trace_decimate : int or None
         Keep every ``trace_decimate``-th sample of the tip (None: no traces).
+    loop : SampledLoop or None
+        The nominal loop, when the study was given one (any loop kind); None: the
+        composite loop of ``design`` (:func:`~smartbeam.loop.build_loop`).
 
     Examples
     --------
@@ -126,6 +128,7 @@ class StudySpec:
     torque_start: float
     pzt: bool
     trace_decimate: int | None
+    loop: object = None
 
     def settings(self):
         """The settings as recorded in ``study.json``."""
@@ -144,12 +147,14 @@ class StudySpec:
 
 def make_spec(params, design, *, design_modes=3, plant_modes=10, sample_rate=10_000.0,
               theta_f_deg=60.0, t_f=2.0, t_end=None, torque_start=0.0, pzt=True,
-              traces=False, trace_rate=100.0):
+              traces=False, trace_rate=100.0, loop=None):
     """A checked :class:`StudySpec` (arguments as in :func:`~smartbeam.studies.monte_carlo`).
 
     ``params`` None is :meth:`ArmParameters.paper`; ``design`` None is
     :func:`~smartbeam.design.default_design` on ``design_modes`` modes; ``t_end``
-    None is ``t_f + 3``.
+    None is ``t_f + 3``. With a ``loop`` (any :class:`~smartbeam.loop.SampledLoop`), the
+    study perturbs that loop: its plant's parameters, mode count and its sample rate
+    replace ``params``, ``plant_modes`` and ``sample_rate``, and ``design`` is unused.
 
     Raises
     ------
@@ -163,6 +168,16 @@ def make_spec(params, design, *, design_modes=3, plant_modes=10, sample_rate=10_
     ...
     ValueError: t_end must be a finite number > t_f = 2.0 [s], got 1.0
     """
+    if loop is not None:
+        if not isinstance(loop, SampledLoop):
+            raise ValueError(f"loop must be a smartbeam loop (CompositeLoop, CompensatorLoop), "
+                             f"got {type(loop).__name__}")
+        if params is not None or design is not None:
+            raise ValueError("give either loop or params/design, not both: a loop carries its "
+                             "plant's parameters and its gains")
+        params, plant_modes, sample_rate = (loop.plant.params, loop.plant.n_modes,
+                                            loop.sample_rate)
+        design_modes, pzt = loop.model.n_modes, loop.pzt_on
     params = ArmParameters.paper() if params is None else params
     if not isinstance(params, ArmParameters):
         raise ValueError(f"params must be an ArmParameters, got {type(params).__name__}")
@@ -172,14 +187,14 @@ def make_spec(params, design, *, design_modes=3, plant_modes=10, sample_rate=10_
         raise ValueError(f"t_end must be a finite number > t_f = {t_f!r} [s], got {t_end!r}")
     if not (trace_rate > 0):
         raise ValueError(f"trace_rate must be > 0 [Hz], got {trace_rate!r}")
-    if design is None:
+    if design is None and loop is None:
         design = default_design(split(FlexibleArm(params, design_modes)))
     decimate = max(1, round(sample_rate / trace_rate)) if traces else None
     return StudySpec(params=params, design=design, design_modes=int(design_modes),
                      plant_modes=int(plant_modes), sample_rate=float(sample_rate),
                      theta_f_deg=float(theta_f_deg), t_f=float(t_f), t_end=float(t_end),
                      torque_start=float(torque_start), pzt=bool(pzt),
-                     trace_decimate=decimate)
+                     trace_decimate=decimate, loop=loop)
 
 
 def design_digest(design):
@@ -324,8 +339,9 @@ def _run_chunk(spec: StudySpec, runs):
 
     Returns (records, traces or None). Top level, so that process pools can pickle it.
     """
-    nominal = build_loop(spec.design, spec.params, plant_modes=spec.plant_modes,
-                         pzt=spec.pzt, sample_rate=spec.sample_rate)
+    nominal = spec.loop if spec.loop is not None else build_loop(
+        spec.design, spec.params, plant_modes=spec.plant_modes, pzt=spec.pzt,
+        sample_rate=spec.sample_rate)
     traj = QuinticTrajectory.from_degrees(0.0, spec.theta_f_deg, spec.t_f)
     loops, dists, ok, records = [], [], [], []
     for index, values, seed in runs:
@@ -333,11 +349,10 @@ def _run_chunk(spec: StudySpec, runs):
                "seed": int(seed)}
         try:
             plant_params = apply_values(spec.params, values)
-            slow = apply_law_values(nominal.controller.slow, values)
-            loop = CompositeLoop(FlexibleArm(plant_params, spec.plant_modes), nominal.model,
-                                 CompositeController(slow, nominal.controller.fast),
-                                 nominal.slow_observer, nominal.fast_observer,
-                                 sample_rate=spec.sample_rate)
+            slow = apply_law_values(nominal.slow_law, values)
+            loop = nominal.replace(plant=FlexibleArm(plant_params, spec.plant_modes))
+            if slow is not nominal.slow_law:
+                loop = loop.with_slow_law(slow)
             dist = run_disturbances(values, seed, spec.torque_start)
         except ValueError as exc:
             rec["error"] = str(exc)
