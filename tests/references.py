@@ -16,6 +16,13 @@ Contents
   (Hermite-cubic eigenvalue error ~ h^4).
 * The analytic static response to the piezo actuator with the hub locked (tip deflection and
   open-circuit sensor voltage per volt).
+* The undamped frequency response ``C (K - w^2 M)^-1 B`` of the FE arm with the free hub, from
+  the hub torque (on the hub DOF) and the actuator voltage (a moment couple at the actuator's
+  segment edges) to the hub angle, the open-circuit sensor voltage (relative slope over the
+  sensor's segments), the tip deflection in the hub frame and the absolute tip position; the
+  transmission zeros of a channel by root-bracketing that response.
+* Exact frequencies of a uniform beam with a tip mass and a tip rotary inertia, clamped or on a
+  free hub, from the 4x4 boundary-condition determinant.
 
 Units are SI throughout; frequencies are returned in Hz.
 """
@@ -40,9 +47,13 @@ __all__ = [
     "clamped_free_roots",
     "converged_frequencies",
     "fe_frequencies",
+    "fe_frequency_response",
     "fe_matrices",
+    "fe_static_gains",
     "fe_static_tip_per_volt",
+    "fe_zeros",
     "free_hub_roots",
+    "frequency_response_model",
     "pinned_free_roots",
     "root_to_frequency",
     "sections",
@@ -50,6 +61,7 @@ __all__ = [
     "static_sensor_per_volt",
     "static_tip_per_volt",
     "uniform_beam_frequencies",
+    "uniform_beam_tip_body_frequencies",
 ]
 
 _XTOL = 1e-13
@@ -200,6 +212,7 @@ class ArmSpec:
     tip_mass: float = 0.0
     actuator: Patch | None = None
     sensor: Patch | None = None
+    tip_inertia: float = 0.0  # payload rotary inertia about its centre (at the tip), kg m^2
     patches: tuple = field(init=False, repr=False)
 
     def __post_init__(self):
@@ -252,6 +265,7 @@ def spec_from_parameters(p) -> ArmSpec:
         youngs_modulus=float(b.youngs_modulus), density=float(b.density),
         hub_inertia=float(p.hub_inertia), tip_mass=float(p.tip_mass),
         actuator=patch(p.actuator), sensor=patch(p.sensor),
+        tip_inertia=float(getattr(p, "tip_inertia", 0.0)),
     )
 
 
@@ -363,6 +377,7 @@ def fe_matrices(spec: ArmSpec, n_elem: int, hub: str = "free"):
     M[1, 1] += spec.hub_inertia
     tip = 2 * ne
     M[tip, tip] += spec.tip_mass
+    M[tip + 1, tip + 1] += spec.tip_inertia  # rotary inertia on the absolute tip slope
     M = M.tocsr()
     keep = np.arange(1, ndof_full) if hub == "free" else np.arange(2, ndof_full)
     if hub not in ("free", "clamped"):
@@ -516,3 +531,215 @@ def fe_static_tip_per_volt(spec: ArmSpec, n_elem: int = 50) -> float:
                 f[2 * node - 1] += load  # clamped DOFs: [y_1, y'_1, ...]
     u = scipy.sparse.linalg.spsolve(K.tocsc(), f)
     return float(u[tip])
+
+
+# --------------------------------------------------------------------------------------------
+# Frequency response of the FE arm (free hub, undamped)
+# --------------------------------------------------------------------------------------------
+#: Channels of :func:`fe_frequency_response`: (output, input).
+OUTPUTS = ("theta", "v_ps", "tip", "y_tip")
+INPUTS = ("tau", "v_pa")
+
+
+@dataclass(frozen=True)
+class FrequencyResponseModel:
+    """The FE arm on a free hub in the hub frame, solved for its frequency response.
+
+    Coordinates ``[theta, w]`` (``w`` the clamped-beam DOFs ``[w_1, w'_1, ...]``, ``y = x theta
+    + w``), obtained from the absolute-coordinate model of :func:`fe_matrices` by the exact map
+    ``T`` of :func:`fe_frequencies`. The hub row gives ``theta = -f_0 / (w^2 m_tt) - m_tw w /
+    m_tt``; eliminating it leaves ``(K_c - w^2 M_s) w = f_w - m_wt f_0 / m_tt`` (the inertia-
+    relief load), which is solved with the exact flexibility ``F = K_c^-1`` and the
+    eigenvectors of ``R^T F R`` (``M_s = R R^T``):
+    ``w = F g + w^2 F R V diag(1 / (1 - w^2 mu)) V^T R^T F g``. Nothing is cancelled: the
+    static part ``F g`` is exact and no rigid-body term is subtracted from a large absolute
+    displacement.
+    """
+
+    m_tt: float
+    m_tw: np.ndarray
+    F: np.ndarray
+    FR: np.ndarray  # F R
+    V: np.ndarray
+    mu: np.ndarray  # 1 / omega_k^2 of every FE mode
+    loads: np.ndarray  # (nw, 2) hub-frame loads of tau and v_pa on the w DOFs
+    load_hub: np.ndarray  # (2,) hub-row loads (1 for tau, 0 for v_pa: the couple is internal)
+    rows: np.ndarray  # (4, nw) outputs theta (elastic part, via m_tw), v_ps, tip, y_tip on w
+    length: float
+
+    def response(self, omega) -> np.ndarray:
+        """``(4, 2, len(omega))`` real response: outputs :data:`OUTPUTS`, inputs
+        :data:`INPUTS`."""
+        omega = np.atleast_1d(np.asarray(omega, dtype=float))
+        g = self.loads - np.outer(self.m_tw, self.load_hub) / self.m_tt  # inertia relief
+        static = self.F @ g  # (nw, 2)
+        modal = self.V.T @ (self.FR.T @ g)  # (nw, 2)
+        out = np.empty((4, 2, omega.size))
+        for k, w in enumerate(omega):
+            amp = modal / (1.0 - w * w * self.mu)[:, None]
+            wdef = static + w * w * (self.FR @ (self.V @ amp))
+            y = self.rows @ wdef  # (4, 2)
+            theta = -self.load_hub / (w * w * self.m_tt) - (self.m_tw @ wdef) / self.m_tt
+            y[0] = theta
+            y[3] += self.length * theta
+            out[:, :, k] = y
+        return out
+
+
+def frequency_response_model(spec: ArmSpec, n_elem: int = 400) -> FrequencyResponseModel:
+    """Build the :class:`FrequencyResponseModel` of the FE arm with ``n_elem`` elements."""
+    _, M, _, xs = fe_matrices(spec, n_elem, "free")
+    M = M.toarray()  # absolute DOFs [theta, y_1, y'_1, ..., y_N, y'_N]
+    _, esec = _mesh(spec, n_elem)
+    nw = M.shape[0] - 1
+    T = np.zeros((nw + 1, nw + 1))
+    T[0, 0] = 1.0
+    T[1::2, 0] = xs[1:]
+    T[2::2, 0] = 1.0
+    T[1:, 1:] = np.eye(nw)
+    Mh = T.T @ M @ T
+    m_tt, m_tw = float(Mh[0, 0]), Mh[0, 1:]
+    Ms = Mh[1:, 1:] - np.outer(m_tw, m_tw) / m_tt
+    F = _flexibility(xs, esec)
+    R = np.linalg.cholesky(0.5 * (Ms + Ms.T))
+    FR = F @ R
+    A = R.T @ FR
+    mu, V = scipy.linalg.eigh(0.5 * (A + A.T))
+
+    def slope_dof(x: float):
+        node = int(np.argmin(np.abs(xs - x)))
+        assert abs(xs[node] - x) < 1e-12 * spec.length, "patch edge is not a node"
+        return None if node == 0 else 2 * node - 1  # w'(0) = 0: the clamp
+
+    loads = np.zeros((nw, 2))
+    rows = np.zeros((4, nw))
+    rows[2, nw - 2] = rows[3, nw - 2] = 1.0  # w(L)
+    for s in sections(spec):
+        for role, q in (("actuator", spec.actuator), ("sensor", spec.sensor)):
+            if q is None or q not in s.patches:
+                continue
+            k = q.polarity * q.e31 * q.width * (q.centroid(spec.thickness) - s.y_n)
+            a, b = slope_dof(s.a), slope_dof(s.b)
+            if role == "actuator":
+                # moment couple per volt: +k on the slope at the inner edge, -k at the outer
+                if a is not None:
+                    loads[a, 1] += k
+                loads[b, 1] -= k
+            else:
+                # open circuit: relative slope over the segment, times e31 w_p h / C_p
+                if a is not None:
+                    rows[1, a] -= k / q.capacitance
+                rows[1, b] += k / q.capacitance
+    return FrequencyResponseModel(
+        m_tt=m_tt, m_tw=m_tw, F=F, FR=FR, V=V, mu=mu, loads=loads,
+        load_hub=np.array([1.0, 0.0]), rows=rows, length=spec.length,
+    )
+
+
+def fe_frequency_response(spec: ArmSpec, omega, n_elem: int = 400) -> dict:
+    """Undamped ``C (K - w^2 M)^-1 B`` of the FE arm on a free hub.
+
+    Returns ``{(output, input): real array over omega}`` for outputs :data:`OUTPUTS` and
+    inputs :data:`INPUTS` (per N m and per V). ``omega`` [rad/s] must avoid the poles (and 0).
+    The hub torque acts on the hub rotation; the actuator is a moment couple at its segments'
+    edges (it does not load the hub); the sensor reads the relative slope over its segments.
+    """
+    out = frequency_response_model(spec, n_elem).response(omega)
+    return {(o, i): out[a, b] for a, o in enumerate(OUTPUTS) for b, i in enumerate(INPUTS)}
+
+
+def fe_static_gains(spec: ArmSpec, n_elem: int = 200) -> dict:
+    """Elastic (inertia-relief) static gains ``{(output, input): float}``: the response with
+    the rigid-body term ``-1 / (w^2 m_tt)`` removed, at ``w = 0``."""
+    model = frequency_response_model(spec, n_elem)
+    g = model.loads - np.outer(model.m_tw, model.load_hub) / model.m_tt
+    wdef = model.F @ g
+    y = model.rows @ wdef
+    theta = -(model.m_tw @ wdef) / model.m_tt
+    y[0] = theta
+    y[3] += model.length * theta
+    return {(o, i): float(y[a, b]) for a, o in enumerate(OUTPUTS) for b, i in enumerate(INPUTS)}
+
+
+def fe_zeros(spec: ArmSpec, output: str, input: str, brackets, n_elem: int = 400) -> np.ndarray:
+    """Real transmission zeros [rad/s] of one channel, one in each bracket ``(w_lo, w_hi)``
+    (a bracket must hold a sign change of the response and no pole)."""
+    model = frequency_response_model(spec, n_elem)
+    a, b = OUTPUTS.index(output), INPUTS.index(input)
+
+    def g(w: float) -> float:
+        return float(model.response([w])[a, b, 0])
+
+    return np.array([brentq(g, lo, hi, xtol=1e-13, rtol=4 * np.finfo(float).eps)
+                     for lo, hi in brackets])
+
+
+# --------------------------------------------------------------------------------------------
+# Uniform beam with a tip body (mass and rotary inertia), exact
+# --------------------------------------------------------------------------------------------
+def _tip_body_determinant(lam: float, eta: float | None, mu: float, kappa: float) -> float:
+    """Boundary-condition determinant of the uniform beam with a tip body.
+
+    ``y = sum a_k f_k(s)`` on ``x = s L`` with the stable basis
+    ``cos(lam s), sin(lam s), exp(-lam s), exp(-lam (1 - s))``. Conditions on the absolute
+    displacement ``y`` (``y'(0)`` is the hub angle), from the variation of
+    ``1/2 int EI y''^2 - w^2/2 (int rho A y^2 + I_h y'(0)^2 + m y(L)^2 + J y'(L)^2)``:
+    ``y(0) = 0``; clamped ``y'(0) = 0`` or free hub ``EI y''(0) = -w^2 I_h y'(0)``;
+    at the tip ``EI y''(L) = w^2 J y'(L)`` and ``EI y'''(L) = -w^2 m y(L)``. In units of
+    ``rho A L`` and ``rho A L^3``, with ``lam^4 = w^2 rho A L^4 / EI``:
+    ``mu = m / (rho A L)``, ``kappa = J / (rho A L^3)``, ``eta = I_h / (rho A L^3)``.
+    """
+    def derivs(s: float) -> np.ndarray:
+        c, sn = math.cos(lam * s), math.sin(lam * s)
+        e1, e2 = math.exp(-lam * s), math.exp(-lam * (1.0 - s))
+        # rows: f, f', f'', f''' (derivatives in s)
+        return np.array([
+            [c, sn, e1, e2],
+            [-lam * sn, lam * c, -lam * e1, lam * e2],
+            [-lam**2 * c, -lam**2 * sn, lam**2 * e1, lam**2 * e2],
+            [lam**3 * sn, -lam**3 * c, -lam**3 * e1, lam**3 * e2],
+        ])
+
+    d0, d1 = derivs(0.0), derivs(1.0)
+    l4 = lam**4
+    rows = [d0[0]]
+    if eta is None:
+        rows.append(d0[1])
+    else:
+        rows.append(d0[2] + l4 * eta * d0[1])
+    rows.append(d1[2] - l4 * kappa * d1[1])
+    rows.append(d1[3] + l4 * mu * d1[0])
+    a = np.array(rows)
+    a /= np.max(np.abs(a), axis=1, keepdims=True)  # O(1) rows for every lam
+    return float(np.linalg.det(a))
+
+
+def uniform_beam_tip_body_frequencies(
+    length: float, EI: float, rhoA: float, n: int, tip_mass: float = 0.0,
+    tip_inertia: float = 0.0, hub_inertia: float | None = None,
+) -> np.ndarray:
+    """First ``n`` flexible frequencies [Hz] of a uniform beam with a tip body, exact.
+
+    Hub locked (``hub_inertia=None``) or free. Roots of the boundary determinant found by a
+    fine scan in ``lam`` for sign changes, refined by Brent's method (the rigid root
+    ``lam = 0`` of the free hub is not scanned).
+    """
+    eta = None if hub_inertia is None else hub_inertia / (rhoA * length**3)
+    mu = tip_mass / (rhoA * length)
+    kappa = tip_inertia / (rhoA * length**3)
+
+    def f(lam: float) -> float:
+        return _tip_body_determinant(lam, eta, mu, kappa)
+
+    lam_max = (n + 2) * math.pi
+    grid = np.linspace(1e-2, lam_max, 400 * (n + 2))
+    vals = np.array([f(x) for x in grid])
+    roots = []
+    for a, b, fa, fb in zip(grid[:-1], grid[1:], vals[:-1], vals[1:], strict=True):
+        if fa * fb < 0:
+            roots.append(brentq(f, a, b, xtol=_XTOL, rtol=4 * np.finfo(float).eps))
+        if len(roots) == n:
+            break
+    if len(roots) < n:  # pragma: no cover - grid too short
+        raise RuntimeError(f"found {len(roots)} of {n} roots below lam = {lam_max}")
+    return root_to_frequency(np.array(roots), length, EI, rhoA)

@@ -365,26 +365,50 @@ def test_tau_theta_zeros_are_clamped_frequencies(name, n_modes):
     assert _interlace_below(wc, wf)
 
 
+def _pencil_zeros_d(K, M, b, c, d) -> np.ndarray:
+    """omega^2 of the zeros of  c^T (K - omega^2 M)^-1 b + d  (d != 0): the eigenvalues of
+    K + b c^T / d against M (y = 0 forces u = -c^T x / d)."""
+    lam = scipy.linalg.eigvals(K + np.outer(b, c) / d, M)
+    assert np.max(np.abs(lam.imag)) < 1e-8 * np.max(np.abs(lam))
+    return np.sort(lam.real)
+
+
 @pytest.mark.parametrize("n_modes", [3, 6, 12])
 @pytest.mark.parametrize("name", COLLOCATED)
 def test_piezo_collocated_interlacing(name, n_modes):
-    """Collocated v_pa -> v_ps: poles p1 < z1 < p2 < ... on the imaginary axis."""
+    """Collocated v_pa -> v_ps: poles p1 < z1 < p2 < ... on the imaginary axis.
+
+    Plain truncation: n - 1 zeros between the n poles. With the static correction (a positive
+    feedthrough d, the compliance of the modes left out) every zero moves down and one more
+    appears above the highest pole: p1 < z1 < p2 < ... < p_n < z_n.
+    """
     arm = _arm(name, n_modes, undamped=True)
+    plain = FlexibleArm(arm.params, n_modes, "none")
     # sensor row proportional to actuator column (same span)
     ratio = arm.C_ps[0] / arm.B_pa[:, 0]
     assert np.allclose(ratio, ratio[0], rtol=1e-9)
     # flexible dynamics with the free hub eliminated: Schur complement of M
     M = arm.M
     Ms = M[1:, 1:] - np.outer(M[1:, 0], M[0, 1:]) / M[0, 0]
-    z2 = _pencil_zeros(arm.K[1:, 1:], Ms, -arm.B_pa[:, 0], arm.C_ps[0])
+    b, c = -arm.B_pa[:, 0], arm.C_ps[0]
     wf = 2 * np.pi * arm.natural_frequencies()
+    z2 = _pencil_zeros(arm.K[1:, 1:], Ms, b, c)
     assert len(z2) == n_modes - 1 and z2.min() > 0
     assert _interlace_between(np.sqrt(z2), wf)
-    # python-control: same zeros, plus the cancelled rigid mode at the origin
-    sub = _subsystem(arm, "v_ps", "v_pa")
-    z = _imag_axis_freqs(control.zeros(sub))
-    z = z[z > 1e-6 * wf[0]]
-    np.testing.assert_allclose(z, np.sqrt(z2), rtol=1e-6)
+    d = arm.feedthrough("v_ps", "v_pa")
+    assert d > 0  # same sign as the residues c_j b_j / omega_j^2 of a collocated pair
+    z2d = _pencil_zeros_d(arm.K[1:, 1:], Ms, b, c, d)
+    assert len(z2d) == n_modes and z2d.min() > 0
+    s = np.empty(2 * n_modes)
+    s[0::2], s[1::2] = wf, np.sqrt(z2d)
+    assert np.all(np.diff(s) > 0), "p1 < z1 < p2 < ... < p_n < z_n"
+    assert np.all(np.sqrt(z2d[:-1]) < np.sqrt(z2))  # the correction lowers every zero
+    # python-control: the same zeros, plus the cancelled rigid mode at the origin
+    for model, expected in ((plain, z2), (arm, z2d)):
+        sub = _subsystem(model, "v_ps", "v_pa")
+        z = _imag_axis_freqs(control.zeros(sub))
+        z = z[z > 1e-6 * wf[0]]
+        np.testing.assert_allclose(z, np.sqrt(expected), rtol=1e-6)
 
 
 # ------------------------------------------------------------------------------------------
@@ -395,7 +419,7 @@ def _static_q(arm: FlexibleArm) -> np.ndarray:
 
 
 def _dc_gain_free_hub(arm: FlexibleArm, out: str) -> float:
-    """Steady-state output per volt of the (free-hub) state-space model.
+    """Steady-state output per volt of the (free-hub) state-space model, ``C x + D``.
 
     ``A`` is singular (rigid mode) but ``-B u`` lies in its range; the null direction (hub
     angle) does not enter the hub-frame tip or the sensor output.
@@ -405,7 +429,7 @@ def _dc_gain_free_hub(arm: FlexibleArm, out: str) -> float:
     i = sys.output_labels.index(out)
     x, *_ = np.linalg.lstsq(sys.A, -sys.B[:, j], rcond=None)
     assert np.allclose(sys.A @ x, -sys.B[:, j], atol=1e-9 * np.abs(sys.B[:, j]).max())
-    return float(sys.C[i] @ x)
+    return float(sys.C[i] @ x + sys.D[i, j])
 
 
 #: Measured |relative error| of the static tip deflection per volt against the analytic beam:
@@ -422,8 +446,11 @@ def test_static_tip_per_volt(name, n_modes):
     exact = ref.static_tip_per_volt(ref.spec_from_parameters(_config(name)))
     tip = float(arm.tip_vector @ _static_q(arm))
     assert abs(tip / exact - 1) < STATIC_TIP_TOL[n_modes]
-    # the same through the state-space model (tip output, v_pa input)
-    assert _dc_gain_free_hub(arm, "tip") == pytest.approx(tip, rel=1e-8)
+    # the same through the plain-truncation state-space model (tip output, v_pa input) ...
+    plain = FlexibleArm(arm.params, n_modes, "none")
+    assert _dc_gain_free_hub(plain, "tip") == pytest.approx(tip, rel=1e-8)
+    # ... while the corrected one is exact (measured 1e-15)
+    assert _dc_gain_free_hub(arm, "tip") == pytest.approx(exact, rel=1e-10)
 
 
 @pytest.mark.parametrize("name", COLLOCATED)
@@ -444,8 +471,11 @@ def test_static_sensor_per_volt(name):
     assert np.all(np.diff(values) > 0)
     assert np.all(values <= exact * (1 + 1e-9))
     assert values[-1] / exact - 1 > -0.025
-    arm = _arm(name, 6)
-    assert _dc_gain_free_hub(arm, "v_ps") == pytest.approx(values[3], rel=1e-8)
+    plain = FlexibleArm(_config(name), 6, "none")
+    assert _dc_gain_free_hub(plain, "v_ps") == pytest.approx(values[3], rel=1e-8)
+    # the static correction makes it exact for every mode count (measured <= 3e-15)
+    for n in (1, 3, 6, 40):
+        assert _dc_gain_free_hub(_arm(name, n), "v_ps") == pytest.approx(exact, rel=1e-10)
 
 
 def test_sign_top_actuator_lifts_tip():

@@ -58,11 +58,12 @@ def _state_space(arm):
 
 
 def _direct(arm, inp, out, omega):
-    """C (j w I - A)^-1 B by numpy."""
+    """C (j w I - A)^-1 B + D by numpy (D: the arm's truncation correction)."""
     a, b, c = _state_space(arm)
     col = b[:, {"tau": 0, "v_pa": 1}[inp]]
     eye = np.eye(a.shape[0])
-    return np.array([c[out] @ np.linalg.solve(1j * w * eye - a, col) for w in omega])
+    d = arm.feedthrough(out, inp)
+    return np.array([c[out] @ np.linalg.solve(1j * w * eye - a, col) + d for w in omega])
 
 
 def _rigid_inertia(params):
@@ -225,9 +226,11 @@ def test_slow_is_rigid_body_and_quasi_steady(responses, arm, model):
     assert arm.M[0, 0] == pytest.approx(m_tt, rel=1e-12)
     frd = responses["tau->theta"]["slow"]
     np.testing.assert_allclose(frd.complex, 1.0 / (m_tt * (1j * frd.omega) ** 2), rtol=1e-12)
-    # quasi-steady tip per unit torque: q_s = -K^-1 M_qt / M_tt
+    # quasi-steady tip per unit torque: q_s = -K^-1 M_qt / M_tt, plus the static response of
+    # the modes left out (the truncation correction)
     q_s = -np.linalg.solve(arm.K_qq, arm.M[1:, 0]) / arm.M[0, 0]
-    gain = arm.tip_vector @ q_s
+    gain = arm.tip_vector @ q_s + arm.feedthrough("tip", "tau")
+    assert gain == pytest.approx(arm.static_gains("exact")[2, 0], rel=1e-12)
     tip = responses["tau->tip"]["slow"]
     np.testing.assert_allclose(tip.complex, gain, rtol=1e-10)
     # ... which is the full model's static limit (hub-frame deflection has a finite DC gain)
@@ -326,7 +329,11 @@ def test_collocated_channels_interlace_on_imaginary_axis(n_modes):
     theta = pole_zero_data(arm, "tau->theta")
     piezo = pole_zero_data(arm, "v_pa->v_ps")
     assert _interlace(theta.poles, theta.zeros) == "zp" * n_modes
-    assert _interlace(piezo.poles, piezo.zeros) == "pz" * (n_modes - 1) + "p"
+    # with the (positive) static correction the piezo pair has one zero per mode: the last
+    # one above the highest pole; plain truncation has one fewer
+    assert _interlace(piezo.poles, piezo.zeros) == "pz" * n_modes
+    plain = pole_zero_data(FlexibleArm(arm.params, n_modes, "none"), "v_pa->v_ps")
+    assert _interlace(plain.poles, plain.zeros) == "pz" * (n_modes - 1) + "p"
     for pz in (theta, piezo):  # undamped: on the imaginary axis
         for roots in (pz.poles, pz.zeros):
             assert np.all(np.abs(roots.real) <= 1e-7 * np.max(np.abs(roots)))

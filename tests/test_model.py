@@ -9,9 +9,11 @@ import warnings
 import control
 import numpy as np
 import pytest
+import scipy.sparse.linalg
 
 from smartbeam import ArmParameters, FlexibleArm
-from smartbeam.model.shapes import MAX_MODES, sections
+from smartbeam.model.arm import RESIDUAL_OUTPUTS
+from smartbeam.model.shapes import MAX_MODES, clamped_shapes, sections
 
 
 @pytest.fixture(scope="module")
@@ -165,3 +167,105 @@ def test_absolute_tip_is_non_minimum_phase(paper):
     zeros_theta = control.zeros(sys[0, 0])
     assert np.max(zeros_abs.real) > 1.0          # a real RHP zero (72 rad/s here)
     assert np.max(np.abs(zeros_theta.real)) < 1e-6 * np.max(np.abs(zeros_theta))
+
+
+# ------------------------------------------------------------------ truncation correction
+def test_correction_default_and_none(paper):
+    arm = FlexibleArm(paper, 3)
+    assert arm.correction == "static"
+    assert arm.D_residual.shape == (4, 2)
+    sys = arm.linear_system(absolute_tip=True)
+    rows = [RESIDUAL_OUTPUTS.index(o) for o in sys.output_labels]
+    np.testing.assert_array_equal(sys.D, arm.D_residual[rows])
+    assert not arm.D_residual[0].any()  # the hub row has no feedthrough
+    assert arm.feedthrough("v_ps", "v_pa") > 0 and arm.feedthrough("theta", "tau") == 0.0
+    plain = FlexibleArm(paper, 3, correction="none")
+    assert not plain.D_residual.any() and not plain.linear_system().D.any()
+    # the correction changes nothing but D
+    for name in ("M", "K", "D", "B_pa", "C_ps", "tip_vector"):
+        np.testing.assert_array_equal(getattr(arm, name), getattr(plain, name))
+    np.testing.assert_array_equal(arm.natural_frequencies(), plain.natural_frequencies())
+    np.testing.assert_array_equal(arm.clamped_frequencies(), plain.clamped_frequencies())
+    np.testing.assert_array_equal(sys.A, plain.linear_system(absolute_tip=True).A)
+    with pytest.raises(ValueError, match="read-only"):
+        arm.D_residual[1, 1] = 0.0
+
+
+def test_residual_is_exact_minus_truncated(paper):
+    arm = FlexibleArm(paper, 5)
+    residual = arm.static_gains("exact") - arm.static_gains("truncated")
+    np.testing.assert_allclose(arm.D_residual[1:], residual[1:], rtol=1e-14, atol=0)
+    # y_tip = L theta + tip: its residual carries L times the hub-angle residual
+    length = paper.beam.length
+    np.testing.assert_allclose(arm.D_residual[3], length * residual[0] + residual[2],
+                               rtol=1e-12)
+    # collocated compliance of the modes left out is positive and falls with n
+    values = [FlexibleArm(paper, n).feedthrough("v_ps", "v_pa") for n in (1, 3, 10, 40)]
+    assert np.all(np.diff(values) < 0) and values[-1] > 0
+
+
+def test_residual_does_not_depend_on_normalisation(paper):
+    a = FlexibleArm(paper, 4)
+    b = FlexibleArm(paper, 4, normalization="tip")
+    # the residual is a difference (exact - retained): compare to round-off of the exact gains
+    scale = np.abs(a.static_gains("exact"))
+    assert np.all(np.abs(a.D_residual - b.D_residual) <= 1e-12 * scale)
+
+
+def test_bare_beam_and_missing_patches(paper):
+    bare = FlexibleArm(dataclasses.replace(paper, actuator=None, sensor=None), 3)
+    assert not bare.D_residual[:, 1].any() and not bare.D_residual[1].any()
+    assert bare.D_residual[2, 0] != 0.0  # tau -> tip still has its residual
+    assert bare.linear_system().D.shape == (2, 1)
+    sensor_only = FlexibleArm(dataclasses.replace(paper, actuator=None), 3)
+    assert sensor_only.feedthrough("v_ps", "tau") != 0.0
+    assert not sensor_only.D_residual[:, 1].any()
+
+
+def test_inband_correction(paper):
+    arm = FlexibleArm(paper, 3, "inband")
+    static = FlexibleArm(paper, 3)
+    assert arm.correction_bandwidth == pytest.approx(2 * np.pi * arm.natural_frequencies()[-1])
+    # the band mean of 1/(omega^2 - w^2) exceeds 1/omega^2: a larger compliance
+    assert arm.feedthrough("v_ps", "v_pa") > static.feedthrough("v_ps", "v_pa")
+    narrow = FlexibleArm(paper, 3, "inband", correction_bandwidth=1.0)
+    np.testing.assert_allclose(narrow.D_residual, static.D_residual, rtol=1e-4)
+    with pytest.raises(ValueError, match="below the first mode left out"):
+        FlexibleArm(paper, 3, "inband", correction_bandwidth=2 * np.pi * 200.0)
+    assert FlexibleArm(paper, 3).correction_bandwidth is None
+
+
+def test_bad_correction(paper):
+    with pytest.raises(ValueError, match="correction must be one of"):
+        FlexibleArm(paper, 3, correction="dynamic")
+    for bad in (0.0, -1.0, np.nan, "wide", True):
+        with pytest.raises(ValueError, match="correction_bandwidth"):
+            FlexibleArm(paper, 3, "inband", correction_bandwidth=bad)
+    arm = FlexibleArm(paper, 3)
+    with pytest.raises(ValueError, match="output must be one of"):
+        arm.feedthrough("q1", "tau")
+    with pytest.raises(ValueError, match="input must be one of"):
+        arm.feedthrough("tip", "v_ps")
+    with pytest.raises(ValueError, match="which must be"):
+        arm.static_gains("modal")
+
+
+def test_exact_static_deflection_matches_sparse_solve(paper):
+    """ClampedShapes.static_deflection (moment integration) against a sparse LU solve of the
+    clamped mesh stiffness (which loses ~1e-8 to the N^4 conditioning)."""
+    params = dataclasses.replace(paper, tip_mass=0.1, tip_inertia=1e-3)
+    shapes = clamped_shapes(params, 3)
+    loads = np.random.default_rng(1).standard_normal((shapes.mass.shape[0], 2))
+    u = shapes.static_deflection(loads)
+    v = scipy.sparse.linalg.spsolve(shapes.stiffness[2:, 2:].tocsc(), loads[2:])
+    assert not u[:2].any()
+    assert np.max(np.abs(u[2:] - v)) < 1e-6 * np.max(np.abs(u))
+    np.testing.assert_array_equal(shapes.static_deflection(loads[:, 0]), u[:, 0])
+    # a tip force on the uniform part: F L^3 / 3 EI + the stiff root segment's share
+    f = np.zeros(shapes.mass.shape[0])
+    f[-2] = 1.0
+    tip = shapes.static_deflection(f)[-2]
+    ei = [s.bending_stiffness for s in sections(params)]
+    # by hand: M(x) = L - x, w(L) = int_0^L (L - x)^2 / EI(x) dx over the two segments
+    exact = ((1.0**3 - 0.8**3) / 3) / ei[0] + (0.8**3 / 3) / ei[1]
+    assert tip == pytest.approx(exact, rel=1e-12)

@@ -68,6 +68,8 @@ def test_patch_rejects_bad_choices(paper, field, bad):
 @pytest.mark.parametrize(("field", "bad", "allowed"), [
     ("hub_inertia", 0.0, "> 0"), ("hub_inertia", math.nan, "> 0"),
     ("tip_mass", -0.01, ">= 0"), ("tip_mass", math.inf, ">= 0"),
+    ("tip_inertia", -1e-4, ">= 0"), ("tip_inertia", math.nan, ">= 0"),
+    ("tip_inertia", "heavy", "real number"),
     ("modal_damping", -0.1, ">= 0"), ("modal_damping", 1.5, "<= 0.999"),
     ("torque_limit", 0.0, "> 0"), ("voltage_limit", -5.0, "> 0"),
 ])
@@ -75,6 +77,13 @@ def test_arm_rejects_nonsense(paper, field, bad, allowed):
     with pytest.raises(ValueError, match=f"ArmParameters.{field}") as info:
         dataclasses.replace(paper, **{field: bad})
     assert allowed in str(info.value)
+
+
+def test_tip_inertia_defaults_to_zero(paper):
+    assert paper.tip_inertia == 0.0
+    assert dataclasses.replace(paper, tip_inertia=1e-3).tip_inertia == 1e-3
+    with pytest.raises(ValueError, match=r"ArmParameters\.tip_inertia must be >= 0, got -1"):
+        dataclasses.replace(paper, tip_inertia=-1)
 
 
 def test_patch_past_the_tip_is_refused(paper):

@@ -102,7 +102,15 @@ def test_quasi_steady_deflection_is_static_inertial_load(model):
     q_s = model.quasi_steady(tau)["q_s"]
     load = -model.arm.M[1:, 0] * tau / model.arm.M[0, 0]
     assert np.allclose(model.arm.K_qq @ q_s, load, rtol=1e-10)
-    assert model.quasi_steady(tau)["tip"] == pytest.approx(model.arm.tip_vector @ q_s)
+    # tip and sensor: the retained modes plus the static response of the modes left out,
+    # which together are the exact static deflection under that load
+    arm = model.arm
+    quasi = model.quasi_steady(tau)
+    assert quasi["tip"] == pytest.approx(arm.tip_vector @ q_s + arm.feedthrough("tip", "tau") * tau)
+    assert quasi["tip"] == pytest.approx(arm.static_gains("exact")[2, 0] * tau, rel=1e-12)
+    assert quasi["v_ps"] == pytest.approx(arm.static_gains("exact")[1, 0] * tau, rel=1e-12)
+    plain = split(FlexibleArm(arm.params, arm.n_modes, "none")).quasi_steady(tau)
+    assert plain["tip"] == pytest.approx(arm.tip_vector @ q_s)
 
 
 @pytest.mark.parametrize("scale", [100.0, 1e4])
@@ -179,3 +187,24 @@ def test_bad_fast_model_arguments(model):
         model.fast_model("slow")
     with pytest.raises(ValueError, match="output must be"):
         model.fast_model(outputs=["theta"])
+
+
+def test_composite_includes_the_feedthrough(model):
+    """composite(): tip and v_ps = retained modes + D_residual [tau_s + tau_f, v_pa]."""
+    arm = model.arm
+    nt = 5
+    rng = np.random.default_rng(3)
+    tau_s, tau_f, v_pa = rng.standard_normal((3, nt))
+    fast_state = rng.standard_normal((2 * model.n_modes, nt))
+    out = model.composite(np.zeros(nt), tau_s, fast_state, v_pa=v_pa, tau_f=tau_f)
+    q = np.linalg.solve(arm.K_qq, model.quasi_steady(tau_s)["z_s"].T + fast_state[:model.n_modes])
+    for name, row in (("tip", arm.tip_vector), ("v_ps", arm.C_ps[0])):
+        expected = row @ q + arm.feedthrough(name, "tau") * (tau_s + tau_f) \
+            + arm.feedthrough(name, "v_pa") * v_pa
+        np.testing.assert_allclose(out[name], expected, rtol=1e-12)
+    # fast output equation: C x_f + D u_f
+    y = model.fast.C @ fast_state + model.fast.D @ np.vstack([v_pa, tau_f])
+    expected = arm.C_ps[0] @ np.linalg.solve(arm.K_qq, fast_state[:model.n_modes]) \
+        + arm.feedthrough("v_ps", "v_pa") * v_pa + arm.feedthrough("v_ps", "tau") * tau_f
+    np.testing.assert_allclose(y[0], expected, rtol=1e-10)
+    np.testing.assert_array_equal(model.fast_feedthrough("q1"), [0.0, 0.0])

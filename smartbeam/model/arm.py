@@ -11,6 +11,12 @@ principle gives
 with M and K from the kinetic and strain energies of the beam, patches and tip
 mass, B_pa from the actuator's virtual work and C_ps from the sensor's charge
 balance. See the theory page of the documentation for the derivation.
+
+Truncation correction: the modes left out still respond quasi-statically to
+both inputs. ``correction='static'`` (the default) adds their static response
+as a feedthrough ``D`` of :meth:`FlexibleArm.linear_system`, taken from the
+exact (elastic, inertia-relief) static flexibility of the stepped beam, so the
+model's static gains are exact; see :attr:`FlexibleArm.D_residual`.
 """
 
 from __future__ import annotations
@@ -25,13 +31,30 @@ import scipy.linalg
 from .parameters import ArmParameters
 from .shapes import MAX_MODES, ClampedShapes, clamped_shapes, sections
 
-__all__ = ["NORMALIZATIONS", "FlexibleArm"]
+__all__ = ["CORRECTIONS", "NORMALIZATIONS", "RESIDUAL_INPUTS", "RESIDUAL_OUTPUTS",
+           "FlexibleArm"]
 
 #: Supported normalisations of the assumed modes.
 #: ``'mass'``: int rhoA phi^2 dx + m_tip phi(L)^2 = 1 (q in sqrt(kg) m; the
 #: default, in which M_qq = I and the perturbation parameter eps is in seconds);
 #: ``'tip'``: phi_j(L) = 1 (q_j is mode j's share of the tip deflection, in m).
 NORMALIZATIONS = ("mass", "tip")
+
+#: Truncation corrections of :class:`FlexibleArm`.
+#: ``'static'``: feedthrough = static response of the modes left out (exact DC
+#: gains; the default); ``'none'``: plain modal truncation (D = 0);
+#: ``'inband'``: the constant that minimises the squared error of each channel
+#: over ``[0, correction_bandwidth]`` (Moheimani, J. Vib. Acoust. 122, 2000).
+CORRECTIONS = ("static", "none", "inband")
+
+#: Row order of :attr:`FlexibleArm.D_residual` and :meth:`FlexibleArm.static_gains`.
+RESIDUAL_OUTPUTS = ("theta", "v_ps", "tip", "y_tip")
+#: Column order of :attr:`FlexibleArm.D_residual` and :meth:`FlexibleArm.static_gains`.
+RESIDUAL_INPUTS = ("tau", "v_pa")
+
+#: Left-out modes resolved individually by the in-band correction (beyond them
+#: the in-band and static weights differ by less than (w_c / omega)^2 / 3).
+_INBAND_EXTRA_MODES = 16
 
 
 class FlexibleArm:
@@ -45,10 +68,18 @@ class FlexibleArm:
         Number of assumed modes, 1 to 40. The assumed modes are the clamped-free
         modes of the patch-covered beam (with the tip mass), so 3 to 6 modes
         already give the first free-hub frequencies to 1e-4.
+    correction : {'static', 'none', 'inband'}, optional
+        Truncation correction of :meth:`linear_system` (see
+        :data:`CORRECTIONS` and :attr:`D_residual`). Frequencies, mode
+        shapes and the matrices M, K, B_pa, C_ps do not depend on it.
     normalization : {'mass', 'tip'}, optional
         Scaling of the assumed modes (see :data:`NORMALIZATIONS`). Physical
         responses do not depend on it; the modal coordinates and the
         perturbation parameter of :func:`smartbeam.split` do.
+    correction_bandwidth : float, optional
+        Band ``[0, w_c]`` [rad/s] of the ``'inband'`` correction; default the
+        highest retained free-hub frequency. Must lie below the first mode left
+        out. Ignored by the other corrections.
 
     Attributes
     ----------
@@ -65,6 +96,21 @@ class FlexibleArm:
         Generalised force of a unit hub torque (``[1, 0, ..., 0]``).
     tip_vector : ndarray, shape (n,)
         ``phi_j(L)``: tip deflection (hub frame) ``= tip_vector @ q``.
+    D_residual : ndarray, shape (4, 2)
+        Feedthrough of :meth:`linear_system`: rows :data:`RESIDUAL_OUTPUTS`
+        (``theta, v_ps, tip, y_tip``), columns :data:`RESIDUAL_INPUTS`
+        (``tau, v_pa``), in the outputs' units per N m or per V. With
+        ``correction='static'`` it is the static response of the modes left
+        out, ``sum_{j>n} c_j b_j^T / omega_j^2`` over the free-hub flexible
+        modes, computed as ``static_gains('exact') - static_gains('truncated')``.
+        The hub row ``theta`` is always zero (the encoder signal has no
+        feedthrough); ``y_tip`` carries the full residual of the absolute tip
+        (``L`` times the hub-angle residual plus the tip residual), so in the
+        corrected model ``y_tip`` differs from ``L theta + tip`` by that
+        ``L`` times hub-angle residual. Rows or columns of a missing sensor or
+        actuator are zero. All zeros with ``correction='none'``.
+    correction : str
+        The correction in use.
 
     See Also
     --------
@@ -79,9 +125,15 @@ class FlexibleArm:
     >>> sys = arm.linear_system()
     >>> sys.input_labels, sys.output_labels
     (['tau', 'v_pa'], ['theta', 'v_ps', 'tip'])
+    >>> float(sys.D[1, 1]) == arm.feedthrough('v_ps', 'v_pa') > 0
+    True
+    >>> plain = FlexibleArm(ArmParameters.paper(), n_modes=3, correction="none")
+    >>> bool(plain.linear_system().D.any())
+    False
     """
 
-    def __init__(self, params: ArmParameters, n_modes: int, *, normalization: str = "mass"):
+    def __init__(self, params: ArmParameters, n_modes: int, correction: str = "static", *,
+                 normalization: str = "mass", correction_bandwidth: float | None = None):
         if not isinstance(params, ArmParameters):
             raise ValueError(
                 f"params must be an ArmParameters, got {type(params).__name__}"
@@ -95,11 +147,31 @@ class FlexibleArm:
             raise ValueError(
                 f"normalization must be one of {NORMALIZATIONS}, got {normalization!r}"
             )
+        if correction not in CORRECTIONS:
+            raise ValueError(f"correction must be one of {CORRECTIONS}, got {correction!r}")
+        if correction_bandwidth is not None and (
+                isinstance(correction_bandwidth, bool)
+                or not isinstance(correction_bandwidth, (int, float, np.floating))
+                or not np.isfinite(correction_bandwidth) or correction_bandwidth <= 0):
+            raise ValueError(
+                f"correction_bandwidth must be a finite number > 0 [rad/s] or None, "
+                f"got {correction_bandwidth!r}"
+            )
         self.params = params
         self.n_modes = int(n_modes)
         self.normalization = normalization
+        self.correction = correction
         self._shapes = clamped_shapes(params, self.n_modes)
         self._build()
+        self._build_static_gains()
+        self.correction_bandwidth = None
+        if correction == "static":
+            self.D_residual = self._static_residual(hub_row=False)
+        elif correction == "none":
+            self.D_residual = np.zeros((len(RESIDUAL_OUTPUTS), len(RESIDUAL_INPUTS)))
+        else:
+            self.D_residual = self._inband_residual(correction_bandwidth)
+        self.D_residual.setflags(write=False)
 
     # ------------------------------------------------------------------ build
     def _build(self):
@@ -132,21 +204,28 @@ class FlexibleArm:
         self.K[1:, 1:] = k_qq
 
         # Piezo terms: sum over the uniform segments the patch covers of
-        # (moment arm) x (slope change over the segment).
-        self.B_pa = np.zeros((n, 1))
-        self.C_ps = np.zeros((1, n))
+        # (moment arm) x (slope change over the segment). Written as functionals
+        # on the mesh DOFs (every segment edge is a node), so that they apply to
+        # the assumed modes and to the exact static solution alike.
+        n_dof = shapes.mass.shape[0]
+        self._mesh_actuator = np.zeros(n_dof)  # B_pa = nodal.T @ this
+        self._mesh_sensor = np.zeros(n_dof)  # C_ps = this @ nodal
         segs = sections(params)
         for name, patch in params.patches.items():
-            coupling = np.zeros(n)
+            coupling = np.zeros(n_dof)
             for seg in segs:
                 if name in seg.moment_arms:
-                    slope_change = self.shape_functions([seg.end, seg.start], derivative=1)
-                    coupling += seg.moment_arms[name] * (slope_change[0] - slope_change[1])
+                    arm_ = seg.moment_arms[name]
+                    coupling[2 * shapes.node_index(seg.end) + 1] += arm_
+                    coupling[2 * shapes.node_index(seg.start) + 1] -= arm_
             coupling *= patch.polarity * patch.e31 * patch.width
             if name == "actuator":
-                self.B_pa[:, 0] = coupling
+                self._mesh_actuator = coupling
             else:
-                self.C_ps[0, :] = coupling / patch.capacitance
+                self._mesh_sensor = coupling / patch.capacitance
+        self.B_pa = (nodal.T @ self._mesh_actuator)[:, None]
+        self.C_ps = (self._mesh_sensor @ nodal)[None, :]
+        self._mesh_rigid_load = mass_fe @ rigid  # inertial load of a unit angular acceleration
 
         self.tip_vector = nodal[-2].copy()
         self.torque_vector = np.zeros(n + 1)
@@ -166,6 +245,144 @@ class FlexibleArm:
         d_qq = mt_psi @ np.diag(2.0 * zeta * self._free_omega) @ mt_psi.T
         self.D = np.zeros((n + 1, n + 1))
         self.D[1:, 1:] = 0.5 * (d_qq + d_qq.T)
+
+    # ------------------------------------------------------ truncation residual
+    @classmethod
+    def _unchecked(cls, params, n_modes):
+        """A plain-truncation model with more modes than MAX_MODES (internal: only its
+        free modes are used, as the modes left out by a smaller model)."""
+        arm = object.__new__(cls)
+        arm.params, arm.n_modes, arm.normalization = params, int(n_modes), "mass"
+        arm.correction = "none"
+        arm._shapes = clamped_shapes(params, arm.n_modes)
+        arm._build()
+        return arm
+
+    def _output_rows(self):
+        """Rows of theta, v_ps, tip, y_tip in the coordinates [theta, q]."""
+        n = self.n_modes
+        rows = np.zeros((len(RESIDUAL_OUTPUTS), n + 1))
+        rows[0, 0] = 1.0
+        rows[1, 1:] = self.C_ps[0]
+        rows[2, 1:] = self.tip_vector
+        rows[3, 0] = self.params.beam.length
+        rows[3, 1:] = self.tip_vector
+        return rows
+
+    def _build_static_gains(self):
+        """Elastic static gains, exact (fine mesh) and of the truncated model."""
+        m_tt = self.rigid_inertia
+        length = self.params.beam.length
+        # Exact: the clamped beam under the inertial load of the rigid angular
+        # acceleration tau / M_tt (inertia relief), and under the actuator couple.
+        u = self._shapes.static_deflection(
+            np.column_stack([-self._mesh_rigid_load / m_tt, -self._mesh_actuator]))
+        theta = -(self._mesh_rigid_load @ u) / m_tt  # no angular momentum of the deflection
+        tip = u[-2]
+        exact = np.vstack([theta, self._mesh_sensor @ u, tip, length * theta + tip])
+        # Truncated model: the same loads on its own Ritz basis, K_qq q = f_q.
+        q = np.linalg.solve(self.K_qq, np.column_stack([-self.M[1:, 0] / m_tt,
+                                                        -self.B_pa[:, 0]]))
+        x = np.vstack([-(self.M[0, 1:] @ q) / m_tt, q])
+        self._static_gains = {"exact": exact, "truncated": self._output_rows() @ x}
+
+    def _static_residual(self, hub_row):
+        residual = self._static_gains["exact"] - self._static_gains["truncated"]
+        if not hub_row:
+            residual[0] = 0.0
+        return residual
+
+    def _inband_residual(self, bandwidth):
+        """Moheimani's in-band optimal feedthrough over [0, w_c].
+
+        Minimising int_0^w_c |G_left-out(jw) - D|^2 dw for the (undamped, real)
+        response of the modes left out gives the mean
+        ``sum_{j>n} R_j g(omega_j)``, ``g = ln((omega + w_c) / (omega - w_c)) /
+        (2 w_c omega)``. Written as the exact static residual plus
+        ``R_j (g - 1/omega_j^2)`` over the first left-out modes, whose residues
+        R_j come from a larger model; the remaining terms are O((w_c/omega)^2).
+        """
+        n = self.n_modes
+        w_c = float(self._free_omega[-1]) if bandwidth is None else float(bandwidth)
+        big = FlexibleArm._unchecked(self.params, n + _INBAND_EXTRA_MODES)
+        omega, vectors = big.free_modes()
+        omega, vectors = omega[n:], vectors[:, n:]
+        if w_c >= omega[0]:
+            raise ValueError(
+                f"correction_bandwidth must lie below the first mode left out, "
+                f"{omega[0]:.6g} rad/s ({omega[0] / (2 * np.pi):.4g} Hz), got {w_c!r}"
+            )
+        outputs = big._output_rows() @ vectors  # (4, k)
+        inputs = big.B.T @ vectors  # (2, k): [tau, v_pa] generalised forces
+        g = np.log((omega + w_c) / (omega - w_c)) / (2.0 * w_c * omega)
+        extra = np.einsum("ik,jk,k->ij", outputs, inputs, g - 1.0 / omega**2)
+        residual = self._static_residual(hub_row=False) + extra
+        residual[0] = 0.0
+        self.correction_bandwidth = w_c
+        return residual
+
+    def static_gains(self, which="exact"):
+        """Elastic static gains of every output/input pair.
+
+        The static response with the rigid mode removed (inertia relief: under
+        a constant hub torque the arm accelerates as a rigid body at
+        ``tau / M_tt`` and deflects under its own inertial load; the actuator,
+        internal to the beam, only deflects it). This is
+        ``sum_j c_j b_j^T / omega_j^2`` over the free-hub flexible modes.
+
+        Parameters
+        ----------
+        which : {'exact', 'truncated'}
+            ``'exact'``: of the stepped beam, from the fine Hermite mesh (nodally
+            exact for the piecewise-uniform beam, so exact to round-off);
+            ``'truncated'``: of the n retained modes (the plain truncation).
+
+        Returns
+        -------
+        ndarray, shape (4, 2)
+            Rows :data:`RESIDUAL_OUTPUTS`, columns :data:`RESIDUAL_INPUTS`.
+            The ``theta`` row is the hub angle relative to the rigid motion.
+
+        Examples
+        --------
+        >>> from smartbeam import ArmParameters, FlexibleArm
+        >>> arm = FlexibleArm(ArmParameters.paper(), 3)
+        >>> exact, plain = arm.static_gains("exact"), arm.static_gains("truncated")
+        >>> round(float(plain[1, 1] / exact[1, 1]), 3)        # v_pa -> v_ps, 3 modes
+        0.808
+        """
+        if which not in ("exact", "truncated"):
+            raise ValueError(f"which must be 'exact' or 'truncated', got {which!r}")
+        return self._static_gains[which].copy()
+
+    def feedthrough(self, output, input):
+        """The entry of :attr:`D_residual` for one output/input pair.
+
+        Parameters
+        ----------
+        output : {'theta', 'v_ps', 'tip', 'y_tip'}
+        input : {'tau', 'v_pa'}
+
+        Returns
+        -------
+        float
+            In the output's unit per N m (``tau``) or per V (``v_pa``).
+        """
+        if output not in RESIDUAL_OUTPUTS:
+            raise ValueError(f"output must be one of {RESIDUAL_OUTPUTS}, got {output!r}")
+        if input not in RESIDUAL_INPUTS:
+            raise ValueError(f"input must be one of {RESIDUAL_INPUTS}, got {input!r}")
+        return float(self.D_residual[RESIDUAL_OUTPUTS.index(output),
+                                     RESIDUAL_INPUTS.index(input)])
+
+    def truncation_report(self, **kwargs):
+        """What truncation to ``n_modes`` costs and what the correction recovers.
+
+        Shorthand for :func:`smartbeam.truncation_report` ``(self, **kwargs)``.
+        """
+        from .analysis import truncation_report
+
+        return truncation_report(self, **kwargs)
 
     # ------------------------------------------------------------- properties
     @property
@@ -311,6 +528,8 @@ class FlexibleArm:
         Returns
         -------
         control.StateSpace
+            ``D`` is the truncation correction :attr:`D_residual` restricted to
+            the outputs and inputs present (zero with ``correction='none'``).
             With all arguments at their defaults the same (cached) object is
             returned on every call; python-control treats systems as immutable.
         """
@@ -335,8 +554,9 @@ class FlexibleArm:
             rows.append(np.r_[self.params.beam.length, self.tip_vector, np.zeros(n)])
             out_names.append("y_tip")
         c = np.vstack(rows)
-        d = np.zeros((c.shape[0], b.shape[1]))
         in_names = ["tau", "v_pa"][: len(in_cols)]
+        d = self.D_residual[np.ix_([RESIDUAL_OUTPUTS.index(o) for o in out_names],
+                                   [RESIDUAL_INPUTS.index(i) for i in in_names])]
         system = control.ss(
             a, b, c, d, name=name,
             inputs=inputs if inputs is not None else in_names,
@@ -349,5 +569,6 @@ class FlexibleArm:
 
     def __repr__(self):
         f = ", ".join(f"{v:.3f}" for v in self.natural_frequencies()[:3])
-        return (f"FlexibleArm(n_modes={self.n_modes}, normalization={self.normalization!r}, "
+        return (f"FlexibleArm(n_modes={self.n_modes}, correction={self.correction!r}, "
+                f"normalization={self.normalization!r}, "
                 f"free-hub Hz=[{f}{', ...' if self.n_modes > 3 else ''}])")

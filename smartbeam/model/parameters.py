@@ -198,7 +198,15 @@ class ArmParameters:
     hub_inertia : float
         Moment of inertia I_h of the motor hub about its axis [kg m^2], ``> 0``.
     tip_mass : float, optional
-        Point mass at the beam tip [kg], ``>= 0`` (default 0).
+        Payload mass at the beam tip [kg], ``>= 0`` (default 0), lumped at
+        x = L.
+    tip_inertia : float, optional
+        Rotary inertia of the payload about its own centre of mass, which sits
+        at the tip [kg m^2], ``>= 0`` (default 0). It is carried by the tip
+        slope: kinetic energy ``1/2 tip_inertia (d/dt [theta + w'(L)])^2``, so it
+        adds ``tip_inertia`` to the rigid-body inertia and lowers the flexible
+        frequencies. The payload's centre of mass is at the tip; an offset
+        payload (centre beyond x = L) is not modelled.
     actuator : PiezoPatch or None
         The PZT actuator patch (input ``v_pa``); None for no actuator.
     sensor : PiezoPatch or None
@@ -231,6 +239,7 @@ class ArmParameters:
     beam: Beam
     hub_inertia: float
     tip_mass: float = 0.0
+    tip_inertia: float = 0.0
     actuator: PiezoPatch | None = None
     sensor: PiezoPatch | None = None
     modal_damping: float = 0.005
@@ -242,6 +251,7 @@ class ArmParameters:
             raise ValueError(f"ArmParameters.beam must be a Beam, got {type(self.beam).__name__}")
         _check_positive("ArmParameters", "hub_inertia", self.hub_inertia)
         _check_positive("ArmParameters", "tip_mass", self.tip_mass, allow_zero=True)
+        _check_positive("ArmParameters", "tip_inertia", self.tip_inertia, allow_zero=True)
         _check_positive("ArmParameters", "modal_damping", self.modal_damping, allow_zero=True,
                         upper=0.999)
         _check_positive("ArmParameters", "torque_limit", self.torque_limit)
@@ -305,12 +315,12 @@ class ArmParameters:
           torque of the paper's 60-degree, 2-second maneuver.
         * ``voltage_limit = 200`` V: about 270 V/mm across the 0.75 mm patch,
           inside the usual drive-field limit of soft PZT.
-        * ``tip_mass = 0`` (the paper has no payload).
+        * ``tip_mass = 0``, ``tip_inertia = 0`` (the paper has no payload).
         """
         beam = Beam(length=1.0, width=0.05, thickness=4e-3, youngs_modulus=76e9,
                     density=2840.0)
         return cls(
-            beam=beam, hub_inertia=0.1, tip_mass=0.0,
+            beam=beam, hub_inertia=0.1, tip_mass=0.0, tip_inertia=0.0,
             actuator=_paper_patch("top"), sensor=_paper_patch("bottom"),
             modal_damping=0.005, torque_limit=5.0, voltage_limit=200.0,
         )

@@ -241,6 +241,64 @@ class ClampedShapes:
             result += n_k[:, None] * self.nodal[dofs + k]
         return result
 
+    def node_index(self, x):
+        """Index of the mesh node at position x [m] (every section edge is a node).
+
+        Raises
+        ------
+        ValueError
+            If no node lies within 1e-9 L of x.
+        """
+        k = int(np.argmin(np.abs(self.nodes - x)))
+        if abs(self.nodes[k] - x) > 1e-9 * self.nodes[-1]:
+            raise ValueError(f"no mesh node at x = {x!r} m")
+        return k
+
+    def static_deflection(self, loads):
+        """Exact static deflection of the clamped beam under nodal loads.
+
+        Solves ``K u = loads`` with node 0 clamped (``u = 0`` there; loads on
+        node 0 are taken by the clamp), not by factorising the mesh stiffness
+        (condition number ~ N^4) but by integrating the bending moment: with
+        point forces F_i and moments C_i at the nodes the moment
+        ``M(x) = sum_{x_i > x} F_i (x_i - x) + C_i`` is linear on each element,
+        and ``EI w'' = M`` integrates in closed form. Hermite cubics are
+        nodally exact for a piecewise-constant EI, so this is the exact beam
+        solution at the nodes (and ``K^-1 loads`` of the mesh) to round-off,
+        whatever the mesh size. Consistent load vectors of distributed loads
+        (``mass @ u_rigid`` for an inertial load) are exact in the same sense.
+
+        Parameters
+        ----------
+        loads : array_like, shape (2(N+1),) or (2(N+1), k)
+            Generalised nodal forces: [N] on the deflection DOFs (even
+            indices), [N m] on the slope DOFs (odd indices).
+
+        Returns
+        -------
+        ndarray, same shape as ``loads``
+            Nodal deflections and slopes (zero at node 0).
+        """
+        loads = np.asarray(loads, dtype=float)
+        flat = loads.ndim == 1
+        f = loads.reshape(loads.shape[0], -1)
+        force, couple = f[2::2], f[3::2]  # nodes 1..N
+        h = np.diff(self.nodes)[:, None]
+        inv_ei = 1.0 / self.element_stiffness[:, None]
+        # shear carried by element e: sum of the forces on nodes e+1..N
+        shear = np.cumsum(force[::-1], axis=0)[::-1]
+        # moment just left of node e+1 (right end of element e), accumulated from the tip
+        step = np.vstack([shear[1:] * h[1:], np.zeros((1, f.shape[1]))])
+        m_right = np.cumsum((step + couple)[::-1], axis=0)[::-1]
+        m_left = m_right + shear * h
+        d_slope = h * (m_left + m_right) * 0.5 * inv_ei
+        slope = np.vstack([np.zeros((1, f.shape[1])), np.cumsum(d_slope, axis=0)])
+        d_defl = slope[:-1] * h + h * h * (2.0 * m_left + m_right) / 6.0 * inv_ei
+        defl = np.vstack([np.zeros((1, f.shape[1])), np.cumsum(d_defl, axis=0)])
+        out = np.empty_like(f)
+        out[0::2], out[1::2] = defl, slope
+        return out[:, 0] if flat else out.reshape(loads.shape)
+
     def nodal_vector(self, values, slopes):
         """Nodal vector of the mesh interpolant with given node values and slopes."""
         vec = np.empty(2 * len(self.nodes))
@@ -288,6 +346,7 @@ def clamped_shapes(params: ArmParameters, n_modes: int,
     stiffness = _assemble(k_el, n_dof)
     mass = _assemble(m_el, n_dof)
     mass[n_dof - 2, n_dof - 2] += params.tip_mass
+    mass[n_dof - 1, n_dof - 1] += params.tip_inertia  # payload rotary inertia, on the tip slope
 
     # node 0 clamped: w(0) = w'(0) = 0. Shift-invert Lanczos about 0 returns the
     # lowest modes; a fixed start vector keeps the result reproducible.

@@ -12,6 +12,12 @@ With ``H = M^-1`` and the fast variable ``z = K_qq q = k_m Kbar q`` (eq. 8,
 
 The fast model is returned in real time with states ``z_f`` and
 ``eps dz_f/dt``, or in the fast time scale ``T = t / eps``.
+
+Truncation correction: the arm's feedthrough ``FlexibleArm.D_residual`` (the
+static response of the modes left out) enters the fast output equation,
+``v_ps = C_f x_f + D_f [v_pa, tau_f]`` (``model.fast.D``), and the quasi-steady
+map, ``tip_s = (tip_vector K^-1 z_s) + D_tip,tau tau_s`` (likewise ``v_ps``).
+The state equations do not change.
 """
 
 from __future__ import annotations
@@ -151,7 +157,16 @@ class TwoTimeScaleModel:
     fast : control.StateSpace
         Eq. (10) in real time: states ``z_f1..z_fn``, ``eps_dz_f1..eps_dz_fn``;
         inputs ``v_pa`` (if the arm has an actuator) and ``tau_f``; output
-        ``v_ps`` (if the arm has a sensor, else ``tip``).
+        ``v_ps`` (if the arm has a sensor, else ``tip``). ``fast.D`` is the
+        truncation correction of that output (:meth:`fast_feedthrough`):
+        ``v_ps = fast.C @ x_f + fast.D @ [v_pa, tau_f]``, with
+        ``fast.D = [[D_vps_vpa, D_vps_tau]]`` taken from
+        ``arm.D_residual``; zero for an arm built with ``correction='none'``.
+        The same D applies when the fast model is run in the unshifted
+        coordinate ``z`` with the whole torque ``tau`` in place of ``tau_f``
+        (as an observer of z does): ``v_ps = C K^-1 z + D [v_pa, tau]``,
+        because ``D_vps_tau tau_s`` is the feedthrough part of the quasi-steady
+        sensor reading.
     slow_inertia : float
         ``M_tt`` [kg m^2], the slow subsystem's inertia.
 
@@ -163,6 +178,8 @@ class TwoTimeScaleModel:
     (0.2909, 6)
     >>> round(float(model.quasi_steady(0.44)["tip"]) * 1e3, 2)   # mm at the peak torque
     -2.65
+    >>> model.fast.D.round(5)                    # v_ps per V of v_pa and per N m of tau_f
+    array([[ 0.00277, -0.00123]])
     """
 
     def __init__(self, arm):
@@ -258,6 +275,24 @@ class TwoTimeScaleModel:
             raise ValueError(f"output must be 'v_ps', 'tip' or 'q1'..'q{n}', got {output!r}")
         return np.r_[row, np.zeros(n)]
 
+    def fast_feedthrough(self, output):
+        """Row D with ``output = C @ x_f + D @ u_f`` (u_f the fast inputs, in the order
+        of ``fast.input_labels``: ``[v_pa, tau_f]``, or ``[tau_f]`` without actuator).
+
+        The truncation correction of the arm (:attr:`FlexibleArm.D_residual`):
+        the static response of the modes left out. Zero for the modal
+        coordinates ``'q1'``... and for an arm with ``correction='none'``.
+
+        Parameters
+        ----------
+        output : {'v_ps', 'tip', 'q1', ...}
+        """
+        self.fast_output_matrix(output)  # validates the name
+        names = {"v_pa": "v_pa", "tau_f": "tau"}
+        if output not in ("v_ps", "tip"):
+            return np.zeros(len(self._fast_inputs))
+        return np.array([self.arm.feedthrough(output, names[i]) for i in self._fast_inputs])
+
     def fast_model(self, time_scale="real", outputs=None, *, name=None):
         """The fast subsystem (eq. 10) as a state-space model.
 
@@ -276,6 +311,8 @@ class TwoTimeScaleModel:
         -------
         control.StateSpace
             States ``z_f1..n``, ``eps_dz_f1..n``; inputs ``v_pa``, ``tau_f``.
+            ``D`` from :meth:`fast_feedthrough` (the same in both time scales:
+            the output equation is algebraic).
         """
         if time_scale not in ("real", "fast"):
             raise ValueError(f"time_scale must be 'real' or 'fast', got {time_scale!r}")
@@ -283,10 +320,10 @@ class TwoTimeScaleModel:
             outputs = ["v_ps"] if self.arm.has_sensor else ["tip"]
         outputs = list(outputs)
         c = np.vstack([self.fast_output_matrix(o) for o in outputs])
+        d = np.vstack([self.fast_feedthrough(o) for o in outputs])
         factor = 1.0 if time_scale == "real" else self.epsilon
         return control.ss(
-            factor * self._fast_a, factor * self._fast_b, c,
-            np.zeros((len(outputs), self._fast_b.shape[1])),
+            factor * self._fast_a, factor * self._fast_b, c, d,
             name=name or ("fast" if time_scale == "real" else "fast_T"),
             inputs=self._fast_inputs, outputs=outputs, states=self._fast_states,
         )
@@ -303,13 +340,21 @@ class TwoTimeScaleModel:
         Returns
         -------
         dict
-            ``z_s`` (shape (..., n)), ``q_s`` and ``tip`` [m] (tip deflection in
-            the hub frame).
+            ``z_s`` (shape (..., n)), ``q_s``, ``tip`` [m] (tip deflection in
+            the hub frame) and, with a sensor, ``v_ps`` [V]. ``tip`` and
+            ``v_ps`` include the truncation correction ``D_residual * tau_s``
+            (with the default static correction they are the exact quasi-static
+            deflection and sensor reading of the beam under the rigid-body
+            inertial load); ``z_s`` and ``q_s`` are the retained modes' part.
         """
         tau_s = np.asarray(tau_s, dtype=float)
         z_s = tau_s[..., None] * self.quasi_steady_gain
         q_s = z_s @ self._k_inv.T
-        return {"z_s": z_s, "q_s": q_s, "tip": q_s @ self.arm.tip_vector}
+        out = {"z_s": z_s, "q_s": q_s,
+               "tip": q_s @ self.arm.tip_vector + self.arm.feedthrough("tip", "tau") * tau_s}
+        if self.arm.has_sensor:
+            out["v_ps"] = q_s @ self.arm.C_ps[0] + self.arm.feedthrough("v_ps", "tau") * tau_s
+        return out
 
     def fast_initial_state(self, q0=None, q0_dot=None, tau_s0=0.0):
         """Fast state ``[z_f, eps dz_f/dt]`` at t = 0 from the full initial state."""
@@ -319,7 +364,7 @@ class TwoTimeScaleModel:
         z_f = self._k_qq @ q0 - tau_s0 * self.quasi_steady_gain
         return np.r_[z_f, self.epsilon * self._k_qq @ q0_dot]
 
-    def composite(self, theta_s, tau_s, fast_state):
+    def composite(self, theta_s, tau_s, fast_state, *, v_pa=None, tau_f=None):
         """Reconstruct the full model's signals from slow and fast responses.
 
         Parameters
@@ -330,19 +375,30 @@ class TwoTimeScaleModel:
             Slow torque [N m] (sets the quasi-steady deflection).
         fast_state : array_like, shape (2n, nt)
             Fast states ``[z_f; eps dz_f/dt]``.
+        v_pa, tau_f : array_like, shape (nt,), optional
+            Actuator voltage [V] and fast torque [N m], for the feedthrough of
+            the truncation correction (default 0).
 
         Returns
         -------
         dict
-            ``theta``, ``q`` (n, nt), ``tip`` and, with a sensor, ``v_ps``.
+            ``theta``, ``q`` (n, nt), ``tip`` and, with a sensor, ``v_ps``;
+            ``tip`` and ``v_ps`` include the feedthrough ``D_residual`` times
+            ``[tau_s + tau_f, v_pa]``.
         """
         n = self.n_modes
+        tau_s = np.asarray(tau_s, dtype=float)
         z = self.quasi_steady(tau_s)["z_s"].T + np.asarray(fast_state)[:n]
         q = self._k_inv @ z
+        tau = tau_s if tau_f is None else tau_s + np.asarray(tau_f, dtype=float)
+        volts = 0.0 if v_pa is None else np.asarray(v_pa, dtype=float)
+        arm = self.arm
         out = {"theta": np.asarray(theta_s, dtype=float), "q": q,
-               "tip": self.arm.tip_vector @ q}
-        if self.arm.has_sensor:
-            out["v_ps"] = self.arm.C_ps[0] @ q
+               "tip": arm.tip_vector @ q + arm.feedthrough("tip", "tau") * tau
+               + arm.feedthrough("tip", "v_pa") * volts}
+        if arm.has_sensor:
+            out["v_ps"] = arm.C_ps[0] @ q + arm.feedthrough("v_ps", "tau") * tau \
+                + arm.feedthrough("v_ps", "v_pa") * volts
         return out
 
     def composite_response(self, t, tau):
