@@ -872,6 +872,15 @@ class TruncationReport:
     accuracy : dict
         ``'plain'`` and ``'corrected'``: that accuracy measure for 1 to
         ``reference_modes - 1`` modes (lists).
+
+    Examples
+    --------
+    >>> from smartbeam import ArmParameters, FlexibleArm
+    >>> report = truncation_report(FlexibleArm(ArmParameters.paper(), 3), reference_modes=12)
+    >>> [round(float(e), 3) for e in report.zero_errors['plain'][:2]]
+    [0.056, 0.153]
+    >>> sorted(report.to_dict())[:3]
+    ['accuracy', 'band_error', 'correction']
     """
 
     n_modes: int

@@ -378,7 +378,16 @@ class FlexibleArm:
     def truncation_report(self, **kwargs):
         """What truncation to ``n_modes`` costs and what the correction recovers.
 
-        Shorthand for :func:`smartbeam.truncation_report` ``(self, **kwargs)``.
+        Shorthand for :func:`smartbeam.model.truncation_report` ``(self, **kwargs)``;
+        returns a :class:`~smartbeam.model.TruncationReport` (printable, and
+        ``to_dict()`` for JSON).
+
+        Examples
+        --------
+        >>> from smartbeam import ArmParameters, FlexibleArm
+        >>> report = FlexibleArm(ArmParameters.paper(), 3).truncation_report(reference_modes=12)
+        >>> print(str(report).splitlines()[0])
+        Truncation report: 3 modes, correction 'static' (converged: 12 modes, static correction)
         """
         from .analysis import truncation_report
 
