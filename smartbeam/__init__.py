@@ -55,6 +55,7 @@ from .model import (
     ModalTable,
     PiezoPatch,
     SeparationReport,
+    TruncationReport,
     TwoTimeScaleModel,
     analysis_summary,
     frequency_responses,
@@ -62,6 +63,7 @@ from .model import (
     mode_shape_data,
     pole_zero_data,
     split,
+    truncation_report,
 )
 from .report import paper_loop, run_paper_case
 from .studies import compare_controllers, monte_carlo, sweep
@@ -94,6 +96,7 @@ __all__ = [
     "SlidingModeDesign",
     "SmartbeamError",
     "SplitError",
+    "TruncationReport",
     "TwoTimeScaleModel",
     "UnstableLoopError",
     "analysis_summary",
@@ -122,6 +125,7 @@ __all__ = [
     "simulate_batch",
     "split",
     "sweep",
+    "truncation_report",
 ]
 
 __version__ = "0.1.0"
