@@ -26,7 +26,9 @@ from .design import (
 )
 from .exceptions import (
     DesignInfeasibleError,
+    ManeuverWarning,
     MarginalLoopWarning,
+    ParameterWarning,
     SeparationWarning,
     SimulationDivergedError,
     SmartbeamError,
@@ -85,9 +87,11 @@ __all__ = [
     "FileFormatError",
     "FlexibleArm",
     "LoopCertificate",
+    "ManeuverWarning",
     "MarginalLoopWarning",
     "ModalTable",
     "ObserverDesign",
+    "ParameterWarning",
     "PiezoPatch",
     "QuinticTrajectory",
     "SeparationReport",

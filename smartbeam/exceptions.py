@@ -5,7 +5,9 @@ Every numerical failure has a named exception whose message says what to change.
 
 __all__ = [
     "DesignInfeasibleError",
+    "ManeuverWarning",
     "MarginalLoopWarning",
+    "ParameterWarning",
     "SeparationWarning",
     "SimulationDivergedError",
     "SmartbeamError",
@@ -120,6 +122,28 @@ class MarginalLoopWarning(UserWarning):
     Examples
     --------
     >>> issubclass(MarginalLoopWarning, UserWarning)
+    True
+    """
+
+
+class ManeuverWarning(UserWarning):
+    """A loop flies a maneuver beyond the one its design assumed (peak acceleration,
+    torque, PZT voltage); see :func:`smartbeam.loop.maneuver.check_maneuver`.
+
+    Examples
+    --------
+    >>> issubclass(ManeuverWarning, UserWarning)
+    True
+    """
+
+
+class ParameterWarning(UserWarning):
+    """An arm parameter is legal but unusual: a possible unit slip or a copied default
+    (:meth:`smartbeam.ArmParameters.check`).
+
+    Examples
+    --------
+    >>> issubclass(ParameterWarning, UserWarning)
     True
     """
 

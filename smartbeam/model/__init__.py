@@ -5,6 +5,8 @@ from .analysis import *  # noqa: F403
 from .analysis import __all__ as _analysis
 from .arm import *  # noqa: F403
 from .arm import __all__ as _arm
+from .arm_file import *  # noqa: F403
+from .arm_file import __all__ as _arm_file
 from .parameters import *  # noqa: F403
 from .parameters import __all__ as _parameters
 from .shapes import *  # noqa: F403
@@ -12,4 +14,4 @@ from .shapes import __all__ as _shapes
 from .timescale import *  # noqa: F403
 from .timescale import __all__ as _timescale
 
-__all__ = [*_parameters, *_shapes, *_arm, *_timescale, *_analysis]
+__all__ = [*_parameters, *_arm_file, *_shapes, *_arm, *_timescale, *_analysis]

@@ -7,17 +7,65 @@ paper plus documented choices for what the paper leaves out.
 
 All classes are frozen dataclasses: change a value with
 :func:`dataclasses.replace`, which re-validates it.
+
+Unit slips are refused: smartbeam takes SI units only, and a value that no flexible
+arm has in SI -- a beam thicker than 5 % of its length, a density outside
+100-25 000 kg/m^3, a first bending frequency above 10 kHz (or below 0.01 Hz: a modulus
+in GPa), a d31 or a permittivity off by the factor of a unit prefix -- raises naming
+the field and the likely slip (:data:`SANITY_LIMITS`). Values that are legal but
+unusual (a modulus outside 0.1 GPa - 2 TPa, a hub a thousand times heavier than the
+beam, a drive field above the coercive field of soft PZT, ...) are reported by
+:meth:`ArmParameters.check` (which arm files and the command line run). Arm files (TOML or
+JSON, :meth:`ArmParameters.from_file`) are described in
+:mod:`smartbeam.model.arm_file`.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from dataclasses import dataclass
 
-__all__ = ["ArmParameters", "Beam", "PiezoPatch"]
+__all__ = ["SANITY_LIMITS", "ArmParameters", "Beam", "PiezoPatch"]
 
 _PATCH_NAMES = ("actuator", "sensor")
+
+#: The ranges outside which a value is taken for a unit slip and refused (SI units).
+#: ``density`` [kg/m^3]: from rigid foams to tungsten (a density in g/cm^3 is 1000 times
+#: too small); ``youngs_modulus`` [Pa]: 0.1 GPa (soft polymers) to 2 TPa (above diamond;
+#: a modulus in GPa is 1e9 times too small; a warning of :meth:`ArmParameters.check`,
+#: since scaled studies use stiffer-than-real beams, and the beam's first frequency
+#: refuses the slip anyway); ``slenderness``: largest beam thickness /
+#: length for the Euler-Bernoulli model (millimetres for metres fail it);
+#: ``patch_aspect``: largest patch thickness / patch length; ``d31`` [m/V]: |d31| from
+#: PVDF-class films to single crystals (a d31 in pm/V is 1e12 times too large);
+#: ``permittivity`` [F/m]: relative permittivity 1.1 to 1e5 (a relative permittivity
+#: K3T must be multiplied by eps0 = 8.854e-12 F/m); ``first_frequency`` [Hz]: the
+#: clamped-free first bending frequency of the bare beam (1.8751^2 / (2 pi L^2)
+#: sqrt(E I / rho A)): no flexible link vibrates above 10 kHz or slower than 0.01 Hz.
+SANITY_LIMITS = {
+    "density": (100.0, 25_000.0),
+    "youngs_modulus": (1e8, 2e12),
+    "slenderness": 0.05,
+    "patch_aspect": 0.25,
+    "d31": (1e-13, 1e-8),
+    "permittivity": (1e-11, 1e-6),
+    "first_frequency": (0.01, 10e3),
+}
+
+#: Clamped-free first eigenvalue beta_1 L of a uniform beam.
+_BETA1_L = 1.875104068711961
+
+
+def _check_range(qualified, value, unit, key, hint):
+    """Raise ValueError if ``value`` is outside ``SANITY_LIMITS[key]`` (a unit slip)."""
+    low, high = SANITY_LIMITS[key]
+    if not low <= abs(value) <= high:
+        raise ValueError(
+            f"{qualified} = {value!r} {unit} is outside {low:g} to {high:g} {unit}, the range "
+            f"of real materials: smartbeam takes SI units; {hint}"
+        )
 
 
 def _check_positive(owner, name, value, *, allow_zero=False, upper=None):
@@ -73,10 +121,30 @@ class Beam:
     def __post_init__(self):
         for name in ("length", "width", "thickness", "youngs_modulus", "density"):
             _check_positive("Beam", name, getattr(self, name))
+        slender = SANITY_LIMITS["slenderness"]
+        if self.thickness > slender * self.length:
+            raise ValueError(
+                f"Beam.thickness = {self.thickness!r} m is more than {slender:.0%} of "
+                f"Beam.length = {self.length!r} m: not a slender (Euler-Bernoulli) beam; "
+                "smartbeam takes SI units: were the sizes given in millimetres (2 mm is "
+                "0.002 m)?"
+            )
         if self.thickness >= self.width:
             raise ValueError(
                 f"Beam.thickness must be < Beam.width (a thin strip bending about its "
                 f"weak axis), got thickness={self.thickness!r}, width={self.width!r}"
+            )
+        _check_range("Beam.density", self.density, "kg/m^3", "density",
+                     "a density in g/cm^3 must be multiplied by 1000 (steel: 7850 kg/m^3)")
+        f1 = self.first_frequency
+        low, high = SANITY_LIMITS["first_frequency"]
+        if not low <= f1 <= high:
+            raise ValueError(
+                f"Beam: the first bending frequency of this beam (clamped-free) is "
+                f"{f1:.4g} Hz, outside {low:g} to {high:g} Hz, the range of flexible links: "
+                f"check the SI units of Beam.length = {self.length!r} m, Beam.thickness = "
+                f"{self.thickness!r} m, Beam.youngs_modulus = {self.youngs_modulus!r} Pa and "
+                f"Beam.density = {self.density!r} kg/m^3"
             )
 
     @property
@@ -93,6 +161,19 @@ class Beam:
     def inertia_about_root(self) -> float:
         """Rigid-body inertia of the bare beam about the hub axis, rho A L^3 / 3 [kg m^2]."""
         return self.mass_per_length * self.length**3 / 3.0
+
+    @property
+    def mass(self) -> float:
+        """rho_b b t_b L [kg]."""
+        return self.mass_per_length * self.length
+
+    @property
+    def first_frequency(self) -> float:
+        """First bending frequency of the bare beam, clamped-free [Hz]: an order of
+        magnitude for the unit checks (the arm's own frequencies come from
+        :class:`~smartbeam.FlexibleArm`)."""
+        return (_BETA1_L**2 / (2 * math.pi * self.length**2)
+                * math.sqrt(self.bending_stiffness / self.mass_per_length))
 
 
 @dataclass(frozen=True)
@@ -162,6 +243,20 @@ class PiezoPatch:
             raise ValueError(f"PiezoPatch.face must be 'top' or 'bottom', got {self.face!r}")
         if self.polarity not in (1, -1) or isinstance(self.polarity, bool):
             raise ValueError(f"PiezoPatch.polarity must be +1 or -1, got {self.polarity!r}")
+        aspect = SANITY_LIMITS["patch_aspect"]
+        if self.thickness > aspect * self.length:
+            raise ValueError(
+                f"PiezoPatch.thickness = {self.thickness!r} m is more than {aspect:.0%} of "
+                f"PiezoPatch.length = {self.length!r} m: not a patch; smartbeam takes SI "
+                "units: were the sizes given in millimetres (0.5 mm is 0.0005 m)?"
+            )
+        _check_range("PiezoPatch.density", self.density, "kg/m^3", "density",
+                     "a density in g/cm^3 must be multiplied by 1000 (PZT: 7600 kg/m^3)")
+        _check_range("PiezoPatch.d31", self.d31, "m/V", "d31",
+                     "a d31 in pm/V must be multiplied by 1e-12 (PZT-5A: -171e-12 m/V)")
+        _check_range("PiezoPatch.permittivity", self.permittivity, "F/m", "permittivity",
+                     "a relative permittivity K3T must be multiplied by eps0 = 8.854e-12 F/m "
+                     "(K3T = 1700: 1.5e-8 F/m)")
 
     @property
     def end(self) -> float:
@@ -328,3 +423,165 @@ class ArmParameters:
     def replace(self, **changes) -> ArmParameters:
         """Return a copy with fields changed (same as :func:`dataclasses.replace`)."""
         return dataclasses.replace(self, **changes)
+
+    # ------------------------------------------------------------------ checks
+    def check(self, *, warn=True) -> list:
+        """Values that are legal but unusual for a laboratory flexible arm.
+
+        The constructor refuses values no arm has in SI units (see
+        :data:`SANITY_LIMITS`); this lists the ones that are possible but worth a second
+        look, usually a unit slip or a copied default: a Young's modulus outside 0.1 GPa
+        - 2 TPa, a hub inertia above 1000 or below
+        1/1000 of the beam's own inertia about the hub, a payload heavier than ten
+        times the beam, a payload rotary inertia without a payload mass or larger than
+        ``tip_mass * L^2``, a modal damping ratio above 0.1 (0.005 is 0.5 %), a drive
+        field ``voltage_limit / thickness`` above 1 kV/mm (the coercive field of soft
+        PZT), a patch thicker than the beam, a beam longer than 10 m or a first bending
+        frequency below 0.5 Hz or above 2 kHz.
+
+        Parameters
+        ----------
+        warn : bool, optional
+            Also issue each finding as a :class:`~smartbeam.exceptions.ParameterWarning`
+            (default True).
+
+        Returns
+        -------
+        list of str
+            One sentence per finding, naming the field (empty: nothing unusual).
+
+        Examples
+        --------
+        >>> ArmParameters.paper().check()
+        []
+        >>> heavy = ArmParameters.paper().replace(tip_mass=50.0)   # grams for kilograms?
+        >>> heavy.check(warn=False)[0][:33]
+        'ArmParameters.tip_mass = 50.0 kg '
+        """
+        from ..exceptions import ParameterWarning
+
+        beam = self.beam
+        found = []
+        low, high = SANITY_LIMITS["youngs_modulus"]
+        for name, part in (("Beam", beam), *((f"ArmParameters.{n}", p)
+                                            for n, p in self.patches.items())):
+            if not low <= part.youngs_modulus <= high:
+                found.append(
+                    f"{name}.youngs_modulus = {part.youngs_modulus!r} Pa is outside {low:g} to "
+                    f"{high:g} Pa, the range of real materials: a modulus in GPa must be "
+                    "multiplied by 1e9")
+        ratio = self.hub_inertia / beam.inertia_about_root
+        if not 1e-3 <= ratio <= 1e3:
+            found.append(
+                f"ArmParameters.hub_inertia = {self.hub_inertia:.4g} kg m^2 is {ratio:.3g} "
+                f"times the beam's own inertia about the hub ({beam.inertia_about_root:.4g} "
+                "kg m^2): check the units (kg m^2; 1 kg cm^2 = 1e-4 kg m^2)")
+        if self.tip_mass > 10 * beam.mass:
+            found.append(
+                f"ArmParameters.tip_mass = {self.tip_mass!r} kg is more than ten times the "
+                f"beam's mass ({beam.mass:.4g} kg): was it given in grams?")
+        if self.tip_inertia > 0 and self.tip_mass == 0:
+            found.append("ArmParameters.tip_inertia > 0 with tip_mass = 0: a payload with "
+                         "rotary inertia has a mass")
+        elif self.tip_inertia > self.tip_mass * beam.length**2 > 0:
+            found.append(
+                f"ArmParameters.tip_inertia = {self.tip_inertia:.4g} kg m^2 is larger than "
+                f"tip_mass * L^2 = {self.tip_mass * beam.length**2:.4g} kg m^2: it is the "
+                "payload's inertia about its own centre of mass, not about the hub")
+        if self.modal_damping > 0.1:
+            found.append(
+                f"ArmParameters.modal_damping = {self.modal_damping!r} is a damping ratio "
+                "(0.005 is 0.5 %); metal beams have 0.001-0.02")
+        act = self.actuator
+        if act is not None and self.voltage_limit / act.thickness > 1e6:
+            found.append(
+                f"ArmParameters.voltage_limit = {self.voltage_limit!r} V across the "
+                f"{act.thickness * 1e3:.3g} mm actuator is "
+                f"{self.voltage_limit / act.thickness / 1e6:.3g} kV/mm, above the coercive "
+                "field of soft PZT (about 1 kV/mm): it would depole")
+        for name, patch in self.patches.items():
+            if patch.thickness > beam.thickness:
+                found.append(
+                    f"ArmParameters.{name}.thickness = {patch.thickness!r} m is thicker than "
+                    f"the beam ({beam.thickness!r} m): check the units")
+        if beam.length > 10.0:
+            found.append(f"Beam.length = {beam.length!r} m is longer than 10 m: was it given "
+                         "in millimetres or centimetres?")
+        f1 = beam.first_frequency
+        if not 0.5 <= f1 <= 2000.0:
+            found.append(
+                f"Beam: the bare beam's first bending frequency (clamped-free) is {f1:.4g} Hz, "
+                "outside the 0.5-2000 Hz of laboratory flexible arms: check the units of "
+                "Beam.length, thickness, youngs_modulus and density")
+        if warn:
+            for message in found:
+                warnings.warn(message, ParameterWarning, stacklevel=2)
+        return found
+
+    # ------------------------------------------------------------------ files
+    def to_dict(self) -> dict:
+        """The ``smartbeam-arm`` document: nested ``beam``, ``actuator``, ``sensor``
+        tables with the field names, SI units (see :mod:`smartbeam.model.arm_file`).
+
+        Examples
+        --------
+        >>> data = ArmParameters.paper().to_dict()
+        >>> data["units"], data["beam"]["thickness"], data["sensor"]["face"]
+        ('SI', 0.004, 'bottom')
+        >>> ArmParameters.from_dict(data) == ArmParameters.paper()
+        True
+        """
+        from .arm_file import arm_to_dict
+
+        return arm_to_dict(self)
+
+    @classmethod
+    def from_dict(cls, data, *, source="data") -> ArmParameters:
+        """Inverse of :meth:`to_dict`; a missing ``actuator`` or ``sensor`` table is no
+        patch. Raises ``ValueError`` naming the key (unknown, missing, not a number) and
+        :class:`~smartbeam._json.FileFormatError` for a ``units`` note other than SI."""
+        from .arm_file import arm_from_dict
+
+        return arm_from_dict(data, source=source)
+
+    def to_file(self, path):
+        """Write the arm to ``path``: TOML (``.toml``, commented like the template of
+        ``smartbeam init-arm``) or JSON (``.json``). Returns the path.
+
+        Examples
+        --------
+        >>> import tempfile, pathlib
+        >>> with tempfile.TemporaryDirectory() as tmp:
+        ...     path = ArmParameters.paper().to_file(pathlib.Path(tmp) / "arm.toml")
+        ...     ArmParameters.from_file(path) == ArmParameters.paper()
+        True
+        """
+        from .arm_file import write_arm
+
+        return write_arm(self, path)
+
+    @classmethod
+    def from_file(cls, path, *, check=True) -> ArmParameters:
+        """Read an arm file (``.toml`` or ``.json``; see :mod:`smartbeam.model.arm_file`).
+
+        Parameters
+        ----------
+        path : str or Path
+        check : bool, optional
+            Warn (:class:`~smartbeam.exceptions.ParameterWarning`) about unusual values,
+            :meth:`check` (default True).
+
+        Raises
+        ------
+        smartbeam._json.FileFormatError
+            If the file cannot be read or parsed, is of another kind, or states units
+            other than SI (naming the file).
+        ValueError
+            Naming the field, for an unknown, missing or invalid value.
+        """
+        from .arm_file import read_arm
+
+        params = read_arm(path)
+        if check:
+            params.check(warn=True)
+        return params
