@@ -15,9 +15,11 @@ import math
 from .. import _json
 from .._compat import renamed_keywords
 from .._json import FileFormatError
+from ..exceptions import DesignInfeasibleError
+from ..trajectory import QuinticTrajectory
 from .documents import FORMAT_NAME, FORMAT_VERSION, READABLE_VERSIONS, upgrade_v1
-from .fast_feedback import FastFeedbackDesign, design_fast_feedback
-from .inputs import damping_ratio, positive
+from .fast_feedback import FastFeedbackDesign, design_fast_feedback, maneuver_initial_set
+from .inputs import damping_ratio, maneuver_acceleration, positive
 from .observer_gains import ObserverDesign, design_fast_observer, design_slow_observer
 from .sliding_surface import SlidingModeDesign, design_sliding_surface
 
@@ -26,6 +28,7 @@ __all__ = [
     "DesignSet",
     "default_design",
     "design_all",
+    "gentler_maneuver",
 ]
 
 _PARTS = (("fast_feedback", FastFeedbackDesign), ("slow_observer", ObserverDesign),
@@ -66,7 +69,10 @@ class DesignSet:
     fast_observer : ObserverDesign
     sliding_mode : SlidingModeDesign
     metadata : dict
-        ``n_modes``, ``epsilon`` and the arguments of :func:`design_all`.
+        ``n_modes``, ``epsilon``, the arguments of :func:`design_all`, the arm
+        (``arm``: its ``smartbeam-arm`` document) and the maneuver (``maneuver``:
+        ``theta_0``, ``theta_f`` [rad], ``t_f`` [s], ``peak_acceleration``
+        [rad/s^2]).
 
     Examples
     --------
@@ -85,6 +91,26 @@ class DesignSet:
     fast_observer: ObserverDesign
     sliding_mode: SlidingModeDesign
     metadata: dict = dataclasses.field(default_factory=dict)
+
+    @property
+    def params(self):
+        """The :class:`~smartbeam.ArmParameters` the design was made for, or None (a design
+        set of an earlier release, or built by hand)."""
+        data = (self.metadata or {}).get("arm")
+        if data is None:
+            return None
+        from ..model.parameters import ArmParameters
+
+        return ArmParameters.from_dict(data, source="the design set's arm")
+
+    @property
+    def maneuver(self):
+        """The :class:`~smartbeam.QuinticTrajectory` the design was sized for, or None."""
+        data = (self.metadata or {}).get("maneuver")
+        if not data:
+            return None
+        return QuinticTrajectory(float(data["theta_0"]), float(data["theta_f"]),
+                                 float(data["t_f"]))
 
     def to_dict(self):
         """The ``smartbeam-design`` document of all designs (JSON-ready, version 2)."""
@@ -139,12 +165,87 @@ class DesignSet:
         return cls.from_dict(_json.read(path), source=str(path))
 
 
+def _maneuver_record(trajectory, acceleration):
+    return {"theta_0": float(trajectory.theta_0), "theta_f": float(trajectory.theta_f),
+            "t_f": float(trajectory.t_f),
+            "theta_f_deg": math.degrees(trajectory.theta_f - trajectory.theta_0),
+            "peak_acceleration": float(acceleration)}
+
+
+def gentler_maneuver(trajectory, factor):
+    """The move time and the angle that cut a maneuver's peak acceleration by ``factor``.
+
+    The fast loop's initial set and the sliding surface's reference-acceleration
+    bound are proportional to the peak acceleration ``10 / sqrt(3) theta / t_f^2``;
+    a requirement that holds for ``factor`` times the maneuver's holds for the same
+    angle flown in ``t_f / sqrt(factor)`` and for ``factor`` times the angle in
+    ``t_f``.
+
+    Parameters
+    ----------
+    trajectory : QuinticTrajectory
+    factor : float
+        ``0 < factor <= 1``: the fraction of the peak acceleration that works.
+
+    Returns
+    -------
+    dict
+        ``t_f`` [s] (same angle) and ``theta_f_deg`` [deg] (same time).
+
+    Examples
+    --------
+    >>> from smartbeam import QuinticTrajectory
+    >>> out = gentler_maneuver(QuinticTrajectory.from_degrees(0, 90, 1.0), 0.25)
+    >>> round(out["t_f"], 12), round(out["theta_f_deg"], 12)
+    (2.0, 22.5)
+    """
+    factor = positive("factor", factor, allow_none=False)
+    angle = math.degrees(abs(trajectory.theta_f - trajectory.theta_0))
+    return {"t_f": trajectory.t_f / math.sqrt(factor), "theta_f_deg": angle * factor}
+
+
+def _maneuver_relaxation(err, trajectory, needed_voltage, v_max, model):
+    """``err`` with the maneuver added to its relaxations, when the maneuver can fix it."""
+    if needed_voltage is not None:
+        limit = v_max
+        if limit is None:
+            params = getattr(getattr(model, "arm", None), "params", None)
+            limit = getattr(params, "voltage_limit", None)
+        if limit is None or not needed_voltage > limit:
+            return err
+        factor = float(limit) / float(needed_voltage)
+        what = (f"the PZT voltage needed for this maneuver is {needed_voltage:.4g} V against "
+                f"v_max = {float(limit):.4g} V (the fast loop's initial set is the "
+                "quasi-steady deflection of the maneuver's peak torque)")
+    elif "max_reference_acceleration" in err.relaxations:
+        acc_max = err.relaxations["max_reference_acceleration"]
+        factor = acc_max / maneuver_acceleration(trajectory)
+        what = (f"the sliding surface's torque bound for its peak acceleration of "
+                f"{maneuver_acceleration(trajectory):.4g} rad/s^2 exceeds the torque limit")
+    else:
+        return err
+    if not 0 < factor < 1:
+        return err
+    margin = 0.99  # the relaxation is exact; keep clear of the boundary
+    gentler = gentler_maneuver(trajectory, factor * margin)
+    angle = math.degrees(abs(trajectory.theta_f - trajectory.theta_0))
+    text = str(err).rstrip()
+    stop = "" if text.endswith(".") else "."
+    message = (f"{text}{stop} Or design for a gentler maneuver: {what}; fly the "
+               f"{angle:.4g}-degree move in t_f >= {gentler['t_f']:.4g} s (now "
+               f"{trajectory.t_f:.4g} s), or at most {gentler['theta_f_deg']:.4g} degrees in "
+               f"{trajectory.t_f:.4g} s "
+               "(design_all(..., trajectory=...), smartbeam design --theta-f-deg/--t-f).")
+    return DesignInfeasibleError(message, requirement=err.requirement, status=err.status,
+                                 relaxations={**err.relaxations, **gentler})
+
+
 @renamed_keywords(decay="decay_rate", damping="min_damping",
                   slow_observer_decay="slow_observer_decay_rate",
                   fast_observer_decay="fast_observer_decay_rate")
 def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth=4.0,
                disturbance_bound=0.0, inertia_uncertainty=0.0, slow_observer_decay_rate=None,
-               fast_observer_decay_rate=None, solver="CLARABEL"):
+               fast_observer_decay_rate=None, trajectory=None, solver="CLARABEL"):
     """Design the fast feedback, both observers and the sliding surface in one call.
 
     Parameters
@@ -170,6 +271,12 @@ def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth
         Decay rate of the fast observer error [1/s]; default ``3 * decay_rate``
         (damping at least ``min_damping``). (Old name ``fast_observer_decay``:
         deprecated alias.)
+    trajectory : QuinticTrajectory, optional
+        The maneuver to design for (default the paper's, 60 deg in 2 s). It sizes
+        the fast loop's initial set (:func:`maneuver_initial_set`: the voltage limit
+        holds for torque jumps up to the maneuver's peak torque) and the sliding
+        surface's reference acceleration bound (``max_reference_acceleration`` =
+        its peak acceleration, ``10 / sqrt(3) |theta_f - theta_0| / t_f^2``).
     solver : {'CLARABEL', 'SCS'}, optional
         Conic solver.
 
@@ -179,8 +286,13 @@ def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth
 
     Raises
     ------
-    ValueError, DesignInfeasibleError, SplitError
+    ValueError, SplitError
         From the individual designs.
+    DesignInfeasibleError
+        From the individual designs; when the voltage or the torque limit is what
+        fails, the message also names the maneuver as a relaxation (the shortest
+        move time and the largest angle that work), and ``relaxations`` holds them
+        as ``t_f`` [s] and ``theta_f_deg`` [deg].
 
     Warns
     -----
@@ -200,6 +312,12 @@ def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth
     3.0
     >>> DesignSet.from_dict(json.loads(json.dumps(gains.to_dict()))).sliding_mode.slope
     4.0
+    >>> move = smartbeam.QuinticTrajectory.from_degrees(0.0, 90.0, 2.0)
+    >>> fast = design_all(model, trajectory=move)
+    >>> fast.sliding_mode.max_reference_acceleration == move.peak_acceleration
+    True
+    >>> fast.maneuver == move
+    True
     """
     decay_rate = positive("decay_rate", decay_rate, allow_none=False)
     min_damping = damping_ratio("min_damping", min_damping)
@@ -208,10 +326,24 @@ def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth
         slow_observer_decay_rate = 2.0 * bandwidth
     if fast_observer_decay_rate is None:
         fast_observer_decay_rate = 3.0 * decay_rate
-    fast = design_fast_feedback(model, decay_rate=decay_rate, min_damping=min_damping,
-                                v_max=v_max, solver=solver)
-    smc = design_sliding_surface(model, bandwidth=bandwidth, disturbance_bound=disturbance_bound,
-                                 inertia_uncertainty=inertia_uncertainty)
+    trajectory = QuinticTrajectory.paper() if trajectory is None else trajectory
+    acceleration = maneuver_acceleration(trajectory)
+    initial_set = maneuver_initial_set(model, trajectory=trajectory)
+    try:
+        fast = design_fast_feedback(model, decay_rate=decay_rate, min_damping=min_damping,
+                                    v_max=v_max, initial_set=initial_set, solver=solver)
+    except DesignInfeasibleError as err:
+        raise _maneuver_relaxation(err, trajectory, err.relaxations.get("v_max"), v_max,
+                                   model) from None
+    fast = dataclasses.replace(fast, requirements={**fast.requirements,
+                                                   "initial_set": "maneuver"})
+    try:
+        smc = design_sliding_surface(model, bandwidth=bandwidth,
+                                     disturbance_bound=disturbance_bound,
+                                     inertia_uncertainty=inertia_uncertainty,
+                                     max_reference_acceleration=acceleration)
+    except DesignInfeasibleError as err:
+        raise _maneuver_relaxation(err, trajectory, None, None, model) from None
     slow_obs = design_slow_observer(model, decay_rate=slow_observer_decay_rate, min_damping=0.7,
                                     solver=solver)
     fast_obs = design_fast_observer(model, decay_rate=fast_observer_decay_rate,
@@ -225,7 +357,11 @@ def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth
         "inertia_uncertainty": inertia_uncertainty,
         "slow_observer_decay_rate": slow_observer_decay_rate,
         "fast_observer_decay_rate": fast_observer_decay_rate,
+        "maneuver": _maneuver_record(trajectory, acceleration),
     }
+    params = getattr(getattr(model, "arm", None), "params", None)
+    if params is not None and hasattr(params, "to_dict"):
+        metadata["arm"] = params.to_dict()
     return DesignSet(fast_feedback=fast, slow_observer=slow_obs, fast_observer=fast_obs,
                      sliding_mode=smc, metadata=metadata)
 
@@ -257,7 +393,7 @@ DEFAULT_REQUIREMENTS = {
 @renamed_keywords(fast_decay_rate="decay_rate", fast_min_damping="min_damping",
                   slow_bandwidth="bandwidth", slow_observer_decay="slow_observer_decay_rate",
                   fast_observer_decay="fast_observer_decay_rate")
-def default_design(model, *, v_max=None, **requirements):
+def default_design(model, *, v_max=None, trajectory=None, **requirements):
     """All gains from :data:`DEFAULT_REQUIREMENTS` (the paper case's documented choices).
 
     Parameters
@@ -265,6 +401,8 @@ def default_design(model, *, v_max=None, **requirements):
     model : TwoTimeScaleModel
     v_max : float, optional
         PZT voltage limit of the fast design [V] (default the arm's ``voltage_limit``).
+    trajectory : QuinticTrajectory, optional
+        The maneuver to design for (default the paper's), as in :func:`design_all`.
     **requirements
         Overrides of :data:`DEFAULT_REQUIREMENTS` entries (same keys, the keywords of
         :func:`design_all`). The keys of the first release (``fast_decay_rate``,
@@ -299,4 +437,4 @@ def default_design(model, *, v_max=None, **requirements):
                          f"{sorted(DEFAULT_REQUIREMENTS)}")
     d = {**DEFAULT_REQUIREMENTS, **requirements}
     return design_all(model, v_max=model.arm.params.voltage_limit if v_max is None else v_max,
-                      **d)
+                      trajectory=trajectory, **d)

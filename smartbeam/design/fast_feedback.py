@@ -23,6 +23,7 @@ from .inputs import (
     arm_limit,
     fast_system,
     input_column,
+    maneuver_acceleration,
     nonnegative,
     positive,
     quintic_peak_acceleration,
@@ -44,7 +45,8 @@ __all__ = [
 ]
 
 
-def maneuver_initial_set(model, *, theta_f_deg=60.0, t_f=2.0, torque=None, shape="segment"):
+def maneuver_initial_set(model, *, theta_f_deg=None, t_f=None, torque=None, shape="segment",
+                         trajectory=None):
     """Default initial set of the fast loop: the quasi-steady deflection of a maneuver.
 
     Under a hub torque ``tau`` the flexible coordinates settle at the
@@ -52,9 +54,12 @@ def maneuver_initial_set(model, *, theta_f_deg=60.0, t_f=2.0, torque=None, shape
     torque jumps by ``-tau`` (a release, or the slow loop switching) the fast
     state starts from ``z_f = -z_s`` with ``eps dz_f/dt = 0``. The default set
     is the segment between ``+z_s`` and ``-z_s`` (zero rates) for the peak
-    torque of the paper's maneuver ``tau = M_tt * max|theta_d''|`` (quintic of
-    eq. 16, 60 deg in 2 s: about 0.44 N m for the paper's arm): every torque
-    jump of at most that size. It is conservative: a smooth maneuver excites
+    torque of the maneuver ``tau = M_tt * max|theta_d''|`` (quintic of eq. 16;
+    the paper's 60 deg in 2 s: about 0.44 N m for the paper's arm): every torque
+    jump of at most that size. The set, and with it the voltage the fast loop
+    needs, scales with the maneuver's peak acceleration
+    ``10 / sqrt(3) theta_f / t_f^2``: twice the angle doubles it, half the time
+    quadruples it. It is conservative: a smooth maneuver excites
     much less than a sudden jump. ``shape='box'`` gives the box
     ``|z_f,i| <= |z_s,i|``, robust to errors in the deflection's shape but with
     ``2 ** (n_modes - 1)`` LMIs (slow beyond 4 modes).
@@ -65,12 +70,15 @@ def maneuver_initial_set(model, *, theta_f_deg=60.0, t_f=2.0, torque=None, shape
         The result of :func:`smartbeam.split`; its fast model must have the
         input ``tau_f``.
     theta_f_deg : float, optional
-        Maneuver angle [deg].
+        Maneuver angle [deg] (default 60, the paper's).
     t_f : float, optional
-        Maneuver duration [s].
+        Maneuver duration [s] (default 2, the paper's).
     torque : float, optional
         Torque [N m] whose quasi-steady deflection bounds the set; overrides
         the maneuver.
+    trajectory : QuinticTrajectory, optional
+        The maneuver, instead of ``theta_f_deg`` and ``t_f`` (its peak
+        acceleration :attr:`~smartbeam.QuinticTrajectory.peak_acceleration`).
     shape : {'segment', 'box'}, optional
         ``'segment'`` (default): the two vertices ``+-z_s``; ``'box'``: all
         ``2 ** n_modes`` sign combinations of the amplitudes ``|z_s,i|``.
@@ -93,14 +101,24 @@ def maneuver_initial_set(model, *, theta_f_deg=60.0, t_f=2.0, torque=None, shape
     (4, 2)
     >>> maneuver_initial_set(model, shape="box").shape
     (4, 4)
+    >>> fast = smartbeam.QuinticTrajectory.from_degrees(0.0, 60.0, 1.0)   # half the time
+    >>> z_fast = maneuver_initial_set(model, trajectory=fast)[0, 0]
+    >>> round(float(z_fast / maneuver_initial_set(model)[0, 0]), 12)
+    4.0
     """
     fast = fast_system(model)
-    nonnegative("theta_f_deg", theta_f_deg)
-    t_f = positive("t_f", t_f, allow_none=False)
+    if trajectory is not None:
+        if theta_f_deg is not None or t_f is not None:
+            raise ValueError("give either trajectory or theta_f_deg and t_f, not both")
+        acceleration = maneuver_acceleration(trajectory)
+    else:
+        theta_f_deg = 60.0 if theta_f_deg is None else nonnegative("theta_f_deg", theta_f_deg)
+        t_f = 2.0 if t_f is None else positive("t_f", t_f, allow_none=False)
+        acceleration = quintic_peak_acceleration(math.radians(theta_f_deg), t_f)
     if torque is None:
         inertia = positive("model.slow_inertia", getattr(model, "slow_inertia", None),
                             allow_none=False)
-        torque = inertia * quintic_peak_acceleration(math.radians(theta_f_deg), t_f)
+        torque = inertia * acceleration
     torque = nonnegative("torque", torque)
     a = np.asarray(fast.A, dtype=float)
     n2 = a.shape[0]

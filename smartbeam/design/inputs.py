@@ -17,6 +17,7 @@ __all__ = [
     "damping_ratio",
     "fast_system",
     "input_column",
+    "maneuver_acceleration",
     "nonnegative",
     "positive",
     "quintic_peak_acceleration",
@@ -115,3 +116,19 @@ def quintic_peak_acceleration(theta_f, t_f, theta_0=0.0):
     surface's reference acceleration): ``10 / sqrt(3) |theta_f - theta_0| / t_f^2``.
     """
     return _QUINTIC_PEAK * abs(theta_f - theta_0) / t_f**2
+
+
+def maneuver_acceleration(trajectory):
+    """The peak |theta_d''| of a maneuver [rad/s^2]: a
+    :class:`~smartbeam.QuinticTrajectory`'s ``peak_acceleration``.
+
+    Raises
+    ------
+    ValueError
+        If ``trajectory`` has no finite ``peak_acceleration`` >= 0.
+    """
+    value = getattr(trajectory, "peak_acceleration", None)
+    if value is None:
+        raise ValueError(f"trajectory must be a QuinticTrajectory (with a peak_acceleration), "
+                         f"got {type(trajectory).__name__}")
+    return nonnegative("trajectory.peak_acceleration", value)

@@ -163,7 +163,9 @@ def design_sliding_surface(model, *, bandwidth, disturbance_bound=0.0, inertia_u
         If ``bandwidth`` reaches the slowest fast frequency (no time-scale split).
     DesignInfeasibleError
         If the peak-torque bound exceeds the torque limit (requirement
-        ``'torque_limit'``).
+        ``'torque_limit'``); its ``relaxations`` give the torque limit that would
+        do, and ``max_reference_acceleration``, the largest reference
+        acceleration (the gentlest maneuver change) that fits the limit.
 
     Warns
     -----
@@ -219,37 +221,54 @@ def design_sliding_surface(model, *, bandwidth, disturbance_bound=0.0, inertia_u
                              "max_reference_acceleration is 0")
         eta = 0.1 * acc
     pole_target = max(threshold * omega_f, lam)
-    # k = c0 + c1 alpha, with the default error-rate bound E = 2 alpha.
-    c0 = dist + delta * inertia * acc + (1.0 + delta) * inertia * eta
-    if err_rate is None:
-        c1 = 2.0 * delta * inertia * lam
-    else:
-        c0 += delta * inertia * lam * err_rate
-        c1 = 0.0
-    if alpha is None:
-        denom = (1.0 - delta) * inertia * pole_target - c1
-        if denom <= 0:
-            raise ValueError(
-                f"inertia_uncertainty={delta:.3g} is too large for bandwidth {lam:.4g} rad/s: "
-                "the boundary layer cannot keep its pole in the slow time scale; lower either")
-        alpha = c0 / denom
-    k = c0 + c1 * alpha
-    if err_rate is None:
-        err_rate = 2.0 * alpha
-    pole = k / ((1.0 - delta) * inertia * alpha)
+    alpha_given, err_rate_given = alpha, err_rate
+
+    def surface(acc, eta):
+        """alpha, k, E, inner pole and peak-torque bound for a reference acceleration."""
+        # k = c0 + c1 alpha, with the default error-rate bound E = 2 alpha.
+        c0 = dist + delta * inertia * acc + (1.0 + delta) * inertia * eta
+        if err_rate_given is None:
+            c1 = 2.0 * delta * inertia * lam
+        else:
+            c0 += delta * inertia * lam * err_rate_given
+            c1 = 0.0
+        a = alpha_given
+        if a is None:
+            denom = (1.0 - delta) * inertia * pole_target - c1
+            if denom <= 0:
+                raise ValueError(
+                    f"inertia_uncertainty={delta:.3g} is too large for bandwidth {lam:.4g} "
+                    "rad/s: the boundary layer cannot keep its pole in the slow time scale; "
+                    "lower either")
+            a = c0 / denom
+        k = c0 + c1 * a
+        e_rate = 2.0 * a if err_rate_given is None else err_rate_given
+        return a, k, e_rate, k / ((1.0 - delta) * inertia * a), \
+            inertia * (acc + lam * e_rate) + k
+
+    alpha, k, err_rate_used, pole, peak = surface(acc, eta)
     if boundary_layer is not None and pole > threshold * omega_f * (1 + 1e-12):
         warnings.warn(
             f"boundary_layer={alpha:.4g} rad/s puts the inner-layer pole at {pole:.4g} rad/s, "
             f"above {threshold:.2f} x the slowest fast frequency ({omega_f:.4g} rad/s); widen "
             "the boundary layer", SeparationWarning, stacklevel=2)
-    peak = inertia * (acc + lam * err_rate) + k
     if torque_limit is not None and not math.isinf(torque_limit) and peak > torque_limit:
+        # the bound is affine in the reference acceleration (eta = 0.1 A by default)
+        scale = 0.1 if reaching_rate is None else 0.0
+        slope = (surface(acc + 1.0, eta + scale)[4] - peak)
+        acc_max = acc + (torque_limit - peak) / slope if slope > 0 else -1.0
+        relaxations = {"torque_limit": peak}
+        extra = ""
+        if acc_max > 0:
+            relaxations["max_reference_acceleration"] = acc_max
+            extra = (f"; or a gentler maneuver: max_reference_acceleration at most "
+                     f"{acc_max:.4g} rad/s^2 (now {acc:.4g})")
         raise DesignInfeasibleError(
             f"the slow-loop torque bound {peak:.4g} N m exceeds torque_limit "
             f"{torque_limit:.4g} N m: lower disturbance_bound, inertia_uncertainty, the "
-            "maneuver's acceleration or the bandwidth, or raise the torque limit",
-            requirement="torque_limit", status="torque_limit",
-            relaxations={"torque_limit": peak})
+            f"maneuver's acceleration or the bandwidth, or raise the torque limit{extra}",
+            requirement="torque_limit", status="torque_limit", relaxations=relaxations)
+    err_rate = err_rate_used
     return SlidingModeDesign(
         slope=lam, switching_gain=k, boundary_layer=alpha, inertia=inertia,
         torque_limit=math.inf if torque_limit is None else torque_limit, reaching_rate=eta,

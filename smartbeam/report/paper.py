@@ -20,6 +20,7 @@ from ..loop.composite import CompositeLoop
 from ..loop.disturbances import Disturbances
 from ..loop.factory import build_loop
 from ..loop.laws import CompositeController
+from ..loop.maneuver import check_maneuver
 from ..loop.metrics import run_metrics
 from ..model.arm import FlexibleArm
 from ..model.parameters import ArmParameters
@@ -46,7 +47,8 @@ def paper_loop(params: ArmParameters | None = None, *, design_modes=3, plant_mod
     Parameters
     ----------
     params : ArmParameters, optional
-        Design parameters (default :meth:`ArmParameters.paper`).
+        Design parameters (default: the arm ``design`` records, else
+        :meth:`ArmParameters.paper`).
     design_modes : int, optional
         Modes of the design model (the paper's 3) when ``design`` is not given; a
         given design uses its own mode count.
@@ -77,7 +79,8 @@ def paper_loop(params: ArmParameters | None = None, *, design_modes=3, plant_mod
     >>> loop.plant.n_modes, loop.model.n_modes, loop.sample_rate
     (10, 3, 10000.0)
     """
-    params = ArmParameters.paper() if params is None else params
+    if params is None:
+        params = getattr(design, "params", None) or ArmParameters.paper()
     if design is None:
         design = default_design(split(FlexibleArm(params, design_modes)))
     return build_loop(design, params, plant_modes=plant_modes, plant_params=plant_params,
@@ -150,13 +153,20 @@ class PaperResult:
 
 
 def run_paper_case(params=None, *, theta_f_deg=60.0, t_f=2.0, t_end=5.0, sample_rate=10_000.0,
-                   design_modes=3, plant_modes=10, disturbances=None, seed=0):
+                   design_modes=3, plant_modes=10, disturbances=None, seed=0, design=None,
+                   certify="raise"):
     """Run the paper's maneuver with and without the PZT loop.
+
+    The loop is certified on its validation plant (:func:`smartbeam.build_loop`) and the
+    maneuver is checked against the one the design was sized for
+    (:func:`smartbeam.loop.maneuver.check_maneuver`: a
+    :class:`~smartbeam.exceptions.ManeuverWarning` if it is beyond it).
 
     Parameters
     ----------
     params : ArmParameters, optional
-        Default :meth:`ArmParameters.paper`.
+        Default: the arm ``design`` records (:attr:`DesignSet.params`), else
+        :meth:`ArmParameters.paper`.
     theta_f_deg : float, optional
         Maneuver angle [degrees] (the paper's 60).
     t_f : float, optional
@@ -166,16 +176,34 @@ def run_paper_case(params=None, *, theta_f_deg=60.0, t_f=2.0, t_end=5.0, sample_
     sample_rate : float, optional
         Controller rate [Hz].
     design_modes, plant_modes : int, optional
-        Modes of the design model and of the validation plant.
+        Modes of the design model (unused with ``design``: it has its own) and of the
+        validation plant.
     disturbances : Disturbances, optional
         Noise, quantisation and disturbance (default none); its seed is
         replaced by ``seed``.
     seed : int, optional
         Seed of all random signals.
+    design : DesignSet, optional
+        Your own gains (e.g. ``DesignSet.from_file("gains.json")`` from
+        ``smartbeam design``); default :func:`~smartbeam.design.default_design` on
+        ``design_modes`` modes, for the paper's maneuver.
+    certify : {'raise', 'warn', 'off'}, optional
+        As in :func:`smartbeam.build_loop` (default 'raise': an unstable loop raises
+        :class:`~smartbeam.exceptions.UnstableLoopError`).
 
     Returns
     -------
     PaperResult
+        ``metrics["certificate"]`` is the loop's certificate
+        (:meth:`LoopCertificate.to_dict`), ``metrics["maneuver"]`` the maneuver check
+        (:meth:`ManeuverReport.to_dict`).
+
+    Raises
+    ------
+    UnstableLoopError
+        If the loop is unstable on its validation plant (``certify='raise'``).
+    ValueError
+        If ``design`` was made for another arm than ``params``.
 
     Examples
     --------
@@ -184,12 +212,14 @@ def run_paper_case(params=None, *, theta_f_deg=60.0, t_f=2.0, t_end=5.0, sample_
     >>> bool(result.metrics["max_tracking_error_deg"] < 0.1)
     True
     """
-    params = ArmParameters.paper() if params is None else params
+    if params is None:
+        params = getattr(design, "params", None) or ArmParameters.paper()
     trajectory = QuinticTrajectory.from_degrees(0.0, theta_f_deg, t_f)
     dist = Disturbances() if disturbances is None else disturbances
     dist = dataclasses.replace(dist, seed=seed)
     loop = paper_loop(params, design_modes=design_modes, plant_modes=plant_modes,
-                      sample_rate=sample_rate)
+                      sample_rate=sample_rate, design=design, certify=certify)
+    maneuver = check_maneuver(loop, trajectory, stacklevel=2)
     motor_only = CompositeLoop(
         loop.plant, loop.model, CompositeController(loop.controller.slow, None),
         loop.slow_observer, loop.fast_observer, sample_rate=sample_rate,
@@ -202,6 +232,10 @@ def run_paper_case(params=None, *, theta_f_deg=60.0, t_f=2.0, t_end=5.0, sample_
         label: _linear_summary(lp, first_mode)
         for label, lp in (("with_pzt", loop), ("without_pzt", motor_only))
     }
+    if loop.certificate is not None:
+        metrics["certificate"] = loop.certificate.to_dict()
+    metrics["maneuver"] = maneuver.to_dict()
+    design_modes = int(loop.model.n_modes)
     settings = {"theta_f_deg": theta_f_deg, "t_f": t_f, "t_end": t_end,
                 "sample_rate_Hz": sample_rate, "design_modes": design_modes,
                 "plant_modes": plant_modes, "seed": seed, "disturbances": dist.__dict__}

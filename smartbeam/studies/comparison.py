@@ -378,7 +378,8 @@ class ComparisonResult:
 def compare_controllers(params=None, *, modulus_factors=(0.8, 1.0, 1.2), controllers=CONTROLLERS,
                         design_modes=3, plant_modes=10, sample_rate=10_000.0, theta_f_deg=60.0,
                         t_f=2.0, t_end=5.0, disturbances=None,
-                        settle_threshold=_DEFAULT_BANDS[0], fine_threshold=_DEFAULT_BANDS[1]):
+                        settle_threshold=_DEFAULT_BANDS[0], fine_threshold=_DEFAULT_BANDS[1],
+                        design=None):
     """Run every fast-loop controller on the maneuver, nominal and with a perturbed modulus.
 
     The controllers are designed/tuned on the nominal parameters; the plant's
@@ -400,6 +401,10 @@ def compare_controllers(params=None, *, modulus_factors=(0.8, 1.0, 1.2), control
         residual vibration of this maneuver stays below the paper's 1 mm). The rows
         name them by the band: ``settling_time_key(settle_threshold)``, by default
         ``tip_settling_time_50um_s``, and ``tip_settling_time_10um_s``.
+    design : DesignSet, optional
+        The paper design's gains (e.g. ``DesignSet.from_file("gains.json")``; its own
+        mode count replaces ``design_modes``, and its arm is the default ``params``);
+        default :func:`~smartbeam.design.default_design` on ``design_modes`` modes.
 
     Returns
     -------
@@ -413,7 +418,8 @@ def compare_controllers(params=None, *, modulus_factors=(0.8, 1.0, 1.2), control
     >>> bool(r["tip_rms_after_tf_mm"] < res.row("none")["tip_rms_after_tf_mm"])
     True
     """
-    params = ArmParameters.paper() if params is None else params
+    if params is None:
+        params = getattr(design, "params", None) or ArmParameters.paper()
     bands = (settle_threshold, fine_threshold)
     keys = [settling_time_key(b) for b in bands]  # checks the bands
     if keys[0] == keys[1]:
@@ -423,7 +429,9 @@ def compare_controllers(params=None, *, modulus_factors=(0.8, 1.0, 1.2), control
     if not factors or not all(math.isfinite(f) and f > 0 for f in factors):
         raise ValueError(f"modulus_factors must hold numbers > 0, got {modulus_factors!r}")
     traj = QuinticTrajectory.from_degrees(0.0, theta_f_deg, t_f)
-    design = default_design(split(FlexibleArm(params, design_modes)))
+    if design is None:
+        design = default_design(split(FlexibleArm(params, design_modes)))
+    design_modes = int(design.fast_feedback.n_modes)
     tunings = None
     rows, responses = [], {}
     for factor in factors:
