@@ -1,20 +1,29 @@
-"""Command line of smartbeam: ``smartbeam {model,analyze,design,paper} ...``.
+"""Command line of smartbeam: ``smartbeam {model,analyze,design,paper,...} ...``.
 
 This is the only place in the package that prints. Renamed options keep their old
 spelling for one release as hidden aliases that print one warning line to stderr.
+
+Every command takes ``--arm FILE`` (an arm file, :meth:`ArmParameters.from_file`);
+the commands that run a loop take ``--gains FILE`` (``smartbeam design --out``), whose
+recorded arm and maneuver are their defaults. Exit status: 0 done; 1 the loop is not
+certified (unstable on its validation plant; ``--allow-unstable`` runs it anyway where
+offered); 2 a user error (bad value, unreadable file, infeasible design), reported as
+one line on stderr. Warnings are one line each on stderr.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import sys
+import warnings
 
 import numpy as np
 
 from . import _json
 from .design import DEFAULT_REQUIREMENTS
-from .exceptions import SmartbeamError
+from .exceptions import SmartbeamError, UnstableLoopError
 from .model import ArmParameters, FlexibleArm
 from .model.shapes import MAX_MODES
 
@@ -44,23 +53,46 @@ def _add_renamed(parser, new, old, **kwargs):
     return action
 
 
-def _add_arm_options(parser, default_modes=6):
-    group = parser.add_argument_group("arm (defaults: ArmParameters.paper())")
+def _add_arm_options(parser, default_modes=6, modes_help=None):
+    group = parser.add_argument_group(
+        "arm (default: the --arm file, else the --gains file's arm, else ArmParameters.paper())")
+    group.add_argument("--arm", default=None, metavar="FILE",
+                       help="arm file (.toml or .json; `smartbeam init-arm FILE` writes a "
+                            "template); the options below change its values")
     group.add_argument("--modes", type=int, default=default_modes,
-                       help=f"number of assumed modes, 1 to {MAX_MODES} (default {default_modes})")
+                       help=modes_help or f"number of assumed modes, 1 to {MAX_MODES} "
+                                          f"(default {default_modes})")
     group.add_argument("--hub-inertia", type=float, default=None, metavar="I",
-                       help="hub inertia [kg m^2] (default 0.1)")
+                       help="hub inertia [kg m^2]")
     group.add_argument("--tip-mass", type=float, default=None, metavar="M",
-                       help="tip payload [kg] (default 0)")
+                       help="tip payload [kg]")
     _add_renamed(group, "--modal-damping", "--damping", type=float, default=None,
-                 metavar="ZETA", help="modal damping ratio of the arm's flexible modes "
-                                      "(default 0.005)")
+                 metavar="ZETA", help="modal damping ratio of the arm's flexible modes")
     group.add_argument("--no-patches", action="store_true",
                        help="bare beam: no actuator and no sensor")
 
 
-def _params_from(args) -> ArmParameters:
-    params = ArmParameters.paper()
+def _add_loop_options(parser, *, gains=True, maneuver=True):
+    """--gains and the maneuver: what the loop commands read from ``smartbeam design``."""
+    if gains:
+        parser.add_argument("--gains", default=None, metavar="FILE",
+                            help="gains from `smartbeam design --out FILE` (default: design "
+                                 "with the paper case's requirements for the arm)")
+    if maneuver:
+        parser.add_argument("--theta-f-deg", type=float, default=None,
+                            help="maneuver angle [deg] (default: the --gains file's maneuver, "
+                                 "else 60)")
+        parser.add_argument("--t-f", type=float, default=None,
+                            help="maneuver time [s] (default: the --gains file's, else 2)")
+
+
+def _params_from(args, design=None) -> ArmParameters:
+    """The arm: --arm file, else the design's recorded arm, else the paper's; then the
+    options that change it."""
+    if getattr(args, "arm", None):
+        params = ArmParameters.from_file(args.arm, check=False)
+    else:
+        params = getattr(design, "params", None) or ArmParameters.paper()
     changes = {}
     if args.hub_inertia is not None:
         changes["hub_inertia"] = args.hub_inertia
@@ -70,7 +102,75 @@ def _params_from(args) -> ArmParameters:
         changes["modal_damping"] = args.modal_damping
     if args.no_patches:
         changes.update(actuator=None, sensor=None)
-    return dataclasses.replace(params, **changes)
+    params = dataclasses.replace(params, **changes)
+    params.check(warn=True)
+    return params
+
+
+def _design_from(args):
+    """The --gains file's DesignSet, or None."""
+    from .design import DesignSet
+
+    path = getattr(args, "gains", None)
+    return DesignSet.from_file(path) if path else None
+
+
+def _design_modes(args, design, default=3):
+    """The design-model mode count: the gains file's (a different --modes is an error)."""
+    if design is None:
+        return default if args.modes is None else args.modes
+    n = int(design.fast_feedback.n_modes)
+    if args.modes is not None and args.modes != n:
+        raise ValueError(f"--modes {args.modes} contradicts the gains file, designed on {n} "
+                         "modes; drop --modes")
+    return n
+
+
+def _trajectory_from(args, design=None):
+    """The maneuver: --theta-f-deg/--t-f, else the design's, else the paper's."""
+    from .trajectory import QuinticTrajectory
+
+    recorded = getattr(design, "maneuver", None) or QuinticTrajectory.paper()
+    theta = math.degrees(recorded.theta_f - recorded.theta_0) if args.theta_f_deg is None \
+        else args.theta_f_deg
+    t_f = recorded.t_f if args.t_f is None else args.t_f
+    if not (math.isfinite(theta) and math.isfinite(t_f) and t_f > 0):
+        raise ValueError(f"--theta-f-deg must be finite and --t-f > 0 [s], got {theta!r} and "
+                         f"{t_f!r}")
+    return QuinticTrajectory.from_degrees(0.0, theta, t_f)
+
+
+def _default_gains(params, n_modes):
+    from .design import default_design
+    from .model import split
+
+    return default_design(split(FlexibleArm(params, n_modes)))
+
+
+def _loop_gains(args, maneuver=True):
+    """(params, design, trajectory) of a loop command: the --gains file (its arm and its
+    maneuver are the defaults) or the paper case's design for the arm (sized for the
+    paper's maneuver); the trajectory flown is --theta-f-deg/--t-f or the design's."""
+    design = _design_from(args)
+    params = _params_from(args, design)
+    if design is None:
+        design = _default_gains(params, _design_modes(args, None))
+    else:
+        _design_modes(args, design)
+        recorded = design.params
+        if recorded is not None and recorded != params:
+            raise ValueError(
+                f"{args.gains} was designed for another arm than the one --arm and the arm "
+                "options give: drop them (the gains file records its arm) or redesign with "
+                "`smartbeam design` for this arm")
+    trajectory = _trajectory_from(args, design) if maneuver else None
+    return params, design, trajectory
+
+
+def _maneuver_check(design, trajectory):
+    from .loop.maneuver import check_maneuver
+
+    return check_maneuver(design, trajectory, stacklevel=3)
 
 
 def format_parameters(params: ArmParameters) -> str:
@@ -182,23 +282,28 @@ def _cmd_paper(args):
     from .loop import Disturbances
     from .report import run_paper_case, write_paper_figures
 
+    params, design, trajectory = _loop_gains(args)
     disturbances = Disturbances(
         sensor_noise=args.sensor_noise,
         encoder_resolution=(2 * np.pi / 2**args.encoder_bits) if args.encoder_bits else 0.0,
         torque=args.disturbance,
     )
+    theta_f_deg = math.degrees(trajectory.theta_f)
+    t_end = trajectory.t_f + 3.0 if args.t_end is None else args.t_end
     result = run_paper_case(
-        _params_from(args), theta_f_deg=args.theta_f_deg, t_f=args.t_f, t_end=args.t_end,
-        sample_rate=args.rate, design_modes=args.modes, plant_modes=args.plant_modes,
-        disturbances=disturbances, seed=args.seed,
+        params, theta_f_deg=theta_f_deg, t_f=trajectory.t_f, t_end=t_end,
+        sample_rate=args.rate, plant_modes=args.plant_modes, disturbances=disturbances,
+        seed=args.seed, design=design, certify="warn" if args.allow_unstable else "raise",
     )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     paths = write_paper_figures(result, out)
     metrics_path = out / "metrics.json"
     _json.write(metrics_path, result.metrics)
-    print(f"smartbeam paper: {args.theta_f_deg:g} deg in {args.t_f:g} s, design model "
-          f"{args.modes} modes, plant {args.plant_modes} modes, {args.rate:g} Hz, seed {args.seed}")
+    print(f"smartbeam paper: {theta_f_deg:g} deg in {trajectory.t_f:g} s, design model "
+          f"{result.loop.model.n_modes} modes, plant {args.plant_modes} modes, "
+          f"{args.rate:g} Hz, seed {args.seed}")
+    print(f"  {result.loop.certificate}")
     print(format_metrics(result.metrics))
     print(f"\nwritten to {out}/: metrics.json, " + ", ".join(p.name for p in paths.values()))
     return 0
@@ -206,11 +311,32 @@ def _cmd_paper(args):
 
 def _cmd_design(args):
     from .design import default_design
+    from .loop import build_loop, certify_loop, recommend_design_modes
+    from .loop.maneuver import check_maneuver
     from .model import split
+    from .trajectory import QuinticTrajectory
 
-    model = split(FlexibleArm(_params_from(args), args.modes))
-    designs = default_design(model, v_max=args.v_max,
-                             **{key: getattr(args, key) for key in DEFAULT_REQUIREMENTS})
+    params = _params_from(args)
+    theta = 60.0 if args.theta_f_deg is None else args.theta_f_deg
+    t_f = 2.0 if args.t_f is None else args.t_f
+    trajectory = QuinticTrajectory.from_degrees(0.0, theta, t_f)
+    requirements = {key: getattr(args, key) for key in DEFAULT_REQUIREMENTS}
+    n_modes = 3 if args.modes is None else args.modes
+    if args.recommend_modes:
+        candidates = range(1, min(args.max_modes, args.plant_modes) + 1)
+        rec = recommend_design_modes(params, candidates=candidates, plant_modes=args.plant_modes,
+                                     sample_rate=args.rate, trajectory=trajectory,
+                                     v_max=args.v_max, **requirements)
+        print(f"smartbeam design: certified decay of the loop on the {args.plant_modes}-mode "
+              f"validation plant at {args.rate:g} Hz, per design-model mode count")
+        print("  " + str(rec).replace("\n", "\n  "))
+        if args.modes is None:
+            if rec.best is None:
+                raise UnstableLoopError("no design-model mode count gives a certified loop: "
+                                        "lower --decay-rate or the observer decay rates")
+            n_modes = rec.best
+    model = split(FlexibleArm(params, n_modes))
+    designs = default_design(model, v_max=args.v_max, trajectory=trajectory, **requirements)
     designs.to_file(args.out)
     fast, smc = designs.fast_feedback, designs.sliding_mode
     print(f"smartbeam design: {model.n_modes}-mode design model, eps = {model.epsilon:.5f} s")
@@ -224,7 +350,88 @@ def _cmd_design(args):
     print(f"  slow observer L = {slow_gain}")
     print(f"  fast observer error poles: decay >= "
           f"{np.min(-np.real(designs.fast_observer.error_poles)):.4g} 1/s")
+    report = check_maneuver(designs, trajectory, warn=False)
+    print(f"  sized for {theta:g} deg in {t_f:g} s: peak acceleration "
+          f"{report.design_acceleration:.4g} rad/s^2, sliding-mode torque bound "
+          f"{report.design_torque_bound:.4g} N m (limit {params.torque_limit:g}), PZT "
+          f"peak-voltage bound {report.design_voltage_bound:.4g} V (limit "
+          f"{fast.voltage_limit:g})")
+    loop = build_loop(designs, params, plant_modes=max(args.plant_modes, n_modes),
+                      sample_rate=args.rate, certify="off")
+    cert = certify_loop(loop)
+    print(f"  on the {loop.plant.n_modes}-mode validation plant at {args.rate:g} Hz: {cert}")
+    if cert.verdict != "stable":
+        warnings.warn(f"{cert} (smartbeam design --recommend-modes lists the certified decay "
+                      "per mode count)", UserWarning, stacklevel=1)
     print(f"written to {args.out}")
+    return 0
+
+
+def _cmd_init_arm(args):
+    from pathlib import Path
+
+    from .model.arm_file import write_arm
+
+    path = Path(args.file)
+    if path.exists() and not args.force:
+        raise ValueError(f"{path} exists; pass --force to overwrite it")
+    write_arm(ArmParameters.paper(), path)
+    print(f"written {path}: the paper's arm as a template. Replace every value marked "
+          f"MEASURE or DATASHEET with your arm's (SI units), then check it with "
+          f"`smartbeam model --arm {path}`")
+    return 0
+
+
+def _cmd_export(args):
+    from pathlib import Path
+
+    from .loop import build_loop
+    from .loop.export import FORMAT, write_controller
+
+    params, design, _ = _loop_gains(args, maneuver=False)
+    rate = float(args.rate)
+    if not (math.isfinite(rate) and rate > 0):
+        raise ValueError(f"--rate must be a finite number > 0 [Hz], got {args.rate!r}")
+    n_design = int(design.fast_feedback.n_modes)
+    plant_modes = args.plant_modes
+    # the two sampling conditions, read from the loop at a rate that passes both
+    probe = build_loop(design, params, plant_modes=plant_modes, sample_rate=1e6, certify="off")
+    f_plant = np.asarray(probe.plant.natural_frequencies(), dtype=float)
+    f_ctrl = float(np.max(np.abs(probe.closed_loop_poles()))) / (2 * math.pi)
+    nyquist = rate / 2
+    print(f"smartbeam export: {n_design}-mode design, {plant_modes}-mode validation plant, "
+          f"{rate:g} Hz")
+    if rate < 10 * f_ctrl:
+        raise ValueError(
+            f"sampling check: at {rate:g} Hz the controller cannot realise its own dynamics: "
+            f"its fastest observer or fast-loop pole is {f_ctrl:.4g} Hz and the rate must be "
+            f">= 10 x that, {10 * f_ctrl:.4g} Hz; raise --rate, or design with fewer modes or "
+            "slower observers")
+    print(f"  sampling check: fastest controller pole {f_ctrl:.4g} Hz, {rate:g} Hz >= "
+          f"{10 * f_ctrl:.4g} Hz: ok")
+    above = np.flatnonzero(f_plant > nyquist)
+    if above.size:
+        first, last = int(above[0]), int(above[-1])
+        raise ValueError(
+            f"sampling check: plant modes {first + 1}-{last + 1} of the {plant_modes}-mode "
+            f"validation plant ({f_plant[first]:.4g}-{f_plant[last]:.4g} Hz) are above the "
+            f"Nyquist frequency {nyquist:.4g} Hz, and SampledLoop (smartbeam/loop/base.py) "
+            "refuses a rate below twice the plant's top mode even when the loop they form "
+            "would certify stable; certify on the modes below Nyquist with --plant-modes "
+            f"{first} (modes {first + 1}-{last + 1} then go unchecked) or raise --rate to "
+            f">= {2 * f_plant[last]:.4g} Hz")
+    print(f"  aliasing: no plant mode above the Nyquist frequency {nyquist:.4g} Hz (top mode "
+          f"{f_plant[-1]:.4g} Hz)")
+    loop = build_loop(design, params, plant_modes=plant_modes, sample_rate=rate,
+                      certify="warn" if args.allow_unstable else "raise")
+    print(f"  certification (spillover: the loop with the validation plant at {rate:g} Hz): "
+          f"{loop.certificate}")
+    path = write_controller(loop, Path(args.out))
+    fc = loop.fast_channel
+    print(f"written {path}: {FORMAT['name']} version {FORMAT['version']}, sample time "
+          f"{1e3 / rate:.4g} ms, slow observer 2 states, fast channel {fc.n_states} states")
+    print("  each sample: read theta_m [rad] and v_ps_m [V], compute tau [N m] and v_pa [V] "
+          "as its 'algorithm' lists (docs: Your own arm, Bringing it to hardware)")
     return 0
 
 
@@ -238,13 +445,19 @@ def _progress(done, total):
 
 
 def _cmd_montecarlo(args):
+    from .loop import build_loop
     from .studies import monte_carlo, write_study_figures
 
+    params, design, trajectory = _loop_gains(args)
+    build_loop(design, params, plant_modes=args.plant_modes, sample_rate=args.rate)  # certify
+    _maneuver_check(design, trajectory)
     result = monte_carlo(
         args.runs, seed=args.seed, executor="process" if args.jobs > 1 else None,
         jobs=args.jobs, chunk_size=args.chunk_size, out=args.out,
         progress=None if args.no_progress else _progress, plant_modes=args.plant_modes,
-        sample_rate=args.rate, t_end=args.t_end, traces=True,
+        sample_rate=args.rate, t_end=trajectory.t_f + 3.0 if args.t_end is None else args.t_end,
+        traces=True, params=params, design=design, design_modes=design.fast_feedback.n_modes,
+        theta_f_deg=math.degrees(trajectory.theta_f), t_f=trajectory.t_f,
     )
     figures = write_study_figures(result, args.out)
     summary = result.summary()
@@ -264,9 +477,13 @@ def _cmd_montecarlo(args):
 def _cmd_compare(args):
     from .studies import compare_controllers, comparison_table, write_comparison
 
+    params, design, trajectory = _loop_gains(args)
+    _maneuver_check(design, trajectory)
     result = compare_controllers(
-        modulus_factors=args.modulus_factors, controllers=args.controllers,
-        plant_modes=args.plant_modes, sample_rate=args.rate, t_end=args.t_end,
+        params, modulus_factors=args.modulus_factors, controllers=args.controllers,
+        plant_modes=args.plant_modes, sample_rate=args.rate,
+        t_end=trajectory.t_f + 3.0 if args.t_end is None else args.t_end, design=design,
+        theta_f_deg=math.degrees(trajectory.theta_f), t_f=trajectory.t_f,
     )
     paths = write_comparison(result, args.out)
     print(comparison_table(result))
@@ -276,21 +493,34 @@ def _cmd_compare(args):
     return 0
 
 
+_EPILOG = ("exit status: 0 done; 1 the loop is not certified (unstable on its validation "
+           "plant); 2 a user error (one line on stderr)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``smartbeam`` command."""
     parser = argparse.ArgumentParser(
         prog="smartbeam",
         description="Model, split, design and simulate controllers for a smart "
                     "(PZT-actuated) single-link flexible arm.",
+        epilog=_EPILOG,
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    p_model = sub.add_parser("model", help="print the parameters and the natural frequencies")
+    p_init = sub.add_parser(
+        "init-arm", help="write an arm file: the paper's arm as a commented template that "
+                         "lists which values to measure", epilog=_EPILOG)
+    p_init.add_argument("file", metavar="FILE", help="the arm file to write (.toml or .json)")
+    p_init.add_argument("--force", action="store_true", help="overwrite FILE if it exists")
+    p_init.set_defaults(func=_cmd_init_arm)
+
+    p_model = sub.add_parser("model", help="print the parameters and the natural frequencies",
+                             epilog=_EPILOG)
     _add_arm_options(p_model)
     p_model.set_defaults(func=_cmd_model)
 
     p_analyze = sub.add_parser(
         "analyze", help="two-time-scale split: separation report, eigenvalues, Bode/pole-zero/"
-                        "mode-shape figures")
+                        "mode-shape figures", epilog=_EPILOG)
     _add_arm_options(p_analyze, default_modes=6)
     p_analyze.add_argument("--bandwidth", type=float, default=None, metavar="RAD_S",
                            help="slow closed-loop bandwidth to check the split against [rad/s] "
@@ -300,8 +530,12 @@ def build_parser() -> argparse.ArgumentParser:
     p_analyze.set_defaults(func=_cmd_analyze)
 
     p_design = sub.add_parser(
-        "design", help="LMI design of the fast feedback and observers, and the slow SMC surface")
-    _add_arm_options(p_design, default_modes=3)
+        "design", help="LMI design of the fast feedback and observers, and the slow SMC "
+                       "surface, for a maneuver; certified on the validation plant",
+        epilog=_EPILOG)
+    _add_arm_options(p_design, default_modes=None,
+                     modes_help=f"design-model modes, 1 to {MAX_MODES} (default 3, or the "
+                                "recommended count with --recommend-modes)")
     d = DEFAULT_REQUIREMENTS
     _add_renamed(p_design, "--decay-rate", "--decay", type=float, default=d["decay_rate"],
                  help="minimum decay rate of the fast closed loop [1/s] "
@@ -330,20 +564,36 @@ def build_parser() -> argparse.ArgumentParser:
                  default=d["fast_observer_decay_rate"],
                  help="decay rate of the fast observer error [1/s] "
                       f"(default {d['fast_observer_decay_rate']:g})")
-    p_design.add_argument("--out", default="gains.json", help="JSON file (default gains.json)")
+    p_design.add_argument("--theta-f-deg", type=float, default=None,
+                          help="the maneuver to design for: angle [deg] (default 60)")
+    p_design.add_argument("--t-f", type=float, default=None,
+                          help="the maneuver to design for: time [s] (default 2)")
+    p_design.add_argument("--recommend-modes", action="store_true",
+                          help="design with 1 to --max-modes modes, certify each loop and "
+                               "print the certified decay per count; design with the best "
+                               "unless --modes is given")
+    p_design.add_argument("--max-modes", type=int, default=6,
+                          help="largest mode count --recommend-modes tries (default 6)")
+    p_design.add_argument("--plant-modes", type=int, default=10,
+                          help="modes of the validation plant the design is certified on "
+                               "(default 10)")
+    p_design.add_argument("--rate", type=float, default=10_000.0,
+                          help="sample rate of the certified loop [Hz] (default 10000)")
+    p_design.add_argument("--out", default="gains.json",
+                          help="JSON file (default gains.json); paper, montecarlo, compare "
+                               "and export read it with --gains")
     p_design.set_defaults(func=_cmd_design)
 
     p_paper = sub.add_parser(
-        "paper", help="the paper's 60-degree, 2-second maneuver with and without PZT: "
-                      "figures 2-8 and metrics.json")
-    _add_arm_options(p_paper, default_modes=3)
+        "paper", help="the maneuver (the paper's 60 degrees in 2 s) with and without PZT: "
+                      "figures 2-8 and metrics.json", epilog=_EPILOG)
+    _add_arm_options(p_paper, default_modes=None,
+                     modes_help="design-model modes when no --gains is given (default 3)")
+    _add_loop_options(p_paper)
     p_paper.add_argument("--plant-modes", type=int, default=10,
                          help="modes of the validation plant (default 10)")
-    p_paper.add_argument("--theta-f-deg", type=float, default=60.0,
-                         help="maneuver angle [deg] (default 60)")
-    p_paper.add_argument("--t-f", type=float, default=2.0, help="maneuver time [s] (default 2)")
-    p_paper.add_argument("--t-end", type=float, default=5.0,
-                         help="simulated time [s] (default 5)")
+    p_paper.add_argument("--t-end", type=float, default=None,
+                         help="simulated time [s] (default t_f + 3)")
     p_paper.add_argument("--rate", type=float, default=10_000.0,
                          help="controller/observer sample rate [Hz] (default 10000)")
     p_paper.add_argument("--sensor-noise", type=float, default=0.0,
@@ -353,12 +603,17 @@ def build_parser() -> argparse.ArgumentParser:
     p_paper.add_argument("--disturbance", type=float, default=0.0,
                          help="constant disturbance torque [N m] (default 0)")
     p_paper.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p_paper.add_argument("--allow-unstable", action="store_true",
+                         help="run a loop that is not certified stable (default: exit 1)")
     p_paper.add_argument("--out", default="results", help="output folder (default results)")
     p_paper.set_defaults(func=_cmd_paper)
 
     p_mc = sub.add_parser(
         "montecarlo", help="Monte Carlo over plant parameters, noise and disturbance with the "
-                           "nominal design (resumable)")
+                           "nominal design (resumable)", epilog=_EPILOG)
+    _add_arm_options(p_mc, default_modes=None,
+                     modes_help="design-model modes when no --gains is given (default 3)")
+    _add_loop_options(p_mc)
     p_mc.add_argument("--runs", type=int, default=100, help="number of runs (default 100)")
     p_mc.add_argument("--jobs", type=int, default=1,
                       help="worker processes (default 1: in this process)")
@@ -371,7 +626,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help="modes of the validation plant (default 10)")
     p_mc.add_argument("--rate", type=float, default=10_000.0,
                       help="controller sample rate [Hz] (default 10000)")
-    p_mc.add_argument("--t-end", type=float, default=5.0, help="simulated time [s] (default 5)")
+    p_mc.add_argument("--t-end", type=float, default=None,
+                      help="simulated time [s] (default t_f + 3)")
     p_mc.add_argument("--no-progress", action="store_true", help="no progress bar")
     p_mc.set_defaults(func=_cmd_montecarlo)
 
@@ -379,19 +635,56 @@ def build_parser() -> argparse.ArgumentParser:
 
     p_cmp = sub.add_parser(
         "compare", help="PD (paper), LQR, PPF, SRF and no PZT control on the same maneuver "
-                        "and plant, with modulus errors")
+                        "and plant, with modulus errors", epilog=_EPILOG)
+    _add_arm_options(p_cmp, default_modes=None,
+                     modes_help="design-model modes when no --gains is given (default 3)")
+    _add_loop_options(p_cmp)
     p_cmp.add_argument("--out", default="compare", help="output folder (default compare)")
     p_cmp.add_argument("--plant-modes", type=int, default=10,
                        help="modes of the validation plant (default 10)")
     p_cmp.add_argument("--rate", type=float, default=10_000.0,
                        help="controller sample rate [Hz] (default 10000)")
-    p_cmp.add_argument("--t-end", type=float, default=5.0, help="simulated time [s] (default 5)")
+    p_cmp.add_argument("--t-end", type=float, default=None,
+                       help="simulated time [s] (default t_f + 3)")
     p_cmp.add_argument("--modulus-factors", type=float, nargs="+", default=[0.8, 1.0, 1.2],
                        help="plant modulus factors of the sensitivity study (default 0.8 1 1.2)")
     p_cmp.add_argument("--controllers", nargs="+", choices=CONTROLLERS, default=list(CONTROLLERS),
                        help="controllers to compare (default all)")
     p_cmp.set_defaults(func=_cmd_compare)
+
+    p_exp = sub.add_parser(
+        "export", help="the discrete controller as JSON for an embedded implementation, after "
+                       "the sampling check and the certification at that rate", epilog=_EPILOG)
+    _add_arm_options(p_exp, default_modes=None,
+                     modes_help="design-model modes when no --gains is given (default 3)")
+    _add_loop_options(p_exp, maneuver=False)
+    p_exp.add_argument("--rate", type=float, default=10_000.0,
+                       help="sample rate of the exported controller [Hz] (default 10000)")
+    p_exp.add_argument("--plant-modes", type=int, default=10,
+                       help="modes of the validation plant it is certified on (default 10)")
+    p_exp.add_argument("--allow-unstable", action="store_true",
+                       help="export a controller whose loop is not certified stable")
+    p_exp.add_argument("--out", default="controller.json",
+                       help="JSON file (default controller.json)")
+    p_exp.set_defaults(func=_cmd_export)
     return parser
+
+
+def _warning_printer(command):
+    """``warnings.showwarning`` of the command line: one line per distinct warning."""
+    seen = set()
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        text = " ".join(str(message).split())
+        if text not in seen:
+            seen.add(text)
+            sys.stderr.write(f"smartbeam {command}: warning: {text}\n")
+
+    return show
+
+
+def _one_line(err):
+    return " ".join(str(err).split())
 
 
 def main(argv=None) -> int:
@@ -402,11 +695,28 @@ def main(argv=None) -> int:
         parser.print_help()
         return 0
     np.set_printoptions(precision=5, suppress=True)
-    try:
-        return args.func(args)
-    except (ValueError, SmartbeamError) as err:
-        print(f"smartbeam {args.command}: error: {err}", file=sys.stderr)
-        return 2
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", UserWarning)
+        warnings.showwarning = _warning_printer(args.command)
+        try:
+            return args.func(args)
+        except UnstableLoopError as err:
+            cert = getattr(err, "certificate", None)
+            text = str(cert) if cert is not None else _one_line(err)
+            hint = "; --allow-unstable runs it anyway" if hasattr(args, "allow_unstable") \
+                else ""
+            print(f"smartbeam {args.command}: error: {_one_line(text)} (smartbeam design "
+                  f"--recommend-modes lists the certified decay per mode count){hint}",
+                  file=sys.stderr)
+            return 1
+        except (ValueError, SmartbeamError) as err:
+            print(f"smartbeam {args.command}: error: {_one_line(err)}", file=sys.stderr)
+            return 2
+        except OSError as err:
+            where = f" {err.filename}" if err.filename else ""
+            print(f"smartbeam {args.command}: error: cannot access{where}: "
+                  f"{err.strerror or err}", file=sys.stderr)
+            return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

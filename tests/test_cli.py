@@ -1,6 +1,7 @@
 """Command line: every command runs and prints what it promises; bad input gets a message."""
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -157,3 +158,120 @@ def test_compare_prints_table(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "| pd |" in out and "| none |" in out
     assert (tmp_path / "comparison.json").exists()
+
+
+# ----------------------------------------------------------- arm files, gains, certificates
+def _one_error_line(err, command):
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith(f"smartbeam {command}: error: ") and "Traceback" not in err
+    return lines[0]
+
+
+def _user_error_cases(tmp):
+    arm = tmp / "arm.toml"
+    ArmParameters.paper().to_file(arm)
+    slip = tmp / "slip.toml"
+    slip.write_text(arm.read_text().replace("thickness = 0.004", "thickness = 4"))
+    imperial = tmp / "imperial.toml"
+    imperial.write_text(arm.read_text().replace('units = "SI"', 'units = "inch"'))
+    f_plant = FlexibleArm(ArmParameters.paper(), 10).natural_frequencies()
+    below_nyquist = int(np.sum(f_plant < 1000.0 / 2))
+    return [
+        (["model", "--arm", str(tmp / "missing.toml")], "cannot read"),
+        (["model", "--arm", str(slip)], "Beam.thickness"),
+        (["analyze", "--arm", str(tmp / "arm.yaml")], ".toml or .json"),
+        (["design", "--arm", str(imperial), "--out", str(tmp / "g.json")], "SI units"),
+        (["design", "--theta-f-deg", "90", "--t-f", "1", "--out", str(tmp / "g.json")],
+         "gentler maneuver"),
+        (["paper", "--gains", str(tmp / "missing.json"), "--out", str(tmp / "p")],
+         "cannot read"),
+        (["paper", "--t-f", "0", "--out", str(tmp / "p")], "--t-f > 0"),
+        (["paper", "--arm", str(arm), "--tip-mass", "-1", "--out", str(tmp / "p")],
+         "ArmParameters.tip_mass"),
+        (["montecarlo", "--arm", str(slip), "--out", str(tmp / "mc")], "Beam.thickness"),
+        (["compare", "--modulus-factors", "-1", "--plant-modes", "4", "--rate", "2000",
+          "--out", str(tmp / "c")], "modulus_factors"),
+        (["export", "--rate", "300", "--plant-modes", "3", "--out", str(tmp / "c.json")],
+         "sampling check"),
+        (["export", "--rate", "1000", "--out", str(tmp / "c.json")],
+         f"--plant-modes {below_nyquist}"),
+        (["init-arm", str(arm)], "--force"),
+    ]
+
+
+def test_every_user_error_is_one_line_and_status_2(tmp_path, capsys):
+    for argv, needle in _user_error_cases(tmp_path):
+        assert main(argv) == 2, argv
+        line = _one_error_line(capsys.readouterr().err, argv[0])
+        assert needle in line, (argv, line)
+
+
+def test_paper_refuses_an_unstable_loop(tmp_path, capsys):
+    from smartbeam import certify_loop, paper_loop
+
+    cert = certify_loop(paper_loop(design_modes=4, certify="off"))
+    assert cert.verdict == "unstable"
+    assert main(["paper", "--modes", "4", "--t-end", "2.2", "--out", str(tmp_path)]) == 1
+    line = _one_error_line(capsys.readouterr().err, "paper")
+    assert f"slowest pole {cert.slowest_pole.real:+.4g}" in line
+    assert f"plant mode {cert.mode}" in line and "--allow-unstable" in line
+    assert "fewer or more design modes" in line and not (tmp_path / "metrics.json").exists()
+    assert main(["paper", "--modes", "4", "--t-end", "2.2", "--allow-unstable", "--out",
+                 str(tmp_path)]) == 0
+    printed = capsys.readouterr()
+    assert "warning: loop unstable" in printed.err and "loop unstable" in printed.out
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["certificate"]["max_real_part_per_s"] == pytest.approx(cert.max_real_part)
+
+
+def test_paper_warns_on_a_maneuver_beyond_its_design(tmp_path, capsys):
+    assert main(["paper", "--theta-f-deg", "90", "--t-f", "1", "--plant-modes", "4", "--rate",
+                 "2000", "--out", str(tmp_path)]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("smartbeam paper: warning: maneuver 90 deg")
+    # 6 x the design's peak acceleration: the 90-degree move within it takes sqrt(6 * 90/60) s
+    assert f"t_f >= {2 * math.sqrt(90 / 60):.4g} s" in err[0]
+    assert json.loads((tmp_path / "metrics.json").read_text())["settings"]["t_end"] == 4.0
+
+
+def test_paper_reads_the_gains_of_design(tmp_path, capsys):
+    gains = tmp_path / "gains.json"
+    assert main(["design", "--modes", "2", "--theta-f-deg", "30", "--t-f", "2", "--plant-modes",
+                 "4", "--rate", "2000", "--out", str(gains)]) == 0
+    assert "sized for 30 deg in 2 s" in capsys.readouterr().out
+    assert main(["paper", "--gains", str(gains), "--plant-modes", "4", "--rate", "2000",
+                 "--out", str(tmp_path / "p")]) == 0
+    printed = capsys.readouterr()
+    assert "30 deg in 2 s, design model 2 modes" in printed.out and printed.err == ""
+    assert main(["paper", "--gains", str(gains), "--modes", "3", "--out", str(tmp_path)]) == 2
+    assert "contradicts the gains file" in capsys.readouterr().err
+    assert main(["paper", "--gains", str(gains), "--hub-inertia", "0.2", "--out",
+                 str(tmp_path)]) == 2
+    assert "designed for another arm" in capsys.readouterr().err
+
+
+def test_design_recommends_modes(tmp_path, capsys):
+    from smartbeam import recommend_design_modes
+
+    rec = recommend_design_modes(candidates=(1, 2, 3), plant_modes=6, sample_rate=4000.0)
+    out = tmp_path / "gains.json"
+    assert main(["design", "--recommend-modes", "--max-modes", "3", "--plant-modes", "6",
+                 "--rate", "4000", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert f"recommended: {rec.best} design modes" in text
+    assert f"smartbeam design: {rec.best}-mode design model" in text
+    assert DesignSet.from_file(out).fast_feedback.n_modes == rec.best
+
+
+def test_cli_init_arm_writes_the_template(tmp_path, capsys):
+    from smartbeam.model import arm_template
+
+    path = tmp_path / "arm.toml"
+    assert main(["init-arm", str(path)]) == 0
+    assert path.read_text() == arm_template()
+    assert "MEASURE" in capsys.readouterr().out
+    assert main(["init-arm", str(path)]) == 2  # no overwrite without --force
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--force" in err
+    assert main(["init-arm", "--force", str(path)]) == 0
