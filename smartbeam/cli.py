@@ -350,7 +350,7 @@ def _cmd_design(args):
     print(f"  slow observer L = {slow_gain}")
     print(f"  fast observer error poles: decay >= "
           f"{np.min(-np.real(designs.fast_observer.error_poles)):.4g} 1/s")
-    report = check_maneuver(designs, trajectory, warn=False)
+    report = check_maneuver(designs, trajectory, warn=False)  # the design's own maneuver
     print(f"  sized for {theta:g} deg in {t_f:g} s: peak acceleration "
           f"{report.design_acceleration:.4g} rad/s^2, sliding-mode torque bound "
           f"{report.design_torque_bound:.4g} N m (limit {params.torque_limit:g}), PZT "
@@ -410,7 +410,15 @@ def _cmd_export(args):
     print(f"  sampling check: fastest controller pole {f_ctrl:.4g} Hz, {rate:g} Hz >= "
           f"{10 * f_ctrl:.4g} Hz: ok")
     above = np.flatnonzero(f_plant > nyquist)
-    if above.size:
+    certify = "warn" if args.allow_unstable else "raise"
+    try:
+        loop = build_loop(design, params, plant_modes=plant_modes, sample_rate=rate,
+                          certify=certify)
+    except ValueError:
+        if not above.size:
+            raise
+        # the controller's own sampling check passed (above): the loop class's rule that no
+        # plant mode may alias is what refused the rate
         first, last = int(above[0]), int(above[-1])
         raise ValueError(
             f"sampling check: plant modes {first + 1}-{last + 1} of the {plant_modes}-mode "
@@ -419,11 +427,13 @@ def _cmd_export(args):
             "refuses a rate below twice the plant's top mode even when the loop they form "
             "would certify stable; certify on the modes below Nyquist with --plant-modes "
             f"{first} (modes {first + 1}-{last + 1} then go unchecked) or raise --rate to "
-            f">= {2 * f_plant[last]:.4g} Hz")
-    print(f"  aliasing: no plant mode above the Nyquist frequency {nyquist:.4g} Hz (top mode "
-          f"{f_plant[-1]:.4g} Hz)")
-    loop = build_loop(design, params, plant_modes=plant_modes, sample_rate=rate,
-                      certify="warn" if args.allow_unstable else "raise")
+            f">= {2 * f_plant[last]:.4g} Hz") from None
+    if above.size:
+        print(f"  aliasing: plant modes {int(above[0]) + 1}-{int(above[-1]) + 1} are above the "
+              f"Nyquist frequency {nyquist:.4g} Hz and alias; the certification includes them")
+    else:
+        print(f"  aliasing: no plant mode above the Nyquist frequency {nyquist:.4g} Hz (top "
+              f"mode {f_plant[-1]:.4g} Hz)")
     print(f"  certification (spillover: the loop with the validation plant at {rate:g} Hz): "
           f"{loop.certificate}")
     path = write_controller(loop, Path(args.out))
@@ -712,6 +722,8 @@ def main(argv=None) -> int:
         except (ValueError, SmartbeamError) as err:
             print(f"smartbeam {args.command}: error: {_one_line(err)}", file=sys.stderr)
             return 2
+        except BrokenPipeError:  # the output was piped into `head` and closed: not an error
+            return 0
         except OSError as err:
             where = f" {err.filename}" if err.filename else ""
             print(f"smartbeam {args.command}: error: cannot access{where}: "

@@ -157,7 +157,9 @@ def check_maneuver(design_or_loop, trajectory, *, warn=True, stacklevel=2):
 
     Returns
     -------
-    ManeuverReport
+    ManeuverReport or None
+        None if the design records no maneuver (a sliding-mode law built by hand,
+        without ``max_reference_acceleration``): there is nothing to compare with.
 
     Raises
     ------
@@ -174,15 +176,18 @@ def check_maneuver(design_or_loop, trajectory, *, warn=True, stacklevel=2):
     >>> report = check_maneuver(loop, QuinticTrajectory.from_degrees(0, 60, 1.0), warn=False)
     >>> report.within, round(report.ratio, 6), round(report.t_f_within, 6)
     (False, 4.0, 2.0)
+    >>> from smartbeam.loop import SlidingModeController
+    >>> by_hand = loop.with_slow_law(SlidingModeController(4.0, 0.1, 0.05, 0.29))
+    >>> check_maneuver(by_hand, QuinticTrajectory.paper()) is None   # records no maneuver
+    True
     """
     from ..design.inputs import maneuver_acceleration
 
     acc = maneuver_acceleration(trajectory)
     slow, fast, v_lim, t_lim = _parts(design_or_loop)
     acc_d = float(slow.max_reference_acceleration)
-    if not acc_d > 0:
-        raise ValueError(f"the design's max_reference_acceleration is {acc_d!r}: it was not "
-                         "sized for a maneuver")
+    if not (math.isfinite(acc_d) and acc_d > 0):
+        return None
     m, lam, e_rate = slow.inertia, slow.slope, slow.max_error_rate
     angle = math.degrees(abs(trajectory.theta_f - trajectory.theta_0))
     v_design = math.nan

@@ -38,8 +38,9 @@ _PATCH_NAMES = ("actuator", "sensor")
 #: since scaled studies use stiffer-than-real beams, and the beam's first frequency
 #: refuses the slip anyway); ``slenderness``: largest beam thickness /
 #: length for the Euler-Bernoulli model (millimetres for metres fail it);
-#: ``patch_aspect``: largest patch thickness / patch length; ``d31`` [m/V]: |d31| from
-#: PVDF-class films to single crystals (a d31 in pm/V is 1e12 times too large);
+#: ``patch_aspect``: largest patch thickness / patch length; ``d31`` [m/V]: the
+#: magnitude of d31, from PVDF-class films to single crystals (a d31 in pm/V is 1e12
+#: times too large);
 #: ``permittivity`` [F/m]: relative permittivity 1.1 to 1e5 (a relative permittivity
 #: K3T must be multiplied by eps0 = 8.854e-12 F/m); ``first_frequency`` [Hz]: the
 #: clamped-free first bending frequency of the bare beam (1.8751^2 / (2 pi L^2)

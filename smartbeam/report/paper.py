@@ -234,7 +234,7 @@ def run_paper_case(params=None, *, theta_f_deg=60.0, t_f=2.0, t_end=5.0, sample_
     }
     if loop.certificate is not None:
         metrics["certificate"] = loop.certificate.to_dict()
-    metrics["maneuver"] = maneuver.to_dict()
+    metrics["maneuver"] = None if maneuver is None else maneuver.to_dict()
     design_modes = int(loop.model.n_modes)
     settings = {"theta_f_deg": theta_f_deg, "t_f": t_f, "t_end": t_end,
                 "sample_rate_Hz": sample_rate, "design_modes": design_modes,
