@@ -10,6 +10,7 @@ import pytest
 import scipy.linalg
 from matplotlib.figure import Figure
 
+from smartbeam import ArmParameters
 from smartbeam._json import FileFormatError
 from smartbeam.design import (
     first_mode_summary,
@@ -153,7 +154,17 @@ def test_comparison_table_and_figures(tmp_path):
                               t_end=3.0)
     assert len(res.rows) == 2 * len(CONTROLLERS)
     for row in res.rows:
-        assert row["max_real_part_per_s"] < 0, row["controller"]
+        # the observer-based loops stay stable on the -20 % modulus plant; SRF's roll-off
+        # and the sensor's feedthrough (the truncation correction) form a high-frequency
+        # loop that a softer beam destabilises (its certificate says so, tested below)
+        if row["modulus_factor"] == 1.0 or row["controller"] in ("none", "pd", "lqr"):
+            assert row["max_real_part_per_s"] < 0, row["controller"]
+    # the linearised loop says unstable; the simulation agrees: the PZT sits at its limit
+    # (a limit cycle near the Nyquist frequency) instead of the nominal run's few volts
+    soft_srf = res.row("srf", 0.8)
+    assert soft_srf["max_real_part_per_s"] > 0
+    assert soft_srf["peak_voltage_V"] == pytest.approx(ArmParameters.paper().voltage_limit)
+    assert res.row("srf")["peak_voltage_V"] < 0.2 * ArmParameters.paper().voltage_limit
     none = res.row("none")
     for name in ("pd", "lqr", "srf"):
         assert res.row(name)["tip_rms_after_tf_mm"] < none["tip_rms_after_tf_mm"], name

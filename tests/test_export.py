@@ -44,10 +44,13 @@ def _plain(path, theta_m, v_ps_m, ref):
     phi_s, gam_s, c_s = np.array(so["Phi"]), np.array(so["Gamma"]), np.array(so["C"])
     a_f, b_f = np.array(fc["A"]).reshape(len(fc["states"]), -1), np.array(fc["B"])
     c_f, row_f = np.array(fc["C"]), np.array(fc["output_row"])
+    held_gain = np.array(fc["held_gain"]).reshape(a_f.shape[0], 2)
+    held_out = np.array(fc["held_output"])
     tau_max, v_max, delta_f = (num(law["torque_limit"]), num(fc["voltage_limit"]),
                                num(fc["boundary"]))
     x_s = np.array([theta_m[0], 0.0])
     x_f = np.zeros(a_f.shape[0])
+    u_prev = np.zeros(2)
     tau_out, v_out = [], []
     for k in range(theta_m.size):
         td, tdd, tddd = ref[0][k], ref[1][k], ref[2][k]
@@ -60,9 +63,11 @@ def _plain(path, theta_m, v_ps_m, ref):
         v = float(np.clip(c_f @ x_f + fc["tau_gain"] * tau + fc["measurement_gain"] * v_ps_m[k],
                           -v_max, v_max))
         sw_s = np.clip((theta_m[k] - c_s @ x_s) / so["boundary"], -1, 1)
-        sw_f = np.clip((v_ps_m[k] - row_f @ x_f) / delta_f, -1, 1)
+        sw_f = np.clip((v_ps_m[k] - row_f @ x_f - held_out @ u_prev) / delta_f, -1, 1)
         x_s = phi_s @ x_s + gam_s @ np.array([tau, theta_m[k], sw_s])
-        x_f = a_f @ x_f + b_f.reshape(a_f.shape[0], 4) @ np.array([tau, v, v_ps_m[k], sw_f])
+        x_f = a_f @ x_f + b_f.reshape(a_f.shape[0], 4) @ np.array([tau, v, v_ps_m[k], sw_f]) \
+            + held_gain @ u_prev
+        u_prev = np.array([tau, v])
         tau_out.append(tau)
         v_out.append(v)
     return np.array(tau_out), np.array(v_out)

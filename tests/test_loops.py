@@ -170,3 +170,28 @@ def test_monte_carlo_of_the_srf_loop_matches_its_single_runs(srf):
             assert res.metric(key)[i] == pytest.approx(single[key], rel=1e-8), key
     with pytest.raises(ValueError, match="either loop or params"):
         monte_carlo(2, loop=srf, params=ArmParameters.paper())
+
+
+def test_certificate_names_the_mode_of_an_unstable_loop(composite):
+    """A PD gain of the wrong sign destabilises a designed mode: the certificate must say
+    unstable, give the largest real part of the linearised poles, name the plant mode
+    nearest to that pole and call it designed; check_loop must refuse the loop."""
+    import dataclasses
+
+    from smartbeam import UnstableLoopError, certify_loop
+    from smartbeam.loop.certify import check_loop
+
+    fast = composite.controller.fast
+    bad = composite.replace(controller=CompositeController(
+        composite.slow_law, dataclasses.replace(fast, gain=-3.0 * fast.gain)))
+    cert = certify_loop(bad)
+    poles = bad.linearized_poles()
+    worst = poles[np.argmax(poles.real)]
+    assert cert.verdict == "unstable"
+    assert cert.max_real_part == pytest.approx(float(worst.real))
+    freqs = bad.plant.natural_frequencies()
+    nearest = int(np.argmin(np.abs(freqs - abs(worst.imag) / (2 * np.pi)))) + 1
+    assert cert.mode == nearest <= bad.model.n_modes and "designed mode" in cert.advice
+    with pytest.raises(UnstableLoopError) as info:
+        check_loop(bad)
+    assert info.value.certificate.mode == nearest

@@ -71,6 +71,11 @@ def test_plant_is_propagated_exactly(nominal, parts):
     u = nominal.inputs.T  # applied torque (with disturbance) and voltage, held per sample
     lti = scipy.signal.StateSpace(sys.A, sys.B, sys.C, sys.D)
     _, y, _ = scipy.signal.lsim(lti, u, t, interp=False)
+    # lsim's output at t_k feeds the new input u[k] through D; the loop records what a
+    # sampler sees at t_k, before the new input: D times the input held up to t_k, u[k-1]
+    u_prev = np.vstack([np.zeros((1, u.shape[1])), u[:-1]])
+    y = y + (u_prev - u) @ np.asarray(sys.D).T
+    assert np.any(np.asarray(sys.D) != 0)  # the plant has the truncation correction
     for name in ("theta", "tip", "v_ps"):
         ref = y[:, sys.find_output(name)]
         assert np.max(np.abs(_signal(nominal, name) - ref)) <= 1e-9 * np.max(np.abs(ref))

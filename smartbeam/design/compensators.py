@@ -29,18 +29,18 @@ __all__ = [
 
 # ----------------------------------------------------------------------- compensators
 def _fast_channel(model):
-    """(A, b, c) of the design model's fast subsystem, v_pa -> v_ps."""
+    """(A, b, c, d) of the design model's fast subsystem, v_pa -> v_ps (``d``: the
+    truncation correction's feedthrough)."""
     fast = model.fast
     if "v_pa" not in fast.input_labels or "v_ps" not in fast.output_labels:
         raise ValueError("the PZT controllers need an actuator and a sensor patch")
-    b = fast.B[:, fast.input_labels.index("v_pa")]
-    c = fast.C[fast.output_labels.index("v_ps")]
-    return fast.A, b, c
+    i, j = fast.find_output("v_ps"), fast.find_input("v_pa")
+    return fast.A, fast.B[:, j], fast.C[i], float(np.asarray(fast.D)[i, j])
 
 
 def _static_sign(model):
-    a, b, c = _fast_channel(model)
-    g0 = float(c @ np.linalg.solve(-a, b))
+    a, b, c, d = _fast_channel(model)
+    g0 = float(c @ np.linalg.solve(-a, b)) + d
     return 1.0 if g0 > 0 else -1.0, abs(g0)
 
 
@@ -138,13 +138,20 @@ def srf_compensator(gain, omega_c, *, order=1, zeta_c=0.7, sign=1.0, name="srf")
 
 
 def _closed_fast(model, comp):
-    """Continuous closed loop of the design model's fast subsystem with compensator comp."""
-    a, b, c = _fast_channel(model)
+    """Continuous closed loop of the design model's fast subsystem with compensator comp
+    (the sensor's feedthrough ``d`` closes an algebraic loop with the compensator's D)."""
+    a, b, c, d = _fast_channel(model)
     ac, bc, cc, dc = (np.asarray(m, dtype=float) for m in (comp.A, comp.B, comp.C, comp.D))
-    n = a.shape[0]
-    top = np.hstack([a + dc[0, 0] * np.outer(b, c), np.outer(b, cc[0])])
-    bottom = np.hstack([np.outer(bc[:, 0], c), ac])
-    return np.vstack([top, bottom])[: n + ac.shape[0]]
+    dc = float(dc[0, 0])
+    if abs(1.0 - dc * d) < 1e-12:
+        raise ValueError("the compensator's feedthrough cancels the sensor's: the loop is "
+                         "ill-posed")
+    s = 1.0 / (1.0 - dc * d)  # v = s (cc xc + dc c x)
+    cc = cc[0]
+    top = np.hstack([a + s * dc * np.outer(b, c), s * np.outer(b, cc)])
+    bottom = np.hstack([(1.0 + s * dc * d) * np.outer(bc[:, 0], c),
+                        ac + s * d * np.outer(bc[:, 0], cc)])
+    return np.vstack([top, bottom])
 
 
 def first_mode_summary(poles, omega_1, band=(0.7, 1.4)):
@@ -204,8 +211,7 @@ def _score(model, comp):
 def _static_voltages(model, trajectory):
     """Peaks of the quasi-static sensor voltage and of its rate during the maneuver
     (the part of v_ps an output-feedback law sees even without vibration)."""
-    n = model.n_modes
-    per_nm = float(model.fast_output_matrix("v_ps")[:n] @ model.quasi_steady_gain)
+    per_nm = float(model.quasi_steady(1.0)["v_ps"])
     t = np.linspace(0.0, trajectory.t_f, 2001)
     tau = model.slow_inertia * trajectory.acceleration(t)
     tau_rate = model.slow_inertia * trajectory.jerk(t)
@@ -351,7 +357,7 @@ def lqr_fast_feedback(model, *, decay_rate=None, reference_gain=None):
     >>> bool(abs(res["decay_rate"] - 3.0) < 0.01)
     True
     """
-    a, b, _ = _fast_channel(model)
+    a, b, _, _ = _fast_channel(model)
     w1 = float(model.fast_frequencies[0])
     if decay_rate is None:
         if reference_gain is None:

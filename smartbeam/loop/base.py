@@ -86,6 +86,12 @@ class FastChannel:
     state_labels : tuple of str
     estimates_fast_state : bool
         True if ``x_f`` is the fast observer's ``[z_hat, eps_dz_hat]``.
+    held_gain : ndarray, shape (n_f, 2)
+        Effect on ``x_f[k+1]`` of the previous sample's commands ``[tau, v_pa]`` (a fast
+        observer subtracts the sensor's feedthrough ``D u[k-1]`` from the measurement).
+    held_output : ndarray, shape (2,)
+        Feedthrough of the previous commands ``[tau, v_pa]`` in the predicted sensor
+        voltage.
     """
 
     A: np.ndarray
@@ -99,6 +105,8 @@ class FastChannel:
     poles: np.ndarray = field(default_factory=lambda: np.zeros(0))
     state_labels: tuple = ()
     estimates_fast_state: bool = False
+    held_gain: np.ndarray | None = None
+    held_output: np.ndarray | None = None
 
     def __post_init__(self):
         a = np.asarray(self.A, dtype=float).reshape(len(self.state_labels), -1) \
@@ -110,6 +118,10 @@ class FastChannel:
         row = np.zeros(n) if self.output_row is None else self.output_row
         object.__setattr__(self, "output_row", np.asarray(row, dtype=float).reshape(n))
         object.__setattr__(self, "poles", np.asarray(self.poles, dtype=complex).ravel())
+        held = np.zeros((n, 2)) if self.held_gain is None else self.held_gain
+        object.__setattr__(self, "held_gain", np.asarray(held, dtype=float).reshape(n, 2))
+        held = np.zeros(2) if self.held_output is None else self.held_output
+        object.__setattr__(self, "held_output", np.asarray(held, dtype=float).reshape(2))
 
     @property
     def n_states(self) -> int:
@@ -137,12 +149,18 @@ class StepLayout:
     n_plant : int
         Plant states, first in ``X``; the slow observer's two states follow, then the
         fast channel's.
+    n_held : int
+        0, or 3 when the plant has a feedthrough (the truncation correction) or the fast
+        channel uses the previous commands: the last states of ``X`` then hold the
+        previous sample's ``[tau, d, v_pa]``, because a sample at ``t_k`` sees the
+        inputs held over ``(t_{k-1}, t_k)``.
     """
 
     A: np.ndarray
     B: np.ndarray
     C: np.ndarray
     n_plant: int
+    n_held: int = 0
 
     scalars = SCALARS
     signals = SIGNALS
@@ -165,7 +183,12 @@ class StepLayout:
     @property
     def fast(self) -> slice:
         """Fast-channel states in ``X``."""
-        return slice(self.n_plant + 2, self.n_states)
+        return slice(self.n_plant + 2, self.n_states - self.n_held)
+
+    @property
+    def held(self) -> slice:
+        """The previous sample's ``[tau, d, v_pa]`` in ``X`` (empty without feedthrough)."""
+        return slice(self.n_states - self.n_held, self.n_states)
 
     @property
     def step_matrix(self):
@@ -307,8 +330,11 @@ class SampledLoop:
         phi_p, gamma_p = zoh(sys.A, sys.B, self.dt)
         phi_s, gamma_s = self.slow_observer.discretize(self.dt)  # [tau, theta_m, sw_s]
         fc = self.fast_channel
+        d_plant = np.asarray(sys.D, dtype=float)
+        n_h = 3 if (np.any(d_plant != 0) or np.any(fc.held_gain != 0)
+                    or np.any(fc.held_output != 0)) else 0
         n_f = fc.n_states
-        n_x = n_p + 2 + n_f
+        n_x = n_p + 2 + n_f + n_h
         a = np.zeros((n_x, n_x))
         bn = np.zeros((n_x, len(SCALARS)))
         a[:n_p, :n_p] = phi_p
@@ -317,19 +343,29 @@ class SampledLoop:
         s = slice(n_p, n_p + 2)
         a[s, s] = phi_s
         bn[s, 0], bn[s, 3], bn[s, 5] = gamma_s[:, 0], gamma_s[:, 1], gamma_s[:, 2]
-        f = slice(n_p + 2, n_x)
+        f = slice(n_p + 2, n_p + 2 + n_f)
         a[f, f] = fc.A
         bn[f, 0], bn[f, 2], bn[f, 4], bn[f, 6] = fc.B[:, 0], fc.B[:, 1], fc.B[:, 2], fc.B[:, 3]
         c = np.zeros((len(SIGNALS), n_x))
         labels = list(sys.output_labels)
-        c[0, :n_p] = sys.C[labels.index("theta")]
-        if "v_ps" in labels:
-            c[1, :n_p] = sys.C[labels.index("v_ps")]
+        plant_rows = {0: "theta", 1: "v_ps", 6: "tip"}
+        for row, name in plant_rows.items():
+            if name in labels:
+                c[row, :n_p] = sys.C[labels.index(name)]
         c[2, n_p] = c[3, n_p + 1] = 1.0
         c[4, f] = fc.C
         c[5, f] = fc.output_row
-        c[6, :n_p] = sys.C[labels.index("tip")]
-        return StepLayout(A=a, B=bn, C=c, n_plant=n_p)
+        if n_h:
+            h = slice(n_x - 3, n_x)  # previous [tau, d, v_pa]
+            bn[h, :3] = np.eye(3)
+            for row, name in plant_rows.items():
+                if name in labels:
+                    d_tau, d_v = d_plant[labels.index(name)]
+                    c[row, h] = [d_tau, d_tau, d_v]  # the plant feels tau + d
+            tau_h, v_h = n_x - 3, n_x - 1
+            a[f, tau_h], a[f, v_h] = fc.held_gain[:, 0], fc.held_gain[:, 1]
+            c[5, tau_h], c[5, v_h] = fc.held_output  # the controller knows its commands only
+        return StepLayout(A=a, B=bn, C=c, n_plant=n_p, n_held=n_h)
 
     # ------------------------------------------------------------ simulation
     def _setup(self, trajectory, t_end, disturbances, initial_state):
@@ -466,6 +502,9 @@ class SampledLoop:
         sys = self._plant_sys
         labels = list(sys.output_labels)
         y = x_p @ sys.C.T
+        if lay.n_held:  # what the sensors see at t_k: the inputs held over the last sample
+            held = hist[:, lay.held]
+            y = y + np.column_stack([held[:, 0] + held[:, 1], held[:, 2]]) @ sys.D.T
         tau, dist_torque, v = hist[:, n_x], hist[:, n_x + 1], hist[:, n_x + 2]
         theta_m, vps_m = hist[:, n_x + 3], hist[:, n_x + 4]
         n_q = self.plant.n_modes
@@ -547,6 +586,8 @@ class SampledLoop:
         plant, spillover of the modes the design model leaves out included.
         """
         z = np.linalg.eigvals(self.linearized_system().A).astype(complex)
+        # the held inputs are pure one-sample delays (z = 0, no continuous equivalent)
+        z = z[np.abs(z) > 1e-300]
         poles = np.log(z) / self.dt
         return poles[np.argsort(np.abs(poles))]
 
@@ -575,9 +616,16 @@ class SampledLoop:
         dt = self.dt
         sys = self._plant_sys
         phi, gamma = zoh(sys.A, sys.B, dt)
-        plant = control.ss(phi, gamma, sys.C, np.zeros((sys.noutputs, 2)), dt,
+        n = sys.nstates
+        # a sample at t_k sees the inputs held over the previous sample: the plant block
+        # keeps them as two states, so its feedthrough needs no algebraic loop
+        a = np.block([[phi, np.zeros((n, 2))], [np.zeros((2, n + 2))]])
+        b = np.vstack([gamma, np.eye(2)])
+        c = np.hstack([sys.C, sys.D])
+        plant = control.ss(a, b, c, np.zeros((sys.noutputs, 2)), dt,
                            inputs=["tau_plant", "v_pa"], outputs=sys.output_labels,
-                           states=sys.state_labels, name="plant")
+                           states=[*sys.state_labels, "tau_plant_held", "v_pa_held"],
+                           name="plant")
         has_sensor = "v_ps" in sys.output_labels
         res = float(encoder_resolution)
 

@@ -217,6 +217,18 @@ class _NoiseStreams:
         return noise.T, torque.T
 
 
+def _feedthrough(loop):
+    """((D_vps_tau, D_vps_v), (D_tip_tau, D_tip_v)) of a loop's plant (zeros without)."""
+    sys = loop.plant_system()
+    d = np.asarray(sys.D, dtype=float)
+
+    def row(name):
+        idx = sys.find_output(name)
+        return (0.0, 0.0) if idx is None else (float(d[idx, 0]), float(d[idx, 1]))
+
+    return row("v_ps"), row("tip")
+
+
 def _scalar_or_array(values):
     arr = np.asarray(values, dtype=float)
     if np.all(arr == arr[0]):
@@ -436,6 +448,15 @@ def _simulate_chunk(loops, modal, trajectory, t_end, dists, initial_states, dive
     res_safe = np.where(res > 0, res, 1.0)
     g0 = _scalar_or_array([lp.model.quasi_steady_gain[0] for lp in loops])
     tip_limit = np.array([lp.plant.params.beam.length for lp in loops])
+    # the sensors see the inputs held over the last sample through the plant's
+    # feedthrough (truncation correction); the held [tau, d, v_pa] are the last x_o rows
+    feed = [_feedthrough(lp) for lp in loops]
+    d_vps_tau = _scalar_or_array([f[0][0] for f in feed])
+    d_vps_v = _scalar_or_array([f[0][1] for f in feed])
+    d_tip_tau = _scalar_or_array([f[1][0] for f in feed])
+    d_tip_v = _scalar_or_array([f[1][1] for f in feed])
+    use_feed = ref.step_layout.n_held > 0 and any(np.any(np.asarray(f) != 0) for f in feed)
+    held_tau, held_d, held_v = n_o - 3, n_o - 2, n_o - 1
 
     plant = ModalPlant(modal, dt) if method == "modal" else DensePlant(loops)
     x0 = np.zeros((n_b, n_p))
@@ -536,17 +557,26 @@ def _simulate_chunk(loops, modal, trajectory, t_end, dists, initial_states, dive
                     np.dot(mo_shared, r, out=r_next)
                 else:
                     np.einsum("bij,jb->ib", mo_batch, r, out=r_next)
+                add(tau, d, out=utau)
                 if dense:
                     plant_step(tau, d, v)
                 else:
-                    add(tau, d, out=utau)
                     plant_step(utau, v)
                 outputs_raw(raw_next)
                 first_two(raw_next, meas_next)
+                if use_feed:
+                    vps_next = meas_next[1]
+                    mul(utau, d_vps_tau, out=tmp)
+                    add(vps_next, tmp, out=vps_next)
+                    mul(v, d_vps_v, out=tmp)
+                    add(vps_next, tmp, out=vps_next)
 
             # ---- reduce the block
             rsl = rblk[:nb]
             ysl = plant.finish(raw[:nb])
+            if use_feed:  # the recorded tip is what a sampler sees, as in simulate
+                ysl[:, 2] += d_tip_tau * (rsl[:, held_tau] + rsl[:, held_d]) \
+                    + d_tip_v * rsl[:, held_v]
             j0 = 1 if k0 == 0 else 0  # the initial state is not checked (as in simulate)
             th_b, tip_b = ysl[j0:, 0], ysl[j0:, 2]
             # comparisons with NaN are false: a non-finite state fails them too (within a

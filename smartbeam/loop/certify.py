@@ -153,17 +153,26 @@ def certify_loop(loop, *, threshold=MIN_DECAY_RATE):
     frequencies = np.asarray(loop.plant.natural_frequencies(), dtype=float)
     mode = None
     f_mode = math.nan
+    f_pole = abs(worst.imag) / (2 * math.pi)
+    nyquist = 0.5 * loop.sample_rate
     if abs(worst.imag) > 1e-6 * max(abs(worst), 1.0) and frequencies.size:
-        f_pole = abs(worst.imag) / (2 * math.pi)
         j = int(np.argmin(np.abs(frequencies - f_pole)))
-        mode, f_mode = j + 1, float(frequencies[j])
+        # a pole is a mode's only if it is near that mode's frequency
+        if abs(frequencies[j] - f_pole) <= 0.3 * frequencies[j]:
+            mode, f_mode = j + 1, float(frequencies[j])
     max_real = float(worst.real)
     verdict = "unstable" if max_real >= 0 else ("marginal" if -max_real < threshold
                                                 else "stable")
+    advice = _advice(verdict, mode, int(loop.model.n_modes))
+    if verdict != "stable" and mode is None and f_pole > 0.25 * nyquist:
+        advice = (f"a pole at {f_pole:.4g} Hz, far above the plant modes and near the Nyquist "
+                  f"frequency ({nyquist:.4g} Hz): a high-frequency loop through the "
+                  "controller's feedthrough and the PZT sensor's (the truncation correction) "
+                  "or through the sample delay; lower the high-frequency gain of the "
+                  "controller or raise the sample rate")
     return LoopCertificate(poles=poles, max_real_part=max_real, slowest_pole=worst, mode=mode,
                            mode_frequency_hz=f_mode, design_modes=int(loop.model.n_modes),
-                           threshold=float(threshold), verdict=verdict,
-                           advice=_advice(verdict, mode, int(loop.model.n_modes)))
+                           threshold=float(threshold), verdict=verdict, advice=advice)
 
 
 def check_loop(loop, *, certify="raise", threshold=MIN_DECAY_RATE, stacklevel=2):

@@ -103,9 +103,14 @@ class CompositeLoop(SampledLoop):
             fast = self.model.fast
             b_v = fast.B[:, [fast.find_input("v_pa")]]
             poles.append(np.linalg.eigvals(fast.A - b_v @ law.gain))
+        # the sensor's feedthrough of the previous commands is taken out of the measurement
+        d = dict(zip(fo.input_labels, fo.D, strict=True))
+        held_output = np.array([d.get("tau", 0.0), d.get("v_pa", 0.0)])
+        held_gain = -np.outer(gamma[:, col + 1], held_output)
         return FastChannel(A=phi, B=b, C=c, tau_gain=tau_gain, voltage_limit=v_max,
                            output_row=fo.C, boundary=fo.boundary, poles=np.concatenate(poles),
-                           state_labels=tuple(fo.state_labels), estimates_fast_state=True)
+                           state_labels=tuple(fo.state_labels), estimates_fast_state=True,
+                           held_gain=held_gain, held_output=held_output)
 
     def _extra_outputs(self, hist, tau):
         n = self.model.n_modes

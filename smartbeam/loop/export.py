@@ -21,12 +21,17 @@ channel ``x_f``)::
                  - switching_gain * clip(sigma / boundary_layer, -1, 1), -tau_max, tau_max)
     v_pa  = clip(C . x_f + tau_gain * tau + measurement_gain * v_ps_m, -v_max, v_max)
     sw_s  = clip((theta_m - x_s[0]) / slow_boundary, -1, 1)
-    sw_f  = clip((v_ps_m - output_row . x_f) / fast_boundary, -1, 1)   (0 if no boundary)
+    sw_f  = clip((v_ps_m - output_row . x_f - held_output . u_prev) / fast_boundary, -1, 1)
+            (0 if no boundary)
     x_s   = Phi_s x_s + Gamma_s [tau, theta_m, sw_s]
-    x_f   = A_f x_f + B_f [tau, v_pa, v_ps_m, sw_f]
+    x_f   = A_f x_f + B_f [tau, v_pa, v_ps_m, sw_f] + held_gain u_prev
+    u_prev = [tau, v_pa]
     output tau, v_pa (held until the next sample)
 
-Initial state: ``x_s = [theta_m(0), 0]``, ``x_f = 0``. The composite controller's
+Initial state: ``x_s = [theta_m(0), 0]``, ``x_f = 0``, ``u_prev = [0, 0]``. ``u_prev`` is
+the previous sample's commands: the sensor voltage sampled at ``t_k`` includes the
+actuator's feedthrough (the truncation correction) of the commands held up to ``t_k``,
+which the fast observer takes out of the measurement. The composite controller's
 fast channel is the fast observer (``x_f = [z_hat, eps_dz_hat]``) with
 ``C = -K`` and ``tau_gain = K_p . g`` (``z_f = z - tau g``); a compensator's is its
 discretised state space (``measurement_gain`` = its D).
@@ -116,6 +121,8 @@ def export_controller(loop, *, sample_rate=None):
                          "measurement_gain": fc.measurement_gain,
                          "voltage_limit": fc.voltage_limit, "output_row": fc.output_row,
                          "boundary": fc.boundary, "states": list(fc.state_labels),
+                         "held_gain": fc.held_gain, "held_output": fc.held_output,
+                         "held_inputs": ["tau_prev", "v_pa_prev"],
                          "initial_state": "zeros"},
         "signals": {"theta_m": "encoder hub angle [rad]", "v_ps_m": "sensor voltage [V]",
                     "tau": "hub torque command [N m]", "v_pa": "actuator voltage [V]"},
@@ -165,7 +172,8 @@ def load_controller(path):
     _json.check_format(data, FORMAT["name"], {FORMAT["version"]}, source=str(path))
     data = _json.decode(data)
     for block, arrays in (("slow_observer", ("Phi", "Gamma", "C")),
-                          ("fast_channel", ("A", "B", "C", "output_row"))):
+                          ("fast_channel", ("A", "B", "C", "output_row", "held_gain",
+                                            "held_output"))):
         if not isinstance(data.get(block), dict):
             raise _json.FileFormatError(f"{path} has no {block!r} block")
         for key in arrays:
@@ -186,7 +194,7 @@ def reference_step(data, state, theta_m, v_ps_m, theta_d, theta_d_dot, theta_d_d
     data : dict
         :func:`load_controller` (or :func:`export_controller`) output.
     state : dict or None
-        ``{"x_s", "x_f"}``; None at the first sample.
+        ``{"x_s", "x_f", "u_prev"}``; None at the first sample.
     theta_m, v_ps_m, theta_d, theta_d_dot, theta_d_ddot : float
         Measurements and reference of this sample.
 
@@ -208,16 +216,21 @@ def reference_step(data, state, theta_m, v_ps_m, theta_d, theta_d_dot, theta_d_d
     law = SlidingModeController(**_json.decode(data["slow_law"]))
     phi_f = np.asarray(fc["A"], dtype=float)
     if state is None:
-        state = {"x_s": np.array([theta_m, 0.0]), "x_f": np.zeros(phi_f.shape[0])}
-    x_s, x_f = state["x_s"], state["x_f"]
+        state = {"x_s": np.array([theta_m, 0.0]), "x_f": np.zeros(phi_f.shape[0]),
+                 "u_prev": np.zeros(2)}
+    x_s, x_f, u_prev = state["x_s"], state["x_f"], state["u_prev"]
     tau = float(law.torque(theta_m - theta_d, x_s[1] - theta_d_dot, theta_d_ddot))
     v_max = float(_json.decode(fc["voltage_limit"]))
     v = float(np.clip(float(np.dot(fc["C"], x_f)) + fc["tau_gain"] * tau
                       + fc["measurement_gain"] * v_ps_m, -v_max, v_max))
     sw_s = float(sat((theta_m - float(np.dot(so["C"], x_s))) / so["boundary"]))
     boundary_f = float(_json.decode(fc["boundary"]))
-    sw_f = float(sat((v_ps_m - float(np.dot(fc["output_row"], x_f))) / boundary_f))
+    held_gain = np.asarray(fc["held_gain"], dtype=float).reshape(-1, 2)
+    predicted = float(np.dot(fc["output_row"], x_f)) + float(np.dot(fc["held_output"], u_prev))
+    sw_f = float(sat((v_ps_m - predicted) / boundary_f))
     return tau, v, {
         "x_s": np.asarray(so["Phi"]) @ x_s + np.asarray(so["Gamma"]) @ [tau, theta_m, sw_s],
-        "x_f": phi_f @ x_f + np.asarray(fc["B"], dtype=float) @ [tau, v, v_ps_m, sw_f],
+        "x_f": phi_f @ x_f + np.asarray(fc["B"], dtype=float) @ [tau, v, v_ps_m, sw_f]
+        + held_gain @ u_prev,
+        "u_prev": np.array([tau, v]),
     }

@@ -63,6 +63,11 @@ class SlidingModeObserver:
         Names of the model inputs and of the estimated states.
     output_label : str
         Name of the measured output.
+    D : array_like, shape (m,), optional
+        Feedthrough of the model inputs to the measured output (the truncation
+        correction of the PZT channel, ``model.fast.D``); the output error is
+        ``e = y - C x_hat - D u``. A sampled observer uses the inputs held over the
+        previous sample in ``D u`` (what the sensor saw at the sampling instant).
     """
 
     A: np.ndarray
@@ -74,11 +79,17 @@ class SlidingModeObserver:
     input_labels: list = field(default_factory=list)
     state_labels: list = field(default_factory=list)
     output_label: str = "y"
+    D: np.ndarray | None = None
 
     def __post_init__(self):
         a = np.atleast_2d(np.asarray(self.A, dtype=float))
         n = a.shape[0]
         b = np.asarray(self.B, dtype=float).reshape(n, -1)
+        d = np.zeros(b.shape[1]) if self.D is None else np.asarray(self.D, dtype=float).ravel()
+        if d.size != b.shape[1] or not np.all(np.isfinite(d)):
+            raise ValueError(f"SlidingModeObserver.D must hold {b.shape[1]} finite numbers (one "
+                             f"per model input), got shape {np.shape(self.D)}")
+        object.__setattr__(self, "D", d)
         arrays = {"C": self.C, "gain": self.gain, "switching": self.switching}
         for name, value in arrays.items():
             value = np.asarray(value, dtype=float).ravel()
@@ -134,8 +145,9 @@ class SlidingModeObserver:
 
     def derivative(self, x_hat, u, y):
         """Continuous-time right-hand side."""
-        e = y - self.C @ x_hat
-        return (self.A @ x_hat + self.B @ np.atleast_1d(u) + self.gain * e
+        u = np.atleast_1d(u)
+        e = y - self.C @ x_hat - self.D @ u
+        return (self.A @ x_hat + self.B @ u + self.gain * e
                 + self.switching * self.switching_value(e))
 
     def switching_value(self, error):
@@ -145,8 +157,9 @@ class SlidingModeObserver:
     def discretize(self, dt):
         """Exact zero-order-hold discretisation (:func:`scipy.signal.cont2discrete`).
 
-        The inputs ``[u, y, s]`` (model inputs, measurement, switching value
-        :meth:`switching_value`) are held over each sample.
+        The inputs ``[u, y, s]`` (model inputs, measurement less the feedthrough
+        ``D u`` of the previous sample's inputs, switching value :meth:`switching_value`)
+        are held over each sample.
 
         Returns
         -------
@@ -176,16 +189,31 @@ class SlidingModeObserver:
         """
         m = self.B.shape[1]
         measured = measured_label or f"{self.output_label}_m"
+        n = self.n_states
+        held = dt and bool(np.any(self.D != 0))
         if dt:
             phi, gamma = self.discretize(dt)
 
             def update(t, x, u, params):
-                s = self.switching_value(u[m] - self.C @ x)
-                return phi @ x + gamma @ np.r_[u[:m], u[m], s]
+                # with a feedthrough the states carry the previous sample's inputs
+                x_hat, u_prev = (x[:n], x[n:]) if held else (x, np.zeros(m))
+                y = u[m] - self.D @ u_prev
+                s = self.switching_value(y - self.C @ x_hat)
+                new = phi @ x_hat + gamma @ np.r_[u[:m], y, s]
+                return np.r_[new, u[:m]] if held else new
         else:
             def update(t, x, u, params):
                 return self.derivative(x, u[:m], u[m])
 
+        states = [f"{s}_hat" for s in self.state_labels]
+        if held:
+            states += [f"{name}_prev" for name in self.input_labels]
+            return control.nlsys(
+                update, lambda t, x, u, params: x[:n],
+                inputs=[*self.input_labels, measured],
+                outputs=[f"{s}_hat" for s in self.state_labels], states=states, dt=dt,
+                name=name,
+            )
         return control.nlsys(
             update, lambda t, x, u, params: x,
             inputs=[*self.input_labels, measured],
@@ -295,9 +323,10 @@ def fast_observer(model, gain, *, boundary=0.05, eta=1.0, switching=None):
         if switching is None else switching
     n = model.n_modes
     inputs = ["v_pa", "tau"] if "v_pa" in fast.input_labels else ["tau"]
+    row = fast.find_output("v_ps")
     return SlidingModeObserver(
-        A=fast.A, B=fast.B, C=fast.C[0], gain=gain, switching=rho, boundary=boundary,
+        A=fast.A, B=fast.B, C=fast.C[row], gain=gain, switching=rho, boundary=boundary,
         input_labels=inputs,
         state_labels=[f"z{j + 1}" for j in range(n)] + [f"eps_dz{j + 1}" for j in range(n)],
-        output_label="v_ps",
+        output_label="v_ps", D=np.asarray(fast.D, dtype=float)[row],
     )
