@@ -195,3 +195,19 @@ def test_certificate_names_the_mode_of_an_unstable_loop(composite):
     with pytest.raises(UnstableLoopError) as info:
         check_loop(bad)
     assert info.value.certificate.mode == nearest
+
+
+def test_sweep_varies_the_payload_rotary_inertia(composite):
+    """tip_inertia is a study parameter: each run is the loop on a plant with it."""
+    from smartbeam import sweep
+
+    traj = QuinticTrajectory.paper()
+    res = sweep({"tip_inertia": [0.0, 2e-3]}, plant_modes=4, sample_rate=RATE, t_end=2.5)
+    assert res.values("tip_inertia").tolist() == [0.0, 2e-3]
+    params = ArmParameters.paper()
+    for i, j in enumerate((0.0, 2e-3)):
+        single = run_metrics(composite.replace(plant=FlexibleArm(params.replace(
+            tip_inertia=j), 4)).simulate(traj, 2.5), traj)
+        assert res.metric("tip_rms_after_tf_mm")[i] == pytest.approx(
+            single["tip_rms_after_tf_mm"], rel=1e-8)
+    assert res.metric("tip_rms_after_tf_mm")[1] != res.metric("tip_rms_after_tf_mm")[0]

@@ -54,6 +54,7 @@ __all__ = [
 PARAMETERS = {
     "hub_inertia": ("plant: hub inertia I_h", "kg m^2"),
     "tip_mass": ("plant: tip payload", "kg"),
+    "tip_inertia": ("plant: payload rotary inertia about its centre at the tip", "kg m^2"),
     "youngs_modulus": ("plant: beam Young's modulus", "Pa"),
     "density": ("plant: beam density", "kg/m^3"),
     "d31": ("plant: PZT d31 of both patches", "m/V"),
@@ -206,7 +207,7 @@ def nominal_values(params: ArmParameters | None = None):
     p = ArmParameters.paper() if params is None else params
     patch = p.actuator or p.sensor
     return {
-        "hub_inertia": p.hub_inertia, "tip_mass": p.tip_mass,
+        "hub_inertia": p.hub_inertia, "tip_mass": p.tip_mass, "tip_inertia": p.tip_inertia,
         "youngs_modulus": p.beam.youngs_modulus, "density": p.beam.density,
         "d31": None if patch is None else patch.d31,
         "permittivity": None if patch is None else patch.permittivity,
@@ -247,7 +248,8 @@ def apply_values(params: ArmParameters, values):
     0.02
     """
     p = params
-    top = {k: values[k] for k in ("hub_inertia", "tip_mass", "modal_damping") if k in values}
+    top = {k: values[k] for k in ("hub_inertia", "tip_mass", "tip_inertia", "modal_damping")
+           if k in values}
     beam = {k: values[k] for k in ("youngs_modulus", "density") if k in values}
     patch = {k: values[k] for k in ("d31", "permittivity") if k in values}
     if beam:
