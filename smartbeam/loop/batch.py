@@ -388,21 +388,15 @@ class _Layout:
     operations on adjacent rows.
     """
 
+    #: The rows after ``x_o``, in order.
+    ROWS = ("kx", "th_hat2", "vps_hat", "tau", "d", "v", "thm", "vpsm", "s", "sws", "swf")
+
     def __init__(self, n_o):
         self.n_o = n_o
-        self.kx = n_o
-        self.th_hat2 = n_o + 1
-        self.vps_hat = n_o + 2
-        self.tau = n_o + 3
-        self.d = n_o + 4
-        self.v = n_o + 5
-        self.thm = n_o + 6
-        self.vpsm = n_o + 7
-        self.s = n_o + 8
-        self.sws = n_o + 9
-        self.swf = n_o + 10
-        self.n_rows = n_o + 11
-        self.n_gemm = n_o + 3
+        for offset, name in enumerate(self.ROWS):
+            setattr(self, name, n_o + offset)
+        self.n_rows = n_o + len(self.ROWS)
+        self.n_gemm = self.tau  # x_o, kx, theta_hat, vps_hat: the rows of one matrix product
         # R row of each entry of the StepLayout's n = [tau, d, v, theta_m, v_ps_m, sw_s, sw_f]
         self.n_rows_of_n = (self.tau, self.d, self.v, self.thm, self.vpsm, self.sws, self.swf)
 
