@@ -211,3 +211,34 @@ def test_sweep_varies_the_payload_rotary_inertia(composite):
         assert res.metric("tip_rms_after_tf_mm")[i] == pytest.approx(
             single["tip_rms_after_tf_mm"], rel=1e-8)
     assert res.metric("tip_rms_after_tf_mm")[1] != res.metric("tip_rms_after_tf_mm")[0]
+
+
+def test_certificate_report_against_the_run(composite):
+    """Each check's numbers, recomputed here from the run: the reaction torque from the hub
+    equation M_tt theta'' = tau_plant + reaction (theta'' by differencing the recorded hub
+    rate), the peak voltage and the tracking error inside the boundary layer."""
+    from smartbeam.loop.certify import CERTIFICATE_SCOPES, check_certificates
+
+    traj = QuinticTrajectory.paper()
+    resp = composite.simulate(traj, 2.5)
+    report = check_certificates(composite, resp, traj)
+    assert [c.name for c in report.checks] == list(CERTIFICATE_SCOPES)
+    out, t = resp.outputs, resp.time
+    m_tt = composite.plant.M[0, 0]
+    # the applied torque is held over each sample: theta'' there is the mean acceleration
+    accel = np.diff(np.asarray(out["theta_dot"])) / np.diff(t)
+    tau_plant = np.asarray(resp.inputs[0])[:-1]
+    reaction = m_tt * accel - tau_plant
+    reach = report.check("sliding_reaching")
+    claimed = composite.slow_law.disturbance_bound / reach.margin
+    assert claimed == pytest.approx(np.max(np.abs(reaction)), rel=0.05)
+    assert reach.holds == (claimed <= composite.slow_law.disturbance_bound)
+    volt = report.check("voltage_bound")
+    bound = composite.controller.fast.achieved["peak_voltage_bound"]
+    assert bound / volt.margin == pytest.approx(np.max(np.abs(out["v_pa"])), rel=1e-12)
+    inside = np.abs(out["sigma"]) < composite.slow_law.boundary_layer
+    first = int(np.argmax(inside))
+    worst = np.max(np.abs(out["theta"] - out["theta_d"])[first:])
+    track = report.check("tracking_bound")
+    assert composite.slow_law.tracking_error_bound / track.margin == pytest.approx(worst)
+    assert "covers" in str(report)

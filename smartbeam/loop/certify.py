@@ -25,10 +25,14 @@ import numpy as np
 from ..exceptions import MarginalLoopWarning, UnstableLoopError
 
 __all__ = [
+    "CERTIFICATE_SCOPES",
     "MIN_DECAY_RATE",
+    "CertificateCheck",
+    "CertificateReport",
     "LoopCertificate",
     "ModeRecommendation",
     "certify_loop",
+    "check_certificates",
     "check_loop",
     "recommend_design_modes",
 ]
@@ -289,3 +293,194 @@ def recommend_design_modes(params=None, *, candidates=(1, 2, 3, 4, 5, 6), plant_
     stable = [r for r in rows if r["verdict"] in ("stable", "marginal")]
     best = max(stable, key=lambda r: r["decay_rate_per_s"])["design_modes"] if stable else None
     return ModeRecommendation(rows=rows, best=best)
+
+
+#: What each certificate the toolbox reports covers (model, feedback, forcing).
+CERTIFICATE_SCOPES = {
+    "loop_stability": "the sampled-data loop with the validation plant, linearised inside "
+                      "every boundary layer and below the limits (certify_loop)",
+    "fast_pole_region": "the design model's fast subsystem under full-state feedback "
+                        "(design_fast_feedback): not the observer-based loop, not the "
+                        "validation plant's extra modes",
+    "voltage_bound": "the design model's fast subsystem under full-state feedback, "
+                     "unforced, from the initial set (the invariant ellipsoid "
+                     "x' (c X)^-1 x <= 1 that holds it)",
+    "sliding_reaching": "the rigid slow model with an inertia within the designed "
+                        "uncertainty and a total hub disturbance below the designed bound D; "
+                        "the flexible reaction torque on the hub counts as disturbance",
+    "tracking_bound": "|e| <= alpha / lambda once sigma is inside the boundary layer, under "
+                      "the reaching condition's assumptions",
+}
+
+
+@dataclass(frozen=True)
+class CertificateCheck:
+    """One certificate held against a simulated run.
+
+    Attributes
+    ----------
+    name : str
+        A key of :data:`CERTIFICATE_SCOPES`.
+    scope : str
+        What the certificate covers.
+    holds : bool or None
+        Whether the run stayed within it (None: not applicable to this loop).
+    margin : float
+        Certified value / observed value (> 1: held with room to spare), NaN if n/a.
+    detail : str
+        The numbers behind the verdict.
+    """
+
+    name: str
+    scope: str
+    holds: bool | None
+    margin: float
+    detail: str
+
+
+@dataclass(frozen=True)
+class CertificateReport:
+    """Every certificate of a loop, checked against one simulated run.
+
+    Attributes
+    ----------
+    checks : list of CertificateCheck
+    """
+
+    checks: list
+
+    def check(self, name):
+        """The :class:`CertificateCheck` called ``name``."""
+        for c in self.checks:
+            if c.name == name:
+                return c
+        raise ValueError(f"no certificate {name!r}; have {[c.name for c in self.checks]}")
+
+    def to_dict(self):
+        """Plain-python form."""
+        return {c.name: {"holds": c.holds, "margin": c.margin, "detail": c.detail,
+                         "scope": c.scope} for c in self.checks}
+
+    def __str__(self):
+        lines = []
+        for c in self.checks:
+            verdict = "n/a " if c.holds is None else ("held" if c.holds else "FAIL")
+            lines.append(f"{verdict}  {c.name}: {c.detail}  [covers: {c.scope}]")
+        return "\n".join(lines)
+
+
+def _reaction_torque(loop, response):
+    """The flexible modes' reaction torque on the hub, -M_tq q'' [N m], along the run."""
+    plant = loop.plant
+    sys = loop.plant_system()
+    x = np.asarray(response.states)  # (n_p, T)
+    u = np.asarray(response.inputs)  # (2, T): applied torque (with disturbance), voltage
+    x_dot = np.asarray(sys.A) @ x + np.asarray(sys.B) @ u
+    n_q = plant.n_modes
+    q_ddot = x_dot[2 + n_q:2 + 2 * n_q]
+    m_tq = np.asarray(plant.M)[0, 1:1 + n_q]
+    return -(m_tq @ q_ddot)
+
+
+def check_certificates(loop, response, trajectory):
+    """Hold every certificate of a loop against a simulated run of it.
+
+    Parameters
+    ----------
+    loop : SampledLoop
+    response : control.TimeResponseData
+        ``loop.simulate(trajectory, ...)``.
+    trajectory : QuinticTrajectory
+
+    Returns
+    -------
+    CertificateReport
+        One :class:`CertificateCheck` per certificate of :data:`CERTIFICATE_SCOPES`: which
+        held in this run, by what margin, and what each covers.
+
+    Examples
+    --------
+    >>> from smartbeam import QuinticTrajectory, paper_loop
+    >>> loop = paper_loop(plant_modes=4, sample_rate=2000.0)
+    >>> traj = QuinticTrajectory.paper()
+    >>> report = check_certificates(loop, loop.simulate(traj, 2.5), traj)
+    >>> report.check("loop_stability").holds
+    True
+    """
+    out = response.outputs
+    checks = []
+    cert = certify_loop(loop)
+    checks.append(CertificateCheck(
+        "loop_stability", CERTIFICATE_SCOPES["loop_stability"], cert.stable,
+        math.nan if cert.max_real_part >= 0 else cert.decay_rate / max(cert.threshold, 1e-300),
+        f"slowest linearised pole {cert.slowest_pole.real:.4g} 1/s ({cert.verdict})"))
+
+    law = getattr(loop, "controller", None)
+    fast = None if law is None else law.fast
+    achieved = {} if fast is None else dict(fast.achieved or {})
+    if fast is not None and "decay_rate" in achieved:
+        required = (fast.requirements or {}).get("decay_rate")
+        checks.append(CertificateCheck(
+            "fast_pole_region", CERTIFICATE_SCOPES["fast_pole_region"], True,
+            math.nan if not required else achieved["decay_rate"] / required,
+            f"design-model decay {achieved['decay_rate']:.4g} 1/s (required {required}); the "
+            f"validation loop's slowest pole is {cert.slowest_pole.real:.4g} 1/s"))
+    else:
+        checks.append(CertificateCheck("fast_pole_region", CERTIFICATE_SCOPES["fast_pole_region"],
+                                       None, math.nan, "no LMI fast-feedback design"))
+
+    peak_v = float(np.max(np.abs(out["v_pa"])))
+    bound = achieved.get("peak_voltage_bound")
+    if fast is not None and bound is not None and fast.X is not None:
+        n = loop.model.n_modes
+        x_f = np.vstack([[out[f"z_f{j + 1}"] for j in range(n)],
+                         [out[f"eps_dz_f{j + 1}"] for j in range(n)]])
+        # the certified set is the smallest multiple c X of the certificate holding the
+        # initial set: the bound is max |K x| on it, sqrt(c K X K')
+        k = np.asarray(fast.gain, dtype=float).reshape(1, -1)
+        c = bound**2 / float((k @ fast.X @ k.T).item())
+        level = float(np.max(np.einsum("it,ij,jt->t", x_f, np.linalg.inv(c * fast.X), x_f)))
+        checks.append(CertificateCheck(
+            "voltage_bound", CERTIFICATE_SCOPES["voltage_bound"], peak_v <= bound,
+            bound / max(peak_v, 1e-300),
+            f"certified {bound:.4g} V, run peak {peak_v:.4g} V; the true fast state reached "
+            f"{level:.3g} x the invariant ellipsoid ({'inside' if level <= 1 else 'outside'}: "
+            "the certificate's assumptions " + ("held" if level <= 1 else "did not hold") + ")"))
+    else:
+        checks.append(CertificateCheck("voltage_bound", CERTIFICATE_SCOPES["voltage_bound"],
+                                       None, math.nan, f"no voltage certificate; peak "
+                                       f"{peak_v:.4g} V"))
+
+    slow = loop.slow_law
+    reaction = _reaction_torque(loop, response)
+    disturbance = np.asarray(out["disturbance"])
+    total = float(np.max(np.abs(reaction + disturbance)))
+    d_bound = slow.disturbance_bound
+    if math.isfinite(d_bound):
+        checks.append(CertificateCheck(
+            "sliding_reaching", CERTIFICATE_SCOPES["sliding_reaching"], total <= d_bound,
+            d_bound / max(total, 1e-300),
+            f"designed disturbance bound D = {d_bound:.4g} N m; hub disturbance plus flexible "
+            f"reaction torque peaked at {total:.4g} N m (reaction alone "
+            f"{float(np.max(np.abs(reaction))):.4g} N m)"))
+    else:
+        checks.append(CertificateCheck("sliding_reaching", CERTIFICATE_SCOPES["sliding_reaching"],
+                                       None, math.nan, "the slow law records no design bound"))
+
+    t = response.time
+    sigma = np.asarray(out["sigma"])
+    inside = np.nonzero(np.abs(sigma) < slow.boundary_layer)[0]
+    error = np.abs(np.asarray(out["theta"]) - np.asarray(out["theta_d"]))
+    bound_e = slow.tracking_error_bound
+    if inside.size:
+        worst = float(np.max(error[inside[0]:]))
+        checks.append(CertificateCheck(
+            "tracking_bound", CERTIFICATE_SCOPES["tracking_bound"], worst <= bound_e,
+            bound_e / max(worst, 1e-300),
+            f"alpha/lambda = {bound_e:.4g} rad; largest |e| after entering the layer at "
+            f"t = {t[inside[0]]:.3g} s: {worst:.4g} rad"))
+    else:
+        checks.append(CertificateCheck("tracking_bound", CERTIFICATE_SCOPES["tracking_bound"],
+                                       False, 0.0, "sigma never entered the boundary layer"))
+    del trajectory  # the run's own reference (theta_d) is what the bounds are checked on
+    return CertificateReport(checks)
