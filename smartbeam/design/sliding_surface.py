@@ -21,6 +21,7 @@ import numpy as np
 
 from ..exceptions import DesignInfeasibleError, SeparationWarning, SplitError
 from ..loop.laws import SlidingModeController
+from ..model.timescale import verdict_phrase
 from .inputs import arm_limit, fast_system, nonnegative, positive, quintic_peak_acceleration
 
 __all__ = [
@@ -209,10 +210,10 @@ def design_sliding_surface(model, *, bandwidth, disturbance_bound=0.0, inertia_u
         worst = getattr(report, "worst_error", None)
         extra = "" if worst is None else f", worst composite error {worst:.2g}"
         warnings.warn(
-            f"the two-time-scale split is {verdict} for bandwidth {lam:.4g} rad/s (ratio "
-            f"{ratio:.2f} to the slowest fast frequency {omega_f:.4g} rad/s, threshold "
-            f"{threshold:.2f}{extra}): the slow design may excite the flexible modes; lower "
-            "the bandwidth", SeparationWarning, stacklevel=2)
+            f"the two-time-scale split {verdict_phrase(verdict)} for bandwidth {lam:.4g} "
+            f"rad/s (ratio {ratio:.2f} to the slowest fast frequency {omega_f:.4g} rad/s, "
+            f"threshold {threshold:.2f}{extra}): the slow design may excite the flexible "
+            "modes; lower the bandwidth", SeparationWarning, stacklevel=2)
     if eta is None:
         if acc == 0:
             raise ValueError("reaching_rate must be given (> 0) when "

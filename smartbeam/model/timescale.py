@@ -47,6 +47,11 @@ __all__ = [
 SEPARATION_THRESHOLDS = {"ratio": (0.2, 0.5), "error": (0.1, 0.3)}
 
 
+def verdict_phrase(verdict):
+    """The verdict as the predicate of "the split ...": 'holds', 'is marginal', 'fails'."""
+    return {"marginal": "is marginal"}.get(verdict, verdict)
+
+
 @dataclass(frozen=True)
 class SeparationReport:
     """Time-scale separation check of a two-time-scale model.
@@ -129,7 +134,7 @@ class SeparationReport:
             note = "   (residual vibration, for the fast loop)" if key.endswith(" tip") \
                 and key in self.time_errors else ""
             lines.append(f"    {key:<26s} {value:10.2e}{note}")
-        lines.append(f"  verdict: the split {self.verdict}")
+        lines.append(f"  verdict: the split {verdict_phrase(self.verdict)}")
         if self.fast_damping == 0:
             lines.append("  note: the boundary layer is undamped; the approximation holds on "
                          "finite horizons only")
@@ -526,10 +531,10 @@ class TwoTimeScaleModel:
         report = self.separation_report(bandwidth)
         if report.verdict != "holds":
             warnings.warn(
-                f"the two-time-scale split is {report.verdict} for a slow bandwidth of "
-                f"{bandwidth:.3g} rad/s (ratio to the slowest fast mode {report.ratio:.2f}, "
-                f"worst composite error {report.worst_error:.2g}); lower the bandwidth or "
-                "validate the design on the full model",
+                f"the two-time-scale split {verdict_phrase(report.verdict)} for a slow "
+                f"bandwidth of {bandwidth:.3g} rad/s (ratio to the slowest fast mode "
+                f"{report.ratio:.2f}, worst composite error {report.worst_error:.2g}); lower "
+                "the bandwidth or validate the design on the full model",
                 SeparationWarning, stacklevel=stacklevel + 1,
             )
         return report
