@@ -284,7 +284,7 @@ class TwoTimeScaleModel:
         """Row D with ``output = C @ x_f + D @ u_f`` (u_f the fast inputs, in the order
         of ``fast.input_labels``: ``[v_pa, tau_f]``, or ``[tau_f]`` without actuator).
 
-        The truncation correction of the arm (:attr:`FlexibleArm.D_residual`):
+        The truncation correction of the arm (``FlexibleArm.D_residual``):
         the static response of the modes left out. Zero for the modal
         coordinates ``'q1'``... and for an arm with ``correction='none'``.
 
