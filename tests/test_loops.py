@@ -50,24 +50,44 @@ def test_every_loop_kind_is_a_sampled_loop(composite, srf):
     assert not motor_only.pzt_on and composite.pzt_on and srf.pzt_on
 
 
-def test_inlined_step_equals_the_law_objects(composite):
+@pytest.mark.parametrize("torque_model", ["commanded", "estimated"])
+def test_inlined_step_equals_the_law_objects(composite, torque_model):
     """The recorded torque and voltage are SlidingModeController.torque and
-    FastFeedback.voltage evaluated on the recorded measurements and estimates."""
+    FastFeedback.voltage evaluated on the recorded measurements and estimates; with
+    'estimated', the torque the law follows is the commanded one plus a first-order
+    low-pass (at the sliding slope) of the slow observer's innovation torque, rebuilt
+    here from the observer's own right-hand side."""
+    loop = composite.replace(quasi_steady_torque=torque_model)
     traj = QuinticTrajectory.paper()
-    resp = composite.simulate(traj, 2.5, disturbances=NOISY)
+    resp = loop.simulate(traj, 2.5, disturbances=NOISY)
     out = resp.outputs
     td, tdd, tddd = traj.sample(resp.time)
-    law = composite.slow_law
+    law = loop.slow_law
     tau = np.clip(law.torque(out["theta_m"] - td, out["theta_dot_hat"] - tdd, tddd),
-                  -composite.torque_limit, composite.torque_limit)
+                  -loop.torque_limit, loop.torque_limit)
     np.testing.assert_allclose(out["tau"], tau, rtol=0, atol=1e-12 * np.max(np.abs(tau)))
-    fast = composite.controller.fast
-    g = composite.model.quasi_steady_gain
-    n = composite.model.n_modes
+    so = loop.slow_observer
+    x_s = np.vstack([out["theta_hat"], out["theta_dot_hat"]])
+    accel = np.array([so.derivative(x_s[:, k], [out["tau"][k]], out["theta_m"][k])[1]
+                      for k in range(resp.time.size)])
+    if torque_model == "estimated":
+        rest = accel / so.B[1, 0] - out["tau"]  # the innovation torque
+        alpha = np.exp(-law.slope * loop.dt)
+        w = np.zeros_like(rest)
+        for k in range(1, rest.size):
+            w[k] = alpha * w[k - 1] + (1.0 - alpha) * rest[k - 1]
+        tau_acting = out["tau"] + w
+    else:
+        tau_acting = np.asarray(out["tau"])
+    np.testing.assert_allclose(out["tau_acting_hat"], tau_acting, rtol=0,
+                               atol=1e-9 * np.max(np.abs(tau_acting)))
+    fast = loop.controller.fast
+    g = loop.model.quasi_steady_gain
+    n = loop.model.n_modes
     z_hat = np.column_stack([out[f"z_f_hat{j + 1}"] for j in range(n)]) + np.outer(out["tau"], g)
     eps_dz_hat = np.column_stack([out[f"eps_dz_f_hat{j + 1}"] for j in range(n)])
-    v = np.clip(fast.voltage(z_hat, eps_dz_hat, out["tau"]), -composite.voltage_limit,
-                composite.voltage_limit)
+    v = np.clip(fast.voltage(z_hat, eps_dz_hat, tau_acting), -loop.voltage_limit,
+                loop.voltage_limit)
     np.testing.assert_allclose(out["v_pa"], v, rtol=0, atol=1e-9 * np.max(np.abs(v)))
     assert np.max(np.abs(v)) > 1.0
 
@@ -242,3 +262,28 @@ def test_certificate_report_against_the_run(composite):
     track = report.check("tracking_bound")
     assert composite.slow_law.tracking_error_bound / track.margin == pytest.approx(worst)
     assert "covers" in str(report)
+
+
+@pytest.mark.parametrize("torque_model", ["commanded", "estimated"])
+def test_constant_hub_disturbance_steady_state(composite, torque_model):
+    """Exact steady state of the linear loop under a constant hub torque d: the hub at rest
+    at the target (tau = -d), so the beam is undeformed (tip = 0) and a PZT law that follows
+    the acting torque applies no voltage. Following only the commanded torque holds the
+    quasi-steady voltage K_p g d, and more through the fast observer's biased estimate,
+    instead (the documented defect of 'commanded')."""
+    d = 0.05
+    loop = composite.replace(quasi_steady_torque=torque_model)
+    traj = QuinticTrajectory.paper()
+    resp = loop.simulate(traj, 12.0, disturbances=Disturbances(torque=d, torque_start=2.5))
+    out = resp.outputs
+    assert out["tau"][-1] == pytest.approx(-d, rel=1e-3)
+    fast = loop.controller.fast
+    held = float(fast.K_p.ravel() @ fast.quasi_steady_gain) * -d  # v = kpg * tau
+    if torque_model == "estimated":
+        assert abs(out["v_pa"][-1]) < 1e-2 * abs(held)  # -0.005 V against -29 V
+        assert abs(out["tip"][-1]) < 1e-3 * np.max(np.abs(out["tip"]))
+        assert out["tau_acting_hat"][-1] == pytest.approx(0.0, abs=1e-3 * d)
+    else:  # settled at a voltage of the quasi-steady term's order or above, not zero
+        late = np.asarray(out["v_pa"][resp.time > 11.0])
+        assert np.ptp(late) < 1e-3 * abs(late[-1])
+        assert abs(late[-1]) > abs(held)

@@ -92,6 +92,11 @@ class FastChannel:
     held_output : ndarray, shape (2,)
         Feedthrough of the previous commands ``[tau, v_pa]`` in the predicted sensor
         voltage.
+    slow_coupling : ndarray, shape (n_f, 2)
+        Effect on ``x_f[k+1]`` of the slow observer's output error ``e_s = theta_m -
+        theta_hat`` and switching value ``sw_s``: with them the fast channel can follow
+        the torque that acts on the hub (the slow observer's estimated acceleration
+        times the inertia), not only the commanded one.
     """
 
     A: np.ndarray
@@ -107,6 +112,7 @@ class FastChannel:
     estimates_fast_state: bool = False
     held_gain: np.ndarray | None = None
     held_output: np.ndarray | None = None
+    slow_coupling: np.ndarray | None = None
 
     def __post_init__(self):
         a = np.asarray(self.A, dtype=float).reshape(len(self.state_labels), -1) \
@@ -122,6 +128,9 @@ class FastChannel:
         object.__setattr__(self, "held_gain", np.asarray(held, dtype=float).reshape(n, 2))
         held = np.zeros(2) if self.held_output is None else self.held_output
         object.__setattr__(self, "held_output", np.asarray(held, dtype=float).reshape(2))
+        coupling = np.zeros((n, 2)) if self.slow_coupling is None else self.slow_coupling
+        object.__setattr__(self, "slow_coupling",
+                           np.asarray(coupling, dtype=float).reshape(n, 2))
 
     @property
     def n_states(self) -> int:
@@ -259,10 +268,6 @@ class SampledLoop:
         """Labels and rows of outputs a loop adds to :data:`BASE_OUTPUTS`."""
         return [], []
 
-    def _fast_blocks(self, dt, v_max):  # pragma: no cover - abstract
-        """python-control blocks from ``tau, v_ps_m`` (and ``v_pa``) to ``v_pa``."""
-        raise NotImplementedError
-
     # ---------------------------------------------------------------- public
     def replace(self, **changes):
         """A loop of the same kind with some constructor arguments changed.
@@ -346,6 +351,10 @@ class SampledLoop:
         f = slice(n_p + 2, n_p + 2 + n_f)
         a[f, f] = fc.A
         bn[f, 0], bn[f, 2], bn[f, 4], bn[f, 6] = fc.B[:, 0], fc.B[:, 1], fc.B[:, 2], fc.B[:, 3]
+        # e_s = theta_m - theta_hat and sw_s drive the fast channel too
+        bn[f, 3] += fc.slow_coupling[:, 0]
+        a[f, n_p] -= fc.slow_coupling[:, 0]
+        bn[f, 5] += fc.slow_coupling[:, 1]
         c = np.zeros((len(SIGNALS), n_x))
         labels = list(sys.output_labels)
         plant_rows = {0: "theta", 1: "v_ps", 6: "tip"}
@@ -458,10 +467,10 @@ class SampledLoop:
             s = 1.0 if s > 1.0 else (-1.0 if s < -1.0 else s)
             tau = m_hat * (tddd[k] - lam * e_dot) - k_sw * s
             tau = tau_max if tau > tau_max else (-tau_max if tau < -tau_max else tau)
-            v = uf + kpg * tau + dv * vps_m
-            v = v_max if v > v_max else (-v_max if v < -v_max else v)
             sw_s = (theta_m - th_hat) / delta_s
             sw_s = 1.0 if sw_s > 1.0 else (-1.0 if sw_s < -1.0 else sw_s)
+            v = uf + kpg * tau + dv * vps_m
+            v = v_max if v > v_max else (-v_max if v < -v_max else v)
             sw_f = (vps_m - vps_hat) / delta_f
             sw_f = 1.0 if sw_f > 1.0 else (-1.0 if sw_f < -1.0 else sw_f)
             row = hist[k]
@@ -591,6 +600,37 @@ class SampledLoop:
         poles = np.log(z) / self.dt
         return poles[np.argsort(np.abs(poles))]
 
+    def _fast_channel_block(self, dt):
+        """The fast channel as a discrete ``control.NonlinearIOSystem`` (inputs ``tau``,
+        ``v_ps_m``, ``theta_m``, ``theta_hat``; output ``v_pa``; states ``x_f`` and the
+        previous commands), from the same :class:`FastChannel` the step runs."""
+        fc, so = self.fast_channel, self.slow_observer
+        n_f = fc.n_states
+
+        def parts(x, u):
+            x_f, prev = x[:n_f], x[n_f:]
+            e_s = u[2] - u[3]
+            slow = np.array([e_s, float(so.switching_value(e_s))])
+            v = float(np.clip(fc.C @ x_f + fc.tau_gain * u[0] + fc.measurement_gain * u[1],
+                              -fc.voltage_limit, fc.voltage_limit))
+            return x_f, prev, slow, v
+
+        def update(t, x, u, params):
+            x_f, prev, slow, v = parts(x, u)
+            sw_f = float(np.clip((u[1] - fc.output_row @ x_f - fc.held_output @ prev)
+                                 / fc.boundary, -1.0, 1.0))
+            new = (fc.A @ x_f + fc.B @ np.array([u[0], v, u[1], sw_f])
+                   + fc.held_gain @ prev + fc.slow_coupling @ slow)
+            return np.r_[new, u[0], v]
+
+        def output(t, x, u, params):
+            return np.array([parts(x, u)[3]])
+
+        return control.nlsys(update, output, inputs=["tau", "v_ps_m", "theta_m", "theta_hat"],
+                             outputs=["v_pa"],
+                             states=[*fc.state_labels, "tau_prev", "v_pa_prev"], dt=dt,
+                             name="fast_channel")
+
     # --------------------------------------------------- python-control form
     def interconnect(self, *, encoder_resolution=0.0, name=None):
         """The same sampled closed loop as a python-control interconnection.
@@ -649,7 +689,7 @@ class SampledLoop:
         tau_sum = control.summing_junction(["tau", "d"], "tau_plant", dt=dt, name="tau_sum")
         blocks = [plant, measurement, slow_law, tau_sum,
                   self.slow_observer.io_system(dt=dt, name="slow_observer"),
-                  *self._fast_blocks(dt, self.voltage_limit)]
+                  self._fast_channel_block(dt)]
         if not has_sensor:
             blocks.append(control.nlsys(None, lambda t, x, u, p: np.zeros(1), inputs=0,
                                         outputs=["zero"], dt=dt, name="zero"))

@@ -430,6 +430,7 @@ def _simulate_chunk(loops, modal, trajectory, t_end, dists, initial_states, dive
     kpg = _scalar_or_array([lp.fast_channel.tau_gain for lp in loops])
     dv = _scalar_or_array([lp.fast_channel.measurement_gain for lp in loops])
     use_dv = bool(np.any(np.asarray(dv) != 0))
+
     divisor = np.array([
         [s.boundary_layer for s in slows],
         [lp.slow_observer.boundary for lp in loops],

@@ -110,10 +110,3 @@ class CompensatorLoop(SampledLoop):
                            voltage_limit=self._voltage_limit, poles=poles,
                            state_labels=tuple(f"x_c{j + 1}" for j in range(n_c)))
 
-    def _fast_blocks(self, dt, v_max):
-        comp = self.discrete_compensator()
-        comp = control.ss(comp.A, comp.B, comp.C, comp.D, dt, inputs=["v_ps_m"],
-                          outputs=["v_raw"], name="compensator")
-        sat = control.nlsys(None, lambda t, x, u, p: np.clip(u, -v_max, v_max),
-                            inputs=["v_raw"], outputs=["v_pa"], dt=dt, name="saturation")
-        return [comp, sat]

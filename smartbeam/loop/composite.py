@@ -4,14 +4,24 @@ sliding-mode observer, around the full-order arm (a :class:`~smartbeam.loop.base
 
 from __future__ import annotations
 
-import control
+import math
+
 import numpy as np
 
 from .base import FastChannel, SampledLoop
 from .laws import CompositeController
 from .observers import SlidingModeObserver
 
-__all__ = ["CompositeLoop"]
+__all__ = ["QUASI_STEADY_TORQUES", "CompositeLoop"]
+
+#: The torque the quasi-steady deflection z_s and the fast observer follow:
+#: ``'commanded'`` (default) the commanded torque: under a constant hub disturbance d the
+#: loop settles at tau = -d and the PZT then holds a voltage (-29 V for d = 0.05 N m in
+#: the paper case) that bends the beam; ``'estimated'`` the commanded torque plus the slow
+#: observer's low-passed estimate of the rest, which takes both to zero (-0.005 V) but
+#: also carries the flexible reaction torque during the maneuver, so the fast observer's
+#: estimate of z_f is poor while the arm moves (an option to compare, not yet the default).
+QUASI_STEADY_TORQUES = ("estimated", "commanded")
 
 
 class CompositeLoop(SampledLoop):
@@ -32,6 +42,8 @@ class CompositeLoop(SampledLoop):
         with the PZT loop off).
     sample_rate : float, optional
         Control and observer rate [Hz] (default 10 kHz).
+    quasi_steady_torque : {'commanded', 'estimated'}, optional
+        The torque ``z_s`` and the fast observer follow (:data:`QUASI_STEADY_TORQUES`).
 
     Notes
     -----
@@ -59,7 +71,12 @@ class CompositeLoop(SampledLoop):
 
     def __init__(self, plant, model, controller: CompositeController,
                  slow_observer: SlidingModeObserver,
-                 fast_observer: SlidingModeObserver | None = None, *, sample_rate=10_000.0):
+                 fast_observer: SlidingModeObserver | None = None, *, sample_rate=10_000.0,
+                 quasi_steady_torque="commanded"):
+        if quasi_steady_torque not in QUASI_STEADY_TORQUES:
+            raise ValueError(f"quasi_steady_torque must be one of {QUASI_STEADY_TORQUES}, got "
+                             f"{quasi_steady_torque!r}")
+        self.quasi_steady_torque = quasi_steady_torque
         if not isinstance(controller, CompositeController):
             raise ValueError(f"controller must be a CompositeController, got "
                              f"{type(controller).__name__}")
@@ -75,7 +92,7 @@ class CompositeLoop(SampledLoop):
     def _init_args(self):
         return {"plant": self.plant, "model": self.model, "controller": self.controller,
                 "slow_observer": self.slow_observer, "fast_observer": self.fast_observer,
-                "sample_rate": self.sample_rate}
+                "sample_rate": self.sample_rate, "quasi_steady_torque": self.quasi_steady_torque}
 
     def with_slow_law(self, law):
         """The same loop with another slow sliding-mode law."""
@@ -107,16 +124,40 @@ class CompositeLoop(SampledLoop):
         d = dict(zip(fo.input_labels, fo.D, strict=True))
         held_output = np.array([d.get("tau", 0.0), d.get("v_pa", 0.0)])
         held_gain = -np.outer(gamma[:, col + 1], held_output)
+        labels = tuple(fo.state_labels)
+        slow_coupling = None
+        if self.quasi_steady_torque == "estimated":
+            # z_s and the fast observer follow the torque acting on the hub: the commanded
+            # torque plus w, the slow observer's estimate of the rest (its innovation times
+            # the inertia: the estimated acceleration less the commanded one), low-passed
+            # at the slow loop's bandwidth so that the flexible modes' own reaction torque
+            # (at their frequencies) stays out. Under a constant hub disturbance the loop
+            # settles at tau = -d with the hub at rest: z_s -> 0 and v_pa -> 0.
+            so = self.slow_observer
+            per_torque = float(so.B[1, 0])  # hub acceleration per unit torque, 1/M
+            innovation = np.array([so.gain[1], so.switching[1]]) / per_torque
+            bandwidth = self.controller.slow.slope
+            alpha = math.exp(-bandwidth * self.dt)
+            phi = np.block([[phi, b[:, [0]]], [np.zeros((1, n_f)), np.array([[alpha]])]])
+            b = np.vstack([b, np.zeros((1, 4))])
+            slow_coupling = np.zeros((n_f + 1, 2))
+            slow_coupling[-1] = (1.0 - alpha) * innovation
+            c = np.r_[c, tau_gain]
+            held_gain = np.vstack([held_gain, np.zeros((1, 2))])
+            poles.append(np.array([-bandwidth]))
+            labels = (*labels, "tau_rest_hat")
+        output_row = np.r_[fo.C, np.zeros(len(labels) - n_f)]
         return FastChannel(A=phi, B=b, C=c, tau_gain=tau_gain, voltage_limit=v_max,
-                           output_row=fo.C, boundary=fo.boundary, poles=np.concatenate(poles),
-                           state_labels=tuple(fo.state_labels), estimates_fast_state=True,
-                           held_gain=held_gain, held_output=held_output)
+                           output_row=output_row, boundary=fo.boundary,
+                           poles=np.concatenate(poles), state_labels=labels,
+                           estimates_fast_state=True, held_gain=held_gain,
+                           held_output=held_output, slow_coupling=slow_coupling)
 
     def _extra_outputs(self, hist, tau):
         n = self.model.n_modes
         labels = ([f"z_f{j + 1}" for j in range(n)] + [f"z_f_hat{j + 1}" for j in range(n)]
                   + [f"eps_dz_f{j + 1}" for j in range(n)]
-                  + [f"eps_dz_f_hat{j + 1}" for j in range(n)])
+                  + [f"eps_dz_f_hat{j + 1}" for j in range(n)] + ["tau_acting_hat"])
         lay = self.step_layout
         n_q = self.plant.n_modes
         x_p = hist[:, :lay.n_plant]
@@ -132,29 +173,13 @@ class CompositeLoop(SampledLoop):
         if self.fast_observer is not None:
             x_f = hist[:, lay.fast]
             z_f_hat = x_f[:, :n] - np.outer(tau, g)
-            eps_dz_f_hat = x_f[:, n:]
+            eps_dz_f_hat = x_f[:, n:2 * n]
         else:
             z_f_hat = np.full_like(z_f, np.nan)
             eps_dz_f_hat = np.full_like(z_f, np.nan)
-        return labels, [z_f.T, z_f_hat.T, eps_dz_f.T, eps_dz_f_hat.T]
-
-    def _fast_blocks(self, dt, v_max):
-        n = self.model.n_modes
-        estimates = [f"z{j + 1}_hat" for j in range(n)] + [f"eps_dz{j + 1}_hat"
-                                                         for j in range(n)]
-        if self.fast_observer is not None:
-            observer = self.fast_observer.io_system(dt=dt, name="fast_observer")
-        else:
-            observer = control.nlsys(None, lambda t, x, u, p: np.zeros(2 * n), inputs=0,
-                                     outputs=estimates, dt=dt, name="no_fast_observer")
-        law = self.controller.fast
-
-        def fast(t, x, u, params):
-            if law is None:
-                return np.zeros(1)
-            return np.array([float(np.clip(law.voltage(u[:n], u[n:2 * n], u[2 * n]),
-                                           -v_max, v_max))])
-
-        fast_law = control.nlsys(None, fast, inputs=[*estimates, "tau"], outputs=["v_pa"],
-                                 dt=dt, name="fast_law")
-        return [observer, fast_law]
+        # the torque the fast channel follows (see _fast_channel): the commanded one plus,
+        # with quasi_steady_torque='estimated', the estimate of what else acts on the hub
+        tau_acting = tau.copy()
+        if self.fast_observer is not None and self.quasi_steady_torque == "estimated":
+            tau_acting += hist[:, lay.fast][:, 2 * n]
+        return labels, [z_f.T, z_f_hat.T, eps_dz_f.T, eps_dz_f_hat.T, tau_acting[None, :]]
