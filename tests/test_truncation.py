@@ -49,7 +49,7 @@ import pytest
 import references as ref
 
 from smartbeam import ArmParameters, FlexibleArm, split
-from smartbeam.model.analysis import TruncationReport, truncation_report, undamped_zeros
+from smartbeam.model import TruncationReport, truncation_report, undamped_zeros
 
 P = ArmParameters.paper().replace(modal_damping=0.0)
 

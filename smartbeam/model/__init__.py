@@ -11,5 +11,7 @@ from .shapes import *  # noqa: F403
 from .shapes import __all__ as _shapes
 from .timescale import *  # noqa: F403
 from .timescale import __all__ as _timescale
+from .truncation import *  # noqa: F403
+from .truncation import __all__ as _truncation
 
-__all__ = [*_parameters, *_shapes, *_arm, *_timescale, *_analysis]
+__all__ = [*_parameters, *_shapes, *_arm, *_timescale, *_analysis, *_truncation]

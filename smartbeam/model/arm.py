@@ -389,7 +389,7 @@ class FlexibleArm:
         >>> print(str(report).splitlines()[0])
         Truncation report: 3 modes, correction 'static' (converged: 12 modes, static correction)
         """
-        from .analysis import truncation_report
+        from .truncation import truncation_report
 
         return truncation_report(self, **kwargs)
 
