@@ -56,7 +56,7 @@ _HZ = 1.0 / (2.0 * math.pi)
 
 
 # --------------------------------------------------------------------- helpers
-def _as_model(model) -> TwoTimeScaleModel:
+def as_model(model) -> TwoTimeScaleModel:
     """A TwoTimeScaleModel from a TwoTimeScaleModel or a FlexibleArm."""
     if isinstance(model, TwoTimeScaleModel):
         return model
@@ -80,13 +80,13 @@ def as_arm(model) -> FlexibleArm:
     )
 
 
-def _available_channels(full):
+def available_channels(full):
     return [f"{i}->{o}" for i in full.input_labels for o in full.output_labels]
 
 
 def _parse_channel(full, channel):
     """(input, output) of a channel name of the full model; ValueError if unknown."""
-    allowed = _available_channels(full)
+    allowed = available_channels(full)
     if not isinstance(channel, str) or channel.replace(" ", "") not in allowed:
         raise ValueError(f"channel must be one of {allowed}, got {channel!r}")
     inp, out = channel.replace(" ", "").split("->")
@@ -158,7 +158,7 @@ def default_bandwidth(model) -> float:
     >>> round(default_bandwidth(model) / model.slowest_fast_frequency, 3)
     0.1
     """
-    model = _as_model(model)
+    model = as_model(model)
     return 0.5 * SEPARATION_THRESHOLDS["ratio"][0] * model.slowest_fast_frequency
 
 
@@ -444,10 +444,10 @@ def frequency_grid(model, *, bandwidth=None, num=2000, channels=None):
     >>> bool(w[0] > 0), w.size > 2000
     (True, True)
     """
-    model = _as_model(model)
+    model = as_model(model)
     if isinstance(num, bool) or not isinstance(num, (int, np.integer)) or num < 2:
         raise ValueError(f"num must be an integer >= 2, got {num!r}")
-    channels = _default_channels(model) if channels is None else list(channels)
+    channels = default_channels(model) if channels is None else list(channels)
     if bandwidth is None:
         w_lo = 0.1 * SEPARATION_THRESHOLDS["ratio"][0] * model.slowest_fast_frequency
     else:
@@ -471,9 +471,9 @@ def frequency_grid(model, *, bandwidth=None, num=2000, channels=None):
     return grid
 
 
-def _default_channels(model):
+def default_channels(model):
     full = model.arm.linear_system()
-    allowed = _available_channels(full)
+    allowed = available_channels(full)
     return [c for c in CHANNELS if c in allowed]
 
 
@@ -542,11 +542,11 @@ def frequency_responses(model, omega=None, channels=None, *, bandwidth=None):
     >>> resp['tau->theta']['slow'].sysname
     'slow subsystem'
     """
-    model = _as_model(model)
+    model = as_model(model)
     arm = model.arm
     full = arm.linear_system()
     if channels is None:
-        channels = _default_channels(model)
+        channels = default_channels(model)
     elif isinstance(channels, str):
         channels = [channels]
     parsed = {c.replace(" ", ""): _parse_channel(full, c) for c in channels}
@@ -703,7 +703,7 @@ def analysis_summary(model, bandwidth=None) -> str:
     >>> 'verdict' in text and 'fast' in text
     True
     """
-    model = _as_model(model)
+    model = as_model(model)
     arm = model.arm
     if bandwidth is None:
         bandwidth = default_bandwidth(model)

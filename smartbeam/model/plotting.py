@@ -21,10 +21,10 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from .analysis import (
-    _as_arm,
-    _as_model,
-    _available_channels,
-    _default_channels,
+    as_arm,
+    as_model,
+    available_channels,
+    default_channels,
     frequency_responses,
     mode_shape_data,
     pole_zero_data,
@@ -147,7 +147,7 @@ def plot_bode(model, channel, omega=None, *, bandwidth=None, mark_frequencies=Tr
     >>> cplt.axes.shape, len(cplt.lines[0, 0])
     ((2, 1), 2)
     """
-    model = _as_model(model)
+    model = as_model(model)
     arm = model.arm
     resp = frequency_responses(model, omega, [channel], bandwidth=bandwidth)
     ((name, frds),) = resp.items()
@@ -233,10 +233,10 @@ def plot_pole_zero(model, channels=None):
     >>> len(fig.axes)
     4
     """
-    arm = _as_arm(model)
+    arm = as_arm(model)
     full = arm.linear_system()
     if channels is None:
-        allowed = _available_channels(full)
+        allowed = available_channels(full)
         channels = [c for c in ("tau->theta", "v_pa->v_ps") if c in allowed]
     elif isinstance(channels, str):
         channels = [channels]
@@ -347,7 +347,7 @@ def plot_mode_shapes(arm, n=3):
     >>> len(fig.axes)
     2
     """
-    arm = _as_arm(arm)
+    arm = as_arm(arm)
     if isinstance(n, (int, np.integer)) and not isinstance(n, bool):
         n = min(int(n), arm.n_modes) if n >= 1 else n
     datasets = [mode_shape_data(arm, n=n, hub=hub) for hub in ("free", "locked")]
@@ -418,7 +418,7 @@ def write_analysis_figures(model, out_dir, bandwidth=None, *, dpi=150):
     ...     sorted(paths)
     ['bode_tau_theta', 'bode_tau_tip', 'bode_vpa_vps', 'mode_shapes', 'pole_zero']
     """
-    model = _as_model(model)
+    model = as_model(model)
     if isinstance(dpi, bool) or not isinstance(dpi, (int, float)) or not 10 <= dpi <= 1200:
         raise ValueError(f"dpi must be a number from 10 to 1200, got {dpi!r}")
     out = Path(out_dir)
@@ -426,7 +426,7 @@ def write_analysis_figures(model, out_dir, bandwidth=None, *, dpi=150):
         raise ValueError(f"out_dir must be a directory, got the file {str(out)!r}")
     out.mkdir(parents=True, exist_ok=True)
     figures = {}
-    for channel in _default_channels(model):
+    for channel in default_channels(model):
         figures[_BODE_FILES[channel]] = plot_bode(model, channel, bandwidth=bandwidth).figure
     figures["pole_zero"] = plot_pole_zero(model)
     figures["mode_shapes"] = plot_mode_shapes(model.arm, n=min(3, model.n_modes))
