@@ -21,10 +21,12 @@ from .factory import *  # noqa: F403
 from .factory import __all__ as _factory
 from .laws import *  # noqa: F403
 from .laws import __all__ as _laws
+from .maneuver import *  # noqa: F403
+from .maneuver import __all__ as _maneuver
 from .metrics import *  # noqa: F403
 from .metrics import __all__ as _metrics
 from .observers import *  # noqa: F403
 from .observers import __all__ as _observers
 
 __all__ = [*_laws, *_observers, *_discretize, *_disturbances, *_base, *_composite,
-           *_compensator, *_factory, *_certify, *_batch, *_metrics, *_export]
+           *_compensator, *_factory, *_certify, *_maneuver, *_batch, *_metrics, *_export]
