@@ -15,7 +15,9 @@ from .design import (
     FastFeedbackProblem,
     ObserverDesign,
     SlidingModeDesign,
+    UncertaintyBox,
     default_design,
+    default_uncertainty,
     design_all,
     design_fast_feedback,
     design_fast_observer,
@@ -23,6 +25,7 @@ from .design import (
     design_sliding_surface,
     design_slow_observer,
     maneuver_initial_set,
+    uncertainty_box,
 )
 from .exceptions import (
     DesignInfeasibleError,
@@ -66,7 +69,7 @@ from .model import (
     truncation_report,
 )
 from .report import paper_loop, run_paper_case
-from .studies import compare_controllers, monte_carlo, sweep
+from .studies import RobustReport, compare_controllers, monte_carlo, robust_analysis, sweep
 from .trajectory import QuinticTrajectory
 
 __all__ = [
@@ -90,6 +93,7 @@ __all__ = [
     "ObserverDesign",
     "PiezoPatch",
     "QuinticTrajectory",
+    "RobustReport",
     "SeparationReport",
     "SeparationWarning",
     "SimulationDivergedError",
@@ -98,12 +102,14 @@ __all__ = [
     "SplitError",
     "TruncationReport",
     "TwoTimeScaleModel",
+    "UncertaintyBox",
     "UnstableLoopError",
     "analysis_summary",
     "build_loop",
     "certify_loop",
     "compare_controllers",
     "default_design",
+    "default_uncertainty",
     "design_all",
     "design_fast_feedback",
     "design_fast_observer",
@@ -120,12 +126,14 @@ __all__ = [
     "pole_zero_data",
     "recommend_design_modes",
     "response_metrics",
+    "robust_analysis",
     "run_metrics",
     "run_paper_case",
     "simulate_batch",
     "split",
     "sweep",
     "truncation_report",
+    "uncertainty_box",
 ]
 
 __version__ = "0.1.0"

@@ -153,6 +153,8 @@ def format_metrics(metrics) -> str:
         ("peak tip, last 0.5 s", "tip_peak_final_window_mm", "mm", "{:.2e}"),
         ("tip settling (1 mm)", "tip_settling_time_s", "s", "{:.3f}"),
         ("tip settling (0.05 mm)", "tip_settling_time_fine_s", "s", "{:.3f}"),
+        ("tip settling (2 % of peak)", "tip_settling_time_2pct_s", "s", "{:.3f}"),
+        ("tip settling (0.5 % of peak)", "tip_settling_time_05pct_s", "s", "{:.3f}"),
         ("tip decay rate", "tip_decay_rate_per_s", "1/s", "{:.3f}"),
         ("peak torque", "peak_torque_Nm", "N m", "{:.4f}"),
         ("peak PZT voltage", "peak_voltage_V", "V", "{:.2f}"),
@@ -164,6 +166,11 @@ def format_metrics(metrics) -> str:
     for label, key, unit, fmt in rows:
         a, b = runs["with_pzt"][key], runs["without_pzt"][key]
         lines.append(f"  {label:<34s} {fmt.format(a):>12s} {fmt.format(b):>12s}  {unit}")
+    ratio = metrics.get("pzt_settling_ratio")
+    if ratio:
+        lines.append("  PZT settling-time ratio (motor only / with PZT): "
+                     f"{ratio['tip_settling_time_05pct_s']:.2f} (0.5 % of peak), "
+                     f"{ratio['tip_settling_time_2pct_s']:.2f} (2 % of peak)")
     linear = metrics.get("linearized")
     if linear:
         lines.append("  closed loop linearised in its boundary layers (10-mode plant):")
@@ -273,6 +280,56 @@ def _cmd_compare(args):
     print(f"written to {args.out}/:")
     for path in paths.values():
         print(f"  {path}")
+    return 0
+
+
+def _cmd_robust(args):
+    from .design import design_all, uncertainty_box
+    from .design.uncertainty import default_uncertainty, plant_values
+    from .model import split
+    from .studies import robust_analysis, write_robust_figures
+
+    params = _params_from(args)
+    box = default_uncertainty(params).as_mapping()
+    if args.range:
+        box, nominal = {}, plant_values(params)
+        for item in args.range:
+            name, _, text = item.partition("=")
+            name = name.strip().replace("-", "_")
+            try:
+                if text.strip().endswith("%"):  # name=20%: nominal +- 20 %
+                    frac = float(text.strip()[:-1]) / 100.0
+                    center = nominal.get(name)
+                    if center is None:
+                        raise ValueError
+                    box[name] = (center * (1 - frac), center * (1 + frac))
+                else:
+                    lo, hi = (float(x) for x in text.split(","))
+                    box[name] = (lo, hi)
+            except (TypeError, ValueError):
+                raise ValueError(f"--range {item!r}: expected NAME=LOW,HIGH or NAME=PCT% "
+                                 "(e.g. tip_mass=0,0.2 or youngs_modulus=20%)") from None
+    box = uncertainty_box(box, params, what="--range")
+    model = split(FlexibleArm(params, args.modes))
+    requirements = dict(DEFAULT_REQUIREMENTS)
+    if args.design == "robust":
+        design = design_all(model, uncertainty=box.as_mapping(), v_max=params.voltage_limit,
+                            **requirements)
+    else:
+        design = design_all(model, v_max=params.voltage_limit, **requirements)
+    report = robust_analysis(design, params, box, plant_modes=args.plant_modes,
+                             sample_rate=args.rate, budget=args.budget,
+                             spillover_modes=args.spillover_modes, margin=not args.no_margin)
+    from pathlib import Path
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    _json.write(out / "robust.json", report.to_dict())
+    paths = write_robust_figures(report, out)
+    print(f"smartbeam robust: {args.design} design ({args.modes}-mode model), plant "
+          f"{args.plant_modes} modes, {args.rate:g} Hz")
+    print(report)
+    print(f"written to {out}/: robust.json, " + ", ".join(p.name for p in paths.values()))
     return 0
 
 
@@ -391,6 +448,29 @@ def build_parser() -> argparse.ArgumentParser:
     p_cmp.add_argument("--controllers", nargs="+", choices=CONTROLLERS, default=list(CONTROLLERS),
                        help="controllers to compare (default all)")
     p_cmp.set_defaults(func=_cmd_compare)
+
+    p_rob = sub.add_parser(
+        "robust", help="robust analysis over a box of plant parameters: worst decay rate, "
+                       "stability margin, maneuver peaks and spillover")
+    _add_arm_options(p_rob, default_modes=3)
+    p_rob.add_argument("--range", action="append", default=None, metavar="NAME=LOW,HIGH",
+                       help="an uncertain parameter and its range, repeatable (NAME=PCT%% for "
+                            "nominal +- PCT %%); default tip_mass=0,0.5 hub_inertia=0.05,0.5 "
+                            "youngs_modulus=20%%")
+    p_rob.add_argument("--design", choices=("nominal", "robust"), default="nominal",
+                       help="design the default requirements for the nominal arm or for the "
+                            "whole box (default nominal)")
+    p_rob.add_argument("--plant-modes", type=int, default=10,
+                       help="modes of the validation plant (default 10)")
+    p_rob.add_argument("--rate", type=float, default=10_000.0,
+                       help="controller sample rate [Hz] (default 10000)")
+    p_rob.add_argument("--budget", type=int, default=200,
+                       help="loop evaluations of the worst-case search (default 200)")
+    p_rob.add_argument("--spillover-modes", type=int, nargs="*", default=[10, 20, 30],
+                       help="plant mode counts of the spillover check (default 10 20 30)")
+    p_rob.add_argument("--no-margin", action="store_true", help="skip the stability margin")
+    p_rob.add_argument("--out", default="robust", help="output folder (default robust)")
+    p_rob.set_defaults(func=_cmd_robust)
     return parser
 
 

@@ -121,6 +121,15 @@ def test_run_metrics_against_direct_numpy(singles):
         settled = next((i for i in idx if np.all(np.abs(tip[i:]) < band)), None)
         expected = np.inf if settled is None else max(t[settled] - traj.t_f, 0.0)
         assert m[key] == pytest.approx(expected, abs=1e-12), key
+    # relative bands: a fraction of the peak |tip| during the maneuver (t < t_f)
+    peak = np.max(np.abs(tip[t < traj.t_f]))
+    assert m["tip_peak_maneuver_mm"] == pytest.approx(1e3 * peak, rel=1e-12)
+    for key, fraction in (("tip_settling_time_2pct_s", 0.02),
+                          ("tip_settling_time_05pct_s", 0.005)):
+        idx = np.nonzero(after)[0]
+        settled = next((i for i in idx if np.all(np.abs(tip[i:]) < fraction * peak)), None)
+        expected = np.inf if settled is None else max(t[settled] - traj.t_f, 0.0)
+        assert m[key] == pytest.approx(expected, abs=1e-12), key
     assert m["slow_observer_rms_theta_rad"] == pytest.approx(
         np.sqrt(np.mean((theta - np.asarray(resp.outputs["theta_hat"])) ** 2)), rel=1e-12)
     assert list(m) == list(METRIC_NAMES)
@@ -134,6 +143,22 @@ def test_chunking_does_not_change_results(cases):
     for name in METRIC_NAMES:
         np.testing.assert_allclose(parts.metrics[name], whole.metrics[name], rtol=1e-9,
                                    atol=1e-12, equal_nan=True, err_msg=name)
+
+
+def test_relative_bands_across_block_boundaries(cases, singles):
+    """The relative bands need the maneuver's peak before the first sample after t_f:
+    blocks that straddle t_f (odd block sizes) must give run_metrics' values."""
+    loops, dists = cases
+    traj = QuinticTrajectory.paper()
+    ref = [run_metrics(s, traj) for s in singles]
+    assert any(np.isfinite(r["tip_settling_time_2pct_s"]) for r in ref)
+    for block in (7, 1999, 20_000):
+        res = simulate_batch(loops, traj, T_END, dists, block_steps=block)
+        for i, r in enumerate(ref):
+            for name in ("tip_settling_time_2pct_s", "tip_settling_time_05pct_s",
+                         "tip_peak_maneuver_mm"):
+                assert res.metrics[name][i] == pytest.approx(r[name], rel=1e-9), \
+                    (block, i, name)
 
 
 def test_divergence_is_flagged_per_run(nominal):

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .metrics import RELATIVE_BANDS
+
 __all__ = ["MetricAccumulator"]
 
 
@@ -42,6 +44,10 @@ class MetricAccumulator:
         self.max_err = z.copy()
         self.final_err = z.copy()
         self.last_above = [np.full(n_b, -1, dtype=np.int64) for _ in self.thresholds]
+        # relative bands: fractions of the peak over t < t_f, known once t_f is reached
+        self.fractions = tuple(RELATIVE_BANDS.values())
+        self.peak_maneuver = z.copy()
+        self.last_above_rel = [np.full(n_b, -1, dtype=np.int64) for _ in self.fractions]
         self.ss_after = z.copy()
         self.ss_late = z.copy()
         self.peak_final = z.copy()
@@ -77,9 +83,18 @@ class MetricAccumulator:
             return np.einsum("nb,nb->b", x, x)
 
         j = tail(self.i_after)
+        head = nb if j is None else j  # rows of this block before t_f
+        if k0 < self.i_after and head > 0:
+            np.maximum(self.peak_maneuver, atip[:head].max(axis=0), out=self.peak_maneuver)
         if j is not None:
             a = atip[j:]
             block_peak = a.max(axis=0)
+            for frac, last in zip(self.fractions, self.last_above_rel, strict=True):
+                thr = frac * self.peak_maneuver
+                runs = np.nonzero(block_peak >= thr)[0]
+                if runs.size:
+                    above = a[:, runs] >= thr[runs]
+                    last[runs] = k0 + j + a.shape[0] - 1 - np.argmax(above[::-1], axis=0)
             np.maximum(self.peak_after, block_peak, out=self.peak_after)
             self.ss_after += sumsq(tip[j:])
             for thr, last in zip(self.thresholds, self.last_above, strict=True):
@@ -136,6 +151,9 @@ class MetricAccumulator:
             "max_tracking_error_deg": np.degrees(self.max_err),
             "tip_settling_time_s": settle(self.last_above[0]),
             "tip_settling_time_fine_s": settle(self.last_above[1]),
+            **{name: settle(last) for name, last in zip(RELATIVE_BANDS, self.last_above_rel,
+                                                         strict=True)},
+            "tip_peak_maneuver_mm": 1e3 * self.peak_maneuver,
             "tip_rms_after_tf_mm": 1e3 * rms(self.ss_after, n_after),
             "tip_rms_late_mm": 1e3 * rms(self.ss_late, n - self.i_late),
             "tip_peak_final_window_mm": 1e3 * self.peak_final,
@@ -158,8 +176,11 @@ class MetricAccumulator:
                 res[key] = np.full(self.n_b, np.nan)
         if self.i_after >= n:  # the record ends before t_f
             for key in res:
-                if key.startswith("tip_") and key != "tip_peak_mm":
+                if key.startswith("tip_") and key not in ("tip_peak_mm",):
                     res[key] = np.full(self.n_b, np.nan)
+        if self.i_after == 0:  # no sample before t_f: no maneuver peak
+            for key in (*RELATIVE_BANDS, "tip_peak_maneuver_mm"):
+                res[key] = np.full(self.n_b, np.nan)
         for key in res:
             res[key] = np.where(diverged, np.nan, np.asarray(res[key], dtype=float))
         return res

@@ -15,6 +15,8 @@ import numpy as np
 
 __all__ = [
     "METRIC_NAMES",
+    "RELATIVE_BANDS",
+    "relative_settling_times",
     "response_metrics",
     "run_metrics",
     "tip_settling_time",
@@ -27,6 +29,9 @@ METRIC_NAMES = (
     "max_tracking_error_deg",
     "tip_settling_time_s",
     "tip_settling_time_fine_s",
+    "tip_settling_time_2pct_s",
+    "tip_settling_time_05pct_s",
+    "tip_peak_maneuver_mm",
     "tip_rms_after_tf_mm",
     "tip_rms_late_mm",
     "tip_peak_final_window_mm",
@@ -42,6 +47,14 @@ METRIC_NAMES = (
     "fast_observer_relative_rms_z_f1",
 )
 
+#: Settling bands relative to the maneuver's peak tip deflection: metric name -> fraction
+#: of ``max |tip|`` over ``t < t_f`` (:func:`relative_settling_times`). An absolute band
+#: (1 mm, 0.05 mm) can be wider than the residual vibration of a smooth maneuver, so
+#: that it reads 0 s with and without PZT control; a band relative to the peak measures
+#: how fast the vibration the maneuver excited dies out.
+RELATIVE_BANDS = {"tip_settling_time_2pct_s": 0.02, "tip_settling_time_05pct_s": 0.005}
+
+
 def tip_settling_time(time, tip, t_f, threshold):
     """Time after ``t_f`` from which ``|tip|`` stays below ``threshold``.
 
@@ -56,6 +69,37 @@ def tip_settling_time(time, tip, t_f, threshold):
     if last == after.sum() - 1:
         return math.inf
     return float(time[after][last + 1] - t_f)
+
+
+def relative_settling_times(time, tip, t_f):
+    """Settling times into the bands of :data:`RELATIVE_BANDS` and the peak they refer to.
+
+    The reference is the maneuver's peak tip deflection ``max |tip|`` over
+    ``t < t_f``; each band is that peak times its fraction, and the settling time is
+    :func:`tip_settling_time` into it (NaN if the record has no sample before or
+    after ``t_f``).
+
+    Returns
+    -------
+    dict
+        The keys of :data:`RELATIVE_BANDS` [s] and ``tip_peak_maneuver_mm``.
+
+    Examples
+    --------
+    >>> t = np.linspace(0.0, 3.0, 3001)
+    >>> tip = np.where(t < 1.0, np.sin(np.pi * t), np.exp(-3 * (t - 1)) * np.sin(40 * t))
+    >>> m = relative_settling_times(t, tip, 1.0)   # the envelope reaches 2 % at 1.30 s
+    >>> round(m["tip_peak_maneuver_mm"]), 1.2 < m["tip_settling_time_2pct_s"] < 1.31
+    (1000, True)
+    """
+    before = time < t_f
+    if not np.any(before) or not np.any(time >= t_f):
+        return {**dict.fromkeys(RELATIVE_BANDS, math.nan), "tip_peak_maneuver_mm": math.nan}
+    peak = float(np.max(np.abs(tip[before])))
+    out = {name: tip_settling_time(time, tip, t_f, fraction * peak)
+           for name, fraction in RELATIVE_BANDS.items()}
+    out["tip_peak_maneuver_mm"] = 1e3 * peak
+    return out
 
 
 def _signals(response):
@@ -99,7 +143,8 @@ def response_metrics(response, t_f, *, settle_threshold=1e-3, fine_threshold=5e-
     -------
     dict
         ``final_angle_error_deg``, ``max_tracking_error_deg``, the tip
-        settling times, RMS and peaks, ``tip_decay_rate_per_s``,
+        settling times (into the absolute bands and into the bands of
+        :data:`RELATIVE_BANDS`), RMS and peaks, ``tip_decay_rate_per_s``,
         ``peak_torque_Nm`` and ``peak_voltage_V``.
 
     Examples
@@ -120,6 +165,7 @@ def response_metrics(response, t_f, *, settle_threshold=1e-3, fine_threshold=5e-
         "max_tracking_error_deg": float(np.degrees(np.max(np.abs(error)))),
         "tip_settling_time_s": tip_settling_time(t, tip, t_f, settle_threshold),
         "tip_settling_time_fine_s": tip_settling_time(t, tip, t_f, fine_threshold),
+        **relative_settling_times(t, tip, t_f),
         "tip_rms_after_tf_mm": 1e3 * _rms(tip[after]),
         "tip_rms_late_mm": 1e3 * _rms(tip[t >= t_f + late_window]),
         "tip_peak_final_window_mm": 1e3 * float(np.max(np.abs(tip[t >= t[-1] - late_window]))),

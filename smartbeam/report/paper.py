@@ -20,7 +20,7 @@ from ..loop.composite import CompositeLoop
 from ..loop.disturbances import Disturbances
 from ..loop.factory import build_loop
 from ..loop.laws import CompositeController
-from ..loop.metrics import run_metrics
+from ..loop.metrics import RELATIVE_BANDS, run_metrics
 from ..model.arm import FlexibleArm
 from ..model.parameters import ArmParameters
 from ..model.timescale import split
@@ -32,6 +32,7 @@ __all__ = [
     "maneuver_metrics",
     "paper_loop",
     "run_paper_case",
+    "settling_ratio",
 ]
 
 #: The paper case's design requirements (:data:`smartbeam.design.DEFAULT_REQUIREMENTS`).
@@ -105,6 +106,9 @@ def maneuver_metrics(with_pzt, without_pzt, trajectory, *, settle_threshold=1e-3
     -------
     dict
         JSON-serialisable; angles in degrees where the key says ``_deg``.
+        ``pzt_settling_ratio`` holds, for each band relative to the maneuver's peak
+        tip deflection (:data:`smartbeam.loop.metrics.RELATIVE_BANDS`), the settling
+        time without PZT over the one with PZT (:func:`settling_ratio`).
     """
     out = {label: run_metrics(resp, trajectory, settle_threshold=settle_threshold,
                               fine_threshold=fine_threshold, late_window=late_window)
@@ -114,14 +118,35 @@ def maneuver_metrics(with_pzt, without_pzt, trajectory, *, settle_threshold=1e-3
         "final_angle_error_deg", "max_tracking_error_deg", "peak_torque_Nm", "peak_voltage_V",
         "slow_observer_rms_theta_rad", "slow_observer_rms_theta_dot_rad_s",
         "fast_observer_rms_z_f1", "fast_observer_rms_eps_dz_f1")}
-    for key in ("tip_settling_time_s", "tip_settling_time_fine_s", "tip_rms_after_tf_mm",
-                "tip_rms_late_mm", "tip_peak_final_window_mm", "tip_peak_after_tf_mm",
-                "tip_decay_rate_per_s"):
+    for key in ("tip_settling_time_s", "tip_settling_time_fine_s", *RELATIVE_BANDS,
+                "tip_peak_maneuver_mm", "tip_rms_after_tf_mm", "tip_rms_late_mm",
+                "tip_peak_final_window_mm", "tip_peak_after_tf_mm", "tip_decay_rate_per_s"):
         summary[key] = {"with_pzt": w[key], "without_pzt": out["without_pzt"][key]}
     summary["thresholds_m"] = {"tip_settling_time_s": settle_threshold,
                                "tip_settling_time_fine_s": fine_threshold}
+    summary["relative_bands"] = dict(RELATIVE_BANDS)
+    summary["pzt_settling_ratio"] = {
+        key: settling_ratio(out["without_pzt"][key], w[key]) for key in RELATIVE_BANDS}
     summary["runs"] = out
     return summary
+
+
+def settling_ratio(without_pzt, with_pzt):
+    """Settling-time ratio without / with PZT control: how many times faster the PZT loop
+    settles (``inf`` if it settles at once and the motor-only loop does not; NaN if
+    neither settles or both settle at once).
+
+    Examples
+    --------
+    >>> settling_ratio(0.5, 0.25), settling_ratio(math.inf, 0.3), settling_ratio(0.0, 0.0)
+    (2.0, inf, nan)
+    """
+    a, b = float(without_pzt), float(with_pzt)
+    if math.isnan(a) or math.isnan(b) or (math.isinf(a) and math.isinf(b)) or a == b == 0:
+        return math.nan
+    if b == 0:
+        return math.inf
+    return a / b
 
 
 def _linear_summary(loop, first_mode):

@@ -5,7 +5,9 @@ One concept per module: :mod:`~smartbeam.studies.scenario` (what a run varies an
 how it is drawn), :mod:`~smartbeam.studies.runner` (chunks, executors, the resumable
 study folder), :mod:`~smartbeam.studies.montecarlo` (:func:`monte_carlo`,
 :func:`sweep`, :class:`StudyResult`), :mod:`~smartbeam.studies.figures`,
-:mod:`~smartbeam.studies.sliding_claim` and :mod:`~smartbeam.studies.comparison`.
+:mod:`~smartbeam.studies.sliding_claim`, :mod:`~smartbeam.studies.comparison` and
+:mod:`~smartbeam.studies.robust` (:func:`robust_analysis`, with
+:mod:`~smartbeam.studies.robust_figures`).
 The user-facing names are re-exported here; the building blocks of the study machinery
 (spec, runner, value application) stay public in their own modules.
 """
@@ -16,6 +18,10 @@ from .figures import *  # noqa: F403
 from .figures import __all__ as _figures
 from .montecarlo import *  # noqa: F403
 from .montecarlo import __all__ as _montecarlo
+from .robust import *  # noqa: F403
+from .robust import __all__ as _robust
+from .robust_figures import *  # noqa: F403
+from .robust_figures import __all__ as _robust_figures
 from .runner import design_digest, read_study
 from .scenario import (
     DEFAULT_DISTRIBUTIONS,
@@ -41,4 +47,6 @@ __all__ = [
     *_figures,
     *_sliding_claim,
     *_comparison,
+    *_robust,
+    *_robust_figures,
 ]

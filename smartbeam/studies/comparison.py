@@ -271,7 +271,8 @@ def settling_time_key(threshold):
 
 #: The threshold-free response metrics a comparison row carries (see
 #: :func:`smartbeam.loop.metrics.response_metrics`); the settling times come in addition.
-_ROW_METRICS = ("tip_rms_after_tf_mm", "tip_peak_after_tf_mm", "peak_voltage_V",
+_ROW_METRICS = ("tip_settling_time_2pct_s", "tip_settling_time_05pct_s",
+                "tip_rms_after_tf_mm", "tip_peak_after_tf_mm", "peak_voltage_V",
                 "max_tracking_error_deg")
 
 
@@ -299,8 +300,9 @@ class ComparisonResult:
         One per (controller, modulus factor): ``controller``, ``modulus_factor``,
         the response metrics (the settling times into the two bands of the
         comparison, by default ``tip_settling_time_50um_s`` and
-        ``tip_settling_time_10um_s`` -- see :func:`settling_time_key` --,
-        ``tip_rms_after_tf_mm``, ``tip_peak_after_tf_mm``, ``peak_voltage_V``,
+        ``tip_settling_time_10um_s`` -- see :func:`settling_time_key` --, the
+        settling times relative to the maneuver's peak, ``tip_settling_time_2pct_s``
+        and ``tip_settling_time_05pct_s``, ``tip_rms_after_tf_mm``, ``tip_peak_after_tf_mm``, ``peak_voltage_V``,
         ``max_tracking_error_deg``; NaN if the run diverged, with ``diverged``
         True) and the linearised loop's ``max_real_part_per_s``, ``min_damping``,
         ``first_mode_damping``, ``first_mode_decay_per_s``.
@@ -469,6 +471,7 @@ def _table_columns(settings):
         ("controller", "controller", "{}"),
         ("modulus_factor", "E/E0", "{:.2f}"),
         *((settling_time_key(b), f"settle {1e3 * b:g} mm [s]", "{:.3f}") for b in bands),
+        ("tip_settling_time_05pct_s", "settle 0.5 % of peak [s]", "{:.3f}"),
         ("tip_rms_after_tf_mm", "RMS tip after t_f [mm]", "{:.4f}"),
         ("peak_voltage_V", "peak |v_pa| [V]", "{:.1f}"),
         ("max_real_part_per_s", "max Re(pole) [1/s]", "{:.3f}"),

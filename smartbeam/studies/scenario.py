@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..design.uncertainty import apply_plant_values
 from ..loop.disturbances import Disturbances
 from ..model.parameters import ArmParameters
 
@@ -54,6 +55,7 @@ __all__ = [
 PARAMETERS = {
     "hub_inertia": ("plant: hub inertia I_h", "kg m^2"),
     "tip_mass": ("plant: tip payload", "kg"),
+    "tip_inertia": ("plant: payload rotary inertia", "kg m^2"),
     "youngs_modulus": ("plant: beam Young's modulus", "Pa"),
     "density": ("plant: beam density", "kg/m^3"),
     "d31": ("plant: PZT d31 of both patches", "m/V"),
@@ -206,7 +208,7 @@ def nominal_values(params: ArmParameters | None = None):
     p = ArmParameters.paper() if params is None else params
     patch = p.actuator or p.sensor
     return {
-        "hub_inertia": p.hub_inertia, "tip_mass": p.tip_mass,
+        "hub_inertia": p.hub_inertia, "tip_mass": p.tip_mass, "tip_inertia": p.tip_inertia,
         "youngs_modulus": p.beam.youngs_modulus, "density": p.beam.density,
         "d31": None if patch is None else patch.d31,
         "permittivity": None if patch is None else patch.permittivity,
@@ -239,6 +241,8 @@ def apply_values(params: ArmParameters, values):
 
     ``d31`` and ``permittivity`` change both patches. Invalid values raise the
     ValueError of :class:`~smartbeam.model.parameters.ArmParameters`, naming the field.
+    The one definition is :func:`smartbeam.design.uncertainty.apply_plant_values` (the
+    robust designs apply their boxes with it).
 
     Examples
     --------
@@ -246,17 +250,7 @@ def apply_values(params: ArmParameters, values):
     >>> p.tip_mass
     0.02
     """
-    p = params
-    top = {k: values[k] for k in ("hub_inertia", "tip_mass", "modal_damping") if k in values}
-    beam = {k: values[k] for k in ("youngs_modulus", "density") if k in values}
-    patch = {k: values[k] for k in ("d31", "permittivity") if k in values}
-    if beam:
-        top["beam"] = dataclasses.replace(p.beam, **beam)
-    if patch:
-        for name in ("actuator", "sensor"):
-            if getattr(p, name) is not None:
-                top[name] = dataclasses.replace(getattr(p, name), **patch)
-    return dataclasses.replace(p, **top) if top else p
+    return apply_plant_values(params, values)
 
 
 def apply_law_values(law, values):
