@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..design.uncertainty import apply_plant_values
 from ..loop.disturbances import Disturbances
 from ..model.parameters import ArmParameters
 
@@ -240,6 +241,8 @@ def apply_values(params: ArmParameters, values):
 
     ``d31`` and ``permittivity`` change both patches. Invalid values raise the
     ValueError of :class:`~smartbeam.model.parameters.ArmParameters`, naming the field.
+    The one definition is :func:`smartbeam.design.uncertainty.apply_plant_values` (the
+    robust designs apply their boxes with it).
 
     Examples
     --------
@@ -247,18 +250,7 @@ def apply_values(params: ArmParameters, values):
     >>> p.tip_mass
     0.02
     """
-    p = params
-    top = {k: values[k] for k in ("hub_inertia", "tip_mass", "tip_inertia", "modal_damping")
-           if k in values}
-    beam = {k: values[k] for k in ("youngs_modulus", "density") if k in values}
-    patch = {k: values[k] for k in ("d31", "permittivity") if k in values}
-    if beam:
-        top["beam"] = dataclasses.replace(p.beam, **beam)
-    if patch:
-        for name in ("actuator", "sensor"):
-            if getattr(p, name) is not None:
-                top[name] = dataclasses.replace(getattr(p, name), **patch)
-    return dataclasses.replace(p, **top) if top else p
+    return apply_plant_values(params, values)
 
 
 def apply_law_values(law, values):
