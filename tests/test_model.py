@@ -195,10 +195,12 @@ def test_residual_is_exact_minus_truncated(paper):
     arm = FlexibleArm(paper, 5)
     residual = arm.static_gains("exact") - arm.static_gains("truncated")
     np.testing.assert_allclose(arm.D_residual[1:], residual[1:], rtol=1e-14, atol=0)
-    # y_tip = L theta + tip: its residual carries L times the hub-angle residual
+    # y_tip = L theta + tip: its residual carries L times the hub-angle residual (both are
+    # differences exact - truncated: equal to round-off of the gains they are taken from)
     length = paper.beam.length
-    np.testing.assert_allclose(arm.D_residual[3], length * residual[0] + residual[2],
-                               rtol=1e-12)
+    scale = np.abs(arm.static_gains("exact")[3])
+    np.testing.assert_array_less(
+        np.abs(arm.D_residual[3] - (length * residual[0] + residual[2])), 1e-14 * scale)
     # collocated compliance of the modes left out is positive and falls with n
     values = [FlexibleArm(paper, n).feedthrough("v_ps", "v_pa") for n in (1, 3, 10, 40)]
     assert np.all(np.diff(values) < 0) and values[-1] > 0

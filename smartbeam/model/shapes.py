@@ -6,6 +6,12 @@ the stiffness and mass steps that the patches make at the root. They come from
 a Hermite-cubic finite-element solve on a fixed fine mesh with a node at every
 patch edge; between nodes they are the cubic Hermite interpolants, so every
 Ritz integral (mass, stiffness, actuator, sensor) is exact for them.
+
+The lowest clamped modes of the mesh are found by a shift-invert Lanczos
+iteration whose operator ``K^-1 M`` applies the exact static flexibility of the
+clamped beam (:meth:`ClampedShapes.static_deflection`, a moment integration,
+not a factorisation of the ill-conditioned mesh stiffness), converged to a
+residual of a few round-offs (see :func:`clamped_shapes`).
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 import scipy.sparse
 import scipy.sparse.linalg
 
@@ -31,6 +38,11 @@ MESH_ELEMENTS = 240
 #: Largest number of assumed modes supported: mode 40 still has more than eight
 #: elements per half wavelength on the fixed mesh (frequency error < 1e-4).
 MAX_MODES = 40
+
+#: Convergence of the clamped eigen-solve: every returned mode has a residual
+#: ``||K^-1 M x - mu x||_M <= _EIG_TOL * mu_1`` (mu = 1 / omega^2, x M-normalised),
+#: a few units of round-off of the operator's largest eigenvalue.
+_EIG_TOL = 4e-15
 
 
 @dataclass(frozen=True)
@@ -148,12 +160,116 @@ def _element_matrices(h, ei, rho_a):
     return k, m
 
 
-def _assemble(blocks, n_dof):
+def _assemble(blocks, n_dof, extra_diagonal=None):
+    """Sum element blocks (n_el, 4, 4) into a CSC matrix; ``extra_diagonal = (indices,
+    values)`` adds point terms on the diagonal."""
     n_el = blocks.shape[0]
     dofs = 2 * np.arange(n_el)[:, None] + np.arange(4)[None, :]
     rows = np.repeat(dofs, 4, axis=1).ravel()
     cols = np.tile(dofs, (1, 4)).ravel()
-    return scipy.sparse.csc_matrix((blocks.ravel(), (rows, cols)), shape=(n_dof, n_dof))
+    data = blocks.ravel()
+    if extra_diagonal is not None:
+        index, values = extra_diagonal
+        rows, cols = np.concatenate([rows, index]), np.concatenate([cols, index])
+        data = np.concatenate([data, values])
+    return scipy.sparse.csc_matrix((data, (rows, cols)), shape=(n_dof, n_dof))
+
+
+class _FlexibilityOperator:
+    """``K^-1`` of the clamped mesh (node 0 fixed) by integrating the bending moment.
+
+    With point forces F_i and couples C_i at nodes 1..N the moment
+    ``M(x) = sum_{x_i > x} F_i (x_i - x) + C_i`` is linear on each element and
+    ``EI w'' = M`` integrates in closed form; Hermite cubics are nodally exact for a
+    piecewise-constant EI, so this is the mesh's ``K^-1`` to round-off, without
+    factorising K (condition number ~ N^4). See :meth:`ClampedShapes.static_deflection`.
+    """
+
+    def __init__(self, nodes, element_stiffness):
+        h = np.diff(nodes)[:, None]
+        inv_ei = 1.0 / np.asarray(element_stiffness, dtype=float)[:, None]
+        self.h = h
+        self.h_next = h[1:]
+        self.slope_gain = 0.5 * h * inv_ei
+        self.defl_gain = h * h * inv_ei / 6.0
+
+    def solve(self, free_loads):
+        """Deflections and slopes of nodes 1..N (interleaved, shape of ``free_loads``) under
+        the generalised forces ``free_loads`` on the same DOFs."""
+        force, couple = free_loads[0::2], free_loads[1::2]
+        # shear carried by element e: sum of the forces on nodes e+1..N
+        shear = np.cumsum(force[::-1], axis=0)[::-1]
+        # moment just left of node e+1 (right end of element e), accumulated from the tip
+        step = couple.copy()
+        step[:-1] += shear[1:] * self.h_next
+        m_right = np.cumsum(step[::-1], axis=0)[::-1]
+        m_left = m_right + shear * self.h
+        slope = np.cumsum((m_left + m_right) * self.slope_gain, axis=0)
+        d_defl = (2.0 * m_left + m_right) * self.defl_gain
+        d_defl[1:] += slope[:-1] * self.h_next
+        out = np.empty_like(free_loads)
+        out[0::2] = np.cumsum(d_defl, axis=0)
+        out[1::2] = slope
+        return out
+
+
+def _lowest_modes(mass, flexibility, n_modes):
+    """Lowest ``n_modes`` eigenpairs of ``K u = lam M u`` by shift-invert Lanczos.
+
+    Lanczos on ``OP = K^-1 M`` (self-adjoint in the M inner product) with full
+    re-orthogonalisation, from the fixed start vector ``OP 1``; the tridiagonal
+    projection gives the Ritz pairs and their residuals ``beta_m |s_mj|``. Steps are
+    added until every wanted pair has ``||OP x - mu x||_M <= _EIG_TOL mu_1``.
+
+    Returns
+    -------
+    (lam, vectors) ascending, or None if that is not reached in ``4 n + 40`` steps.
+    """
+    n_free = mass.shape[0]
+    max_steps = min(n_free - 1, 4 * n_modes + 40)
+    basis = np.empty((max_steps + 1, n_free))
+    m_basis = np.empty_like(basis)
+    alpha, beta = np.empty(max_steps), np.empty(max_steps)
+    v = flexibility.solve(mass @ np.ones((n_free, 1)))[:, 0]
+    mv = mass @ v
+    norm = math.sqrt(v @ mv)
+    basis[0], m_basis[0] = v / norm, mv / norm
+    check = max(n_modes + 8, 2 * n_modes)  # first step count worth a convergence test
+    for k in range(max_steps):
+        w = flexibility.solve(m_basis[k][:, None])[:, 0]
+        alpha[k] = m_basis[k] @ w
+        for _ in range(2):  # full re-orthogonalisation, twice (the three-term part included)
+            w -= basis[:k + 1].T @ (m_basis[:k + 1] @ w)
+        mw = mass @ w
+        norm = math.sqrt(max(w @ mw, 0.0))
+        beta[k] = norm
+        m = k + 1
+        if not norm > 0.0:  # pragma: no cover - an invariant subspace: not met here
+            return None
+        basis[m], m_basis[m] = w / norm, mw / norm
+        if m < check:
+            continue
+        mu, s = scipy.linalg.eigh_tridiagonal(alpha[:m], beta[:m - 1], select="i",
+                                              select_range=(m - n_modes, m - 1))
+        mu, s = mu[::-1], s[:, ::-1]
+        if mu[-1] > 0 and np.all(norm * np.abs(s[-1]) <= _EIG_TOL * mu[0]):
+            return 1.0 / mu, basis[:m].T @ s
+        check = m + max(2, n_modes // 4)
+    return None  # pragma: no cover - not met on the supported meshes and modes
+
+
+def _lowest_modes_arpack(stiffness, mass, flexibility, n_modes):
+    """The same eigenpairs by ARPACK (shift-invert Lanczos about 0, the exact flexibility as
+    the inverse): the fallback of :func:`_lowest_modes`."""
+    n_free = mass.shape[0]
+    op_inv = scipy.sparse.linalg.LinearOperator(
+        (n_free, n_free), matvec=lambda x: flexibility.solve(x.reshape(n_free, -1)).ravel(),
+        dtype=float)
+    eigenvalues, vectors = scipy.sparse.linalg.eigsh(
+        stiffness, k=n_modes, M=mass, sigma=0.0, which="LM", OPinv=op_inv,
+        ncv=min(n_free, max(2 * n_modes + 1, 20)), v0=np.ones(n_free), tol=0.0)
+    order = np.argsort(eigenvalues)
+    return eigenvalues[order], vectors[:, order]
 
 
 @dataclass(frozen=True)
@@ -282,21 +398,8 @@ class ClampedShapes:
         loads = np.asarray(loads, dtype=float)
         flat = loads.ndim == 1
         f = loads.reshape(loads.shape[0], -1)
-        force, couple = f[2::2], f[3::2]  # nodes 1..N
-        h = np.diff(self.nodes)[:, None]
-        inv_ei = 1.0 / self.element_stiffness[:, None]
-        # shear carried by element e: sum of the forces on nodes e+1..N
-        shear = np.cumsum(force[::-1], axis=0)[::-1]
-        # moment just left of node e+1 (right end of element e), accumulated from the tip
-        step = np.vstack([shear[1:] * h[1:], np.zeros((1, f.shape[1]))])
-        m_right = np.cumsum((step + couple)[::-1], axis=0)[::-1]
-        m_left = m_right + shear * h
-        d_slope = h * (m_left + m_right) * 0.5 * inv_ei
-        slope = np.vstack([np.zeros((1, f.shape[1])), np.cumsum(d_slope, axis=0)])
-        d_defl = slope[:-1] * h + h * h * (2.0 * m_left + m_right) / 6.0 * inv_ei
-        defl = np.vstack([np.zeros((1, f.shape[1])), np.cumsum(d_defl, axis=0)])
-        out = np.empty_like(f)
-        out[0::2], out[1::2] = defl, slope
+        out = np.zeros_like(f)
+        out[2:] = _FlexibilityOperator(self.nodes, self.element_stiffness).solve(f[2:])
         return out[:, 0] if flat else out.reshape(loads.shape)
 
     def nodal_vector(self, values, slopes):
@@ -335,6 +438,24 @@ def clamped_shapes(params: ArmParameters, n_modes: int,
     ClampedShapes
         Shapes with ``int rhoA phi_i phi_j dx + m_tip phi_i(L) phi_j(L) = delta_ij``
         and positive tip deflection.
+
+    Notes
+    -----
+    The clamped eigenproblem ``K u = omega^2 M u`` of the mesh is solved by
+    shift-invert Lanczos on ``K^-1 M`` with the exact static flexibility as ``K^-1``
+    (:meth:`ClampedShapes.static_deflection`), from a fixed start vector, until every
+    mode's residual ``||K^-1 M u - u / omega^2||_M`` is below ``4e-15 / omega_1^2``:
+    the eigenvectors are then exact for the mesh to a few round-offs of the operator.
+    (A factorisation of K, as a sparse shift-invert solver uses, loses about eight
+    digits to its N^4 conditioning; the shapes then carry residuals near 1e-10.)
+
+    Examples
+    --------
+    >>> shapes = clamped_shapes(ArmParameters.paper(), 3)
+    >>> (shapes.omega / (2 * np.pi)).round(3)
+    array([ 4.115, 23.74 , 61.976])
+    >>> bool(np.allclose(shapes.nodal.T @ shapes.mass @ shapes.nodal, np.eye(3)))
+    True
     """
     segs, nodes = _mesh(params, n_elements)
     n_dof = 2 * len(nodes)
@@ -343,23 +464,19 @@ def clamped_shapes(params: ArmParameters, n_modes: int,
     ei = np.array([s.bending_stiffness for s in segs])[owner]
     rho_a = np.array([s.mass_per_length for s in segs])[owner]
     k_el, m_el = _element_matrices(lengths, ei, rho_a)
+    # payload mass on the tip deflection, its rotary inertia on the tip slope
+    tip = (np.array([n_dof - 2, n_dof - 1]), np.array([params.tip_mass, params.tip_inertia]))
     stiffness = _assemble(k_el, n_dof)
-    mass = _assemble(m_el, n_dof)
-    mass[n_dof - 2, n_dof - 2] += params.tip_mass
-    mass[n_dof - 1, n_dof - 1] += params.tip_inertia  # payload rotary inertia, on the tip slope
+    mass = _assemble(m_el, n_dof, extra_diagonal=tip)
 
-    # node 0 clamped: w(0) = w'(0) = 0. Shift-invert Lanczos about 0 returns the
-    # lowest modes; a fixed start vector keeps the result reproducible.
-    k_free = stiffness[2:, 2:]
-    m_free = mass[2:, 2:]
-    n_lanczos = min(n_dof - 2, max(2 * n_modes + 1, 20))
-    eigenvalues, vectors = scipy.sparse.linalg.eigsh(
-        k_free, k=n_modes, M=m_free, sigma=0.0, which="LM", ncv=n_lanczos,
-        v0=np.ones(n_dof - 2), tol=0.0,
-    )
-    order = np.argsort(eigenvalues)
-    eigenvalues, vectors = eigenvalues[order], vectors[:, order]
-    # re-normalise against M exactly (Lanczos returns M-orthonormal vectors to round-off)
+    # node 0 clamped: w(0) = w'(0) = 0
+    m_free = mass[2:, 2:].tocsr()
+    flexibility = _FlexibilityOperator(nodes, ei)
+    found = _lowest_modes(m_free, flexibility, n_modes)
+    if found is None:  # pragma: no cover - not met on the supported meshes and modes
+        found = _lowest_modes_arpack(stiffness[2:, 2:].tocsc(), m_free, flexibility, n_modes)
+    eigenvalues, vectors = found
+    # re-normalise against M exactly
     vectors /= np.sqrt(np.einsum("ij,ij->j", vectors, m_free @ vectors))
     nodal = np.zeros((n_dof, n_modes))
     nodal[2:] = vectors
