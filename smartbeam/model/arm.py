@@ -189,9 +189,12 @@ class FlexibleArm:
         # The rigid rotation y = x is a cubic, hence exact on the mesh.
         rigid = shapes.nodal_vector(shapes.nodes, np.ones_like(shapes.nodes))
         mass_fe = shapes.mass
-        m_tt = params.hub_inertia + rigid @ mass_fe @ rigid
-        m_tq = rigid @ mass_fe @ nodal
-        m_qq = nodal.T @ mass_fe @ nodal
+        # M is symmetric: rigid' M nodal = (M rigid)' nodal (sparse @ dense products only;
+        # a dense @ sparse product would transpose the sparse matrix each time)
+        rigid_load = mass_fe @ rigid  # inertial load of a unit angular acceleration
+        m_tt = params.hub_inertia + rigid @ rigid_load
+        m_tq = rigid_load @ nodal
+        m_qq = nodal.T @ (mass_fe @ nodal)
         m_qq = 0.5 * (m_qq + m_qq.T)
         # Exact Ritz integral from curvatures (see ClampedShapes.stiffness_gram):
         # the Rayleigh-Ritz upper bound then holds to round-off, whatever the
@@ -225,7 +228,7 @@ class FlexibleArm:
                 self._mesh_sensor = coupling / patch.capacitance
         self.B_pa = (nodal.T @ self._mesh_actuator)[:, None]
         self.C_ps = (self._mesh_sensor @ nodal)[None, :]
-        self._mesh_rigid_load = mass_fe @ rigid  # inertial load of a unit angular acceleration
+        self._mesh_rigid_load = rigid_load
 
         self.tip_vector = nodal[-2].copy()
         self.torque_vector = np.zeros(n + 1)

@@ -198,17 +198,19 @@ class _FlexibilityOperator:
         the generalised forces ``free_loads`` on the same DOFs."""
         force, couple = free_loads[0::2], free_loads[1::2]
         # shear carried by element e: sum of the forces on nodes e+1..N
-        shear = np.cumsum(force[::-1], axis=0)[::-1]
+        shear = force[::-1].cumsum(axis=0)[::-1]
         # moment just left of node e+1 (right end of element e), accumulated from the tip
         step = couple.copy()
         step[:-1] += shear[1:] * self.h_next
-        m_right = np.cumsum(step[::-1], axis=0)[::-1]
+        m_right = step[::-1].cumsum(axis=0)[::-1]
         m_left = m_right + shear * self.h
-        slope = np.cumsum((m_left + m_right) * self.slope_gain, axis=0)
-        d_defl = (2.0 * m_left + m_right) * self.defl_gain
-        d_defl[1:] += slope[:-1] * self.h_next
+        slope = ((m_left + m_right) * self.slope_gain).cumsum(axis=0)
+        m_left *= 2.0
+        m_left += m_right
+        m_left *= self.defl_gain  # now the deflection increment of each element
+        m_left[1:] += slope[:-1] * self.h_next
         out = np.empty_like(free_loads)
-        out[0::2] = np.cumsum(d_defl, axis=0)
+        out[0::2] = m_left.cumsum(axis=0)
         out[1::2] = slope
         return out
 
