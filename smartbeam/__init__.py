@@ -15,7 +15,9 @@ from .design import (
     FastFeedbackProblem,
     ObserverDesign,
     SlidingModeDesign,
+    UncertaintyBox,
     default_design,
+    default_uncertainty,
     design_all,
     design_fast_feedback,
     design_fast_observer,
@@ -23,6 +25,7 @@ from .design import (
     design_sliding_surface,
     design_slow_observer,
     maneuver_initial_set,
+    uncertainty_box,
 )
 from .exceptions import (
     DesignInfeasibleError,
@@ -43,6 +46,7 @@ from .loop import (
     LoopCertificate,
     build_loop,
     certify_loop,
+    check_certificates,
     export_controller,
     recommend_design_modes,
     response_metrics,
@@ -68,7 +72,7 @@ from .model import (
     truncation_report,
 )
 from .report import paper_loop, run_paper_case
-from .studies import compare_controllers, monte_carlo, sweep
+from .studies import RobustReport, compare_controllers, monte_carlo, robust_analysis, sweep
 from .trajectory import QuinticTrajectory
 
 __all__ = [
@@ -94,6 +98,7 @@ __all__ = [
     "ParameterWarning",
     "PiezoPatch",
     "QuinticTrajectory",
+    "RobustReport",
     "SeparationReport",
     "SeparationWarning",
     "SimulationDivergedError",
@@ -102,12 +107,15 @@ __all__ = [
     "SplitError",
     "TruncationReport",
     "TwoTimeScaleModel",
+    "UncertaintyBox",
     "UnstableLoopError",
     "analysis_summary",
     "build_loop",
     "certify_loop",
+    "check_certificates",
     "compare_controllers",
     "default_design",
+    "default_uncertainty",
     "design_all",
     "design_fast_feedback",
     "design_fast_observer",
@@ -124,12 +132,14 @@ __all__ = [
     "pole_zero_data",
     "recommend_design_modes",
     "response_metrics",
+    "robust_analysis",
     "run_metrics",
     "run_paper_case",
     "simulate_batch",
     "split",
     "sweep",
     "truncation_report",
+    "uncertainty_box",
 ]
 
 __version__ = "0.1.0"

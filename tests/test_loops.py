@@ -50,24 +50,44 @@ def test_every_loop_kind_is_a_sampled_loop(composite, srf):
     assert not motor_only.pzt_on and composite.pzt_on and srf.pzt_on
 
 
-def test_inlined_step_equals_the_law_objects(composite):
+@pytest.mark.parametrize("torque_model", ["commanded", "estimated"])
+def test_inlined_step_equals_the_law_objects(composite, torque_model):
     """The recorded torque and voltage are SlidingModeController.torque and
-    FastFeedback.voltage evaluated on the recorded measurements and estimates."""
+    FastFeedback.voltage evaluated on the recorded measurements and estimates; with
+    'estimated', the torque the law follows is the commanded one plus a first-order
+    low-pass (at the sliding slope) of the slow observer's innovation torque, rebuilt
+    here from the observer's own right-hand side."""
+    loop = composite.replace(quasi_steady_torque=torque_model)
     traj = QuinticTrajectory.paper()
-    resp = composite.simulate(traj, 2.5, disturbances=NOISY)
+    resp = loop.simulate(traj, 2.5, disturbances=NOISY)
     out = resp.outputs
     td, tdd, tddd = traj.sample(resp.time)
-    law = composite.slow_law
+    law = loop.slow_law
     tau = np.clip(law.torque(out["theta_m"] - td, out["theta_dot_hat"] - tdd, tddd),
-                  -composite.torque_limit, composite.torque_limit)
+                  -loop.torque_limit, loop.torque_limit)
     np.testing.assert_allclose(out["tau"], tau, rtol=0, atol=1e-12 * np.max(np.abs(tau)))
-    fast = composite.controller.fast
-    g = composite.model.quasi_steady_gain
-    n = composite.model.n_modes
+    so = loop.slow_observer
+    x_s = np.vstack([out["theta_hat"], out["theta_dot_hat"]])
+    accel = np.array([so.derivative(x_s[:, k], [out["tau"][k]], out["theta_m"][k])[1]
+                      for k in range(resp.time.size)])
+    if torque_model == "estimated":
+        rest = accel / so.B[1, 0] - out["tau"]  # the innovation torque
+        alpha = np.exp(-law.slope * loop.dt)
+        w = np.zeros_like(rest)
+        for k in range(1, rest.size):
+            w[k] = alpha * w[k - 1] + (1.0 - alpha) * rest[k - 1]
+        tau_acting = out["tau"] + w
+    else:
+        tau_acting = np.asarray(out["tau"])
+    np.testing.assert_allclose(out["tau_acting_hat"], tau_acting, rtol=0,
+                               atol=1e-9 * np.max(np.abs(tau_acting)))
+    fast = loop.controller.fast
+    g = loop.model.quasi_steady_gain
+    n = loop.model.n_modes
     z_hat = np.column_stack([out[f"z_f_hat{j + 1}"] for j in range(n)]) + np.outer(out["tau"], g)
     eps_dz_hat = np.column_stack([out[f"eps_dz_f_hat{j + 1}"] for j in range(n)])
-    v = np.clip(fast.voltage(z_hat, eps_dz_hat, out["tau"]), -composite.voltage_limit,
-                composite.voltage_limit)
+    v = np.clip(fast.voltage(z_hat, eps_dz_hat, tau_acting), -loop.voltage_limit,
+                loop.voltage_limit)
     np.testing.assert_allclose(out["v_pa"], v, rtol=0, atol=1e-9 * np.max(np.abs(v)))
     assert np.max(np.abs(v)) > 1.0
 
@@ -170,3 +190,100 @@ def test_monte_carlo_of_the_srf_loop_matches_its_single_runs(srf):
             assert res.metric(key)[i] == pytest.approx(single[key], rel=1e-8), key
     with pytest.raises(ValueError, match="either loop or params"):
         monte_carlo(2, loop=srf, params=ArmParameters.paper())
+
+
+def test_certificate_names_the_mode_of_an_unstable_loop(composite):
+    """A PD gain of the wrong sign destabilises a designed mode: the certificate must say
+    unstable, give the largest real part of the linearised poles, name the plant mode
+    nearest to that pole and call it designed; check_loop must refuse the loop."""
+    import dataclasses
+
+    from smartbeam import UnstableLoopError, certify_loop
+    from smartbeam.loop.certify import check_loop
+
+    fast = composite.controller.fast
+    bad = composite.replace(controller=CompositeController(
+        composite.slow_law, dataclasses.replace(fast, gain=-3.0 * fast.gain)))
+    cert = certify_loop(bad)
+    poles = bad.linearized_poles()
+    worst = poles[np.argmax(poles.real)]
+    assert cert.verdict == "unstable"
+    assert cert.max_real_part == pytest.approx(float(worst.real))
+    freqs = bad.plant.natural_frequencies()
+    nearest = int(np.argmin(np.abs(freqs - abs(worst.imag) / (2 * np.pi)))) + 1
+    assert cert.mode == nearest <= bad.model.n_modes and "designed mode" in cert.advice
+    with pytest.raises(UnstableLoopError) as info:
+        check_loop(bad)
+    assert info.value.certificate.mode == nearest
+
+
+def test_sweep_varies_the_payload_rotary_inertia(composite):
+    """tip_inertia is a study parameter: each run is the loop on a plant with it."""
+    from smartbeam import sweep
+
+    traj = QuinticTrajectory.paper()
+    res = sweep({"tip_inertia": [0.0, 2e-3]}, plant_modes=4, sample_rate=RATE, t_end=2.5)
+    assert res.values("tip_inertia").tolist() == [0.0, 2e-3]
+    params = ArmParameters.paper()
+    for i, j in enumerate((0.0, 2e-3)):
+        single = run_metrics(composite.replace(plant=FlexibleArm(params.replace(
+            tip_inertia=j), 4)).simulate(traj, 2.5), traj)
+        assert res.metric("tip_rms_after_tf_mm")[i] == pytest.approx(
+            single["tip_rms_after_tf_mm"], rel=1e-8)
+    assert res.metric("tip_rms_after_tf_mm")[1] != res.metric("tip_rms_after_tf_mm")[0]
+
+
+def test_certificate_report_against_the_run(composite):
+    """Each check's numbers, recomputed here from the run: the reaction torque from the hub
+    equation M_tt theta'' = tau_plant + reaction (theta'' by differencing the recorded hub
+    rate), the peak voltage and the tracking error inside the boundary layer."""
+    from smartbeam.loop.certify import CERTIFICATE_SCOPES, check_certificates
+
+    traj = QuinticTrajectory.paper()
+    resp = composite.simulate(traj, 2.5)
+    report = check_certificates(composite, resp, traj)
+    assert [c.name for c in report.checks] == list(CERTIFICATE_SCOPES)
+    out, t = resp.outputs, resp.time
+    m_tt = composite.plant.M[0, 0]
+    # the applied torque is held over each sample: theta'' there is the mean acceleration
+    accel = np.diff(np.asarray(out["theta_dot"])) / np.diff(t)
+    tau_plant = np.asarray(resp.inputs[0])[:-1]
+    reaction = m_tt * accel - tau_plant
+    reach = report.check("sliding_reaching")
+    claimed = composite.slow_law.disturbance_bound / reach.margin
+    assert claimed == pytest.approx(np.max(np.abs(reaction)), rel=0.05)
+    assert reach.holds == (claimed <= composite.slow_law.disturbance_bound)
+    volt = report.check("voltage_bound")
+    bound = composite.controller.fast.achieved["peak_voltage_bound"]
+    assert bound / volt.margin == pytest.approx(np.max(np.abs(out["v_pa"])), rel=1e-12)
+    inside = np.abs(out["sigma"]) < composite.slow_law.boundary_layer
+    first = int(np.argmax(inside))
+    worst = np.max(np.abs(out["theta"] - out["theta_d"])[first:])
+    track = report.check("tracking_bound")
+    assert composite.slow_law.tracking_error_bound / track.margin == pytest.approx(worst)
+    assert "covers" in str(report)
+
+
+@pytest.mark.parametrize("torque_model", ["commanded", "estimated"])
+def test_constant_hub_disturbance_steady_state(composite, torque_model):
+    """Exact steady state of the linear loop under a constant hub torque d: the hub at rest
+    at the target (tau = -d), so the beam is undeformed (tip = 0) and a PZT law that follows
+    the acting torque applies no voltage. Following only the commanded torque holds the
+    quasi-steady voltage K_p g d, and more through the fast observer's biased estimate,
+    instead (the documented defect of 'commanded')."""
+    d = 0.05
+    loop = composite.replace(quasi_steady_torque=torque_model)
+    traj = QuinticTrajectory.paper()
+    resp = loop.simulate(traj, 12.0, disturbances=Disturbances(torque=d, torque_start=2.5))
+    out = resp.outputs
+    assert out["tau"][-1] == pytest.approx(-d, rel=1e-3)
+    fast = loop.controller.fast
+    held = float(fast.K_p.ravel() @ fast.quasi_steady_gain) * -d  # v = kpg * tau
+    if torque_model == "estimated":
+        assert abs(out["v_pa"][-1]) < 1e-2 * abs(held)  # -0.005 V against -29 V
+        assert abs(out["tip"][-1]) < 1e-3 * np.max(np.abs(out["tip"]))
+        assert out["tau_acting_hat"][-1] == pytest.approx(0.0, abs=1e-3 * d)
+    else:  # settled at a voltage of the quasi-steady term's order or above, not zero
+        late = np.asarray(out["v_pa"][resp.time > 11.0])
+        assert np.ptp(late) < 1e-3 * abs(late[-1])
+        assert abs(late[-1]) > abs(held)

@@ -217,6 +217,18 @@ class _NoiseStreams:
         return noise.T, torque.T
 
 
+def _feedthrough(loop):
+    """((D_vps_tau, D_vps_v), (D_tip_tau, D_tip_v)) of a loop's plant (zeros without)."""
+    sys = loop.plant_system()
+    d = np.asarray(sys.D, dtype=float)
+
+    def row(name):
+        idx = sys.find_output(name)
+        return (0.0, 0.0) if idx is None else (float(d[idx, 0]), float(d[idx, 1]))
+
+    return row("v_ps"), row("tip")
+
+
 def _scalar_or_array(values):
     arr = np.asarray(values, dtype=float)
     if np.all(arr == arr[0]):
@@ -376,21 +388,15 @@ class _Layout:
     operations on adjacent rows.
     """
 
+    #: The rows after ``x_o``, in order.
+    ROWS = ("kx", "th_hat2", "vps_hat", "tau", "d", "v", "thm", "vpsm", "s", "sws", "swf")
+
     def __init__(self, n_o):
         self.n_o = n_o
-        self.kx = n_o
-        self.th_hat2 = n_o + 1
-        self.vps_hat = n_o + 2
-        self.tau = n_o + 3
-        self.d = n_o + 4
-        self.v = n_o + 5
-        self.thm = n_o + 6
-        self.vpsm = n_o + 7
-        self.s = n_o + 8
-        self.sws = n_o + 9
-        self.swf = n_o + 10
-        self.n_rows = n_o + 11
-        self.n_gemm = n_o + 3
+        for offset, name in enumerate(self.ROWS):
+            setattr(self, name, n_o + offset)
+        self.n_rows = n_o + len(self.ROWS)
+        self.n_gemm = self.tau  # x_o, kx, theta_hat, vps_hat: the rows of one matrix product
         # R row of each entry of the StepLayout's n = [tau, d, v, theta_m, v_ps_m, sw_s, sw_f]
         self.n_rows_of_n = (self.tau, self.d, self.v, self.thm, self.vpsm, self.sws, self.swf)
 
@@ -424,6 +430,7 @@ def _simulate_chunk(loops, modal, trajectory, t_end, dists, initial_states, dive
     kpg = _scalar_or_array([lp.fast_channel.tau_gain for lp in loops])
     dv = _scalar_or_array([lp.fast_channel.measurement_gain for lp in loops])
     use_dv = bool(np.any(np.asarray(dv) != 0))
+
     divisor = np.array([
         [s.boundary_layer for s in slows],
         [lp.slow_observer.boundary for lp in loops],
@@ -436,6 +443,15 @@ def _simulate_chunk(loops, modal, trajectory, t_end, dists, initial_states, dive
     res_safe = np.where(res > 0, res, 1.0)
     g0 = _scalar_or_array([lp.model.quasi_steady_gain[0] for lp in loops])
     tip_limit = np.array([lp.plant.params.beam.length for lp in loops])
+    # the sensors see the inputs held over the last sample through the plant's
+    # feedthrough (truncation correction); the held [tau, d, v_pa] are the last x_o rows
+    feed = [_feedthrough(lp) for lp in loops]
+    d_vps_tau = _scalar_or_array([f[0][0] for f in feed])
+    d_vps_v = _scalar_or_array([f[0][1] for f in feed])
+    d_tip_tau = _scalar_or_array([f[1][0] for f in feed])
+    d_tip_v = _scalar_or_array([f[1][1] for f in feed])
+    use_feed = ref.step_layout.n_held > 0 and any(np.any(np.asarray(f) != 0) for f in feed)
+    held_tau, held_d, held_v = n_o - 3, n_o - 2, n_o - 1
 
     plant = ModalPlant(modal, dt) if method == "modal" else DensePlant(loops)
     x0 = np.zeros((n_b, n_p))
@@ -536,17 +552,26 @@ def _simulate_chunk(loops, modal, trajectory, t_end, dists, initial_states, dive
                     np.dot(mo_shared, r, out=r_next)
                 else:
                     np.einsum("bij,jb->ib", mo_batch, r, out=r_next)
+                add(tau, d, out=utau)
                 if dense:
                     plant_step(tau, d, v)
                 else:
-                    add(tau, d, out=utau)
                     plant_step(utau, v)
                 outputs_raw(raw_next)
                 first_two(raw_next, meas_next)
+                if use_feed:
+                    vps_next = meas_next[1]
+                    mul(utau, d_vps_tau, out=tmp)
+                    add(vps_next, tmp, out=vps_next)
+                    mul(v, d_vps_v, out=tmp)
+                    add(vps_next, tmp, out=vps_next)
 
             # ---- reduce the block
             rsl = rblk[:nb]
             ysl = plant.finish(raw[:nb])
+            if use_feed:  # the recorded tip is what a sampler sees, as in simulate
+                ysl[:, 2] += d_tip_tau * (rsl[:, held_tau] + rsl[:, held_d]) \
+                    + d_tip_v * rsl[:, held_v]
             j0 = 1 if k0 == 0 else 0  # the initial state is not checked (as in simulate)
             th_b, tip_b = ysl[j0:, 0], ysl[j0:, 2]
             # comparisons with NaN are false: a non-finite state fails them too (within a
