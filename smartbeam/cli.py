@@ -520,7 +520,14 @@ def _cmd_robust(args):
     from .model import split
     from .studies import robust_analysis, write_robust_figures
 
-    params = _params_from(args)
+    if args.gains:  # analyse the gains of `smartbeam design` on their own arm
+        if args.design == "robust":
+            raise ValueError("--gains analyses the gains file's design, --design robust "
+                             "designs new gains over the box: give one of them")
+        params, design, _ = _loop_gains(args, maneuver=False)
+    else:
+        params, design = _params_from(args), None
+    n_modes = _design_modes(args, design)
     box = default_uncertainty(params).as_mapping()
     if args.range:
         box, nominal = {}, plant_values(params)
@@ -541,9 +548,11 @@ def _cmd_robust(args):
                 raise ValueError(f"--range {item!r}: expected NAME=LOW,HIGH or NAME=PCT% "
                                  "(e.g. tip_mass=0,0.2 or youngs_modulus=20%)") from None
     box = uncertainty_box(box, params, what="--range")
-    model = split(FlexibleArm(params, args.modes))
+    model = split(FlexibleArm(params, n_modes))
     requirements = dict(DEFAULT_REQUIREMENTS)
-    if args.design == "robust":
+    if design is not None:
+        pass
+    elif args.design == "robust":
         design = design_all(model, uncertainty=box.as_mapping(), v_max=params.voltage_limit,
                             **requirements)
     else:
@@ -557,7 +566,8 @@ def _cmd_robust(args):
     out.mkdir(parents=True, exist_ok=True)
     _json.write(out / "robust.json", report.to_dict())
     paths = write_robust_figures(report, out)
-    print(f"smartbeam robust: {args.design} design ({args.modes}-mode model), plant "
+    what = f"the design of {args.gains}" if args.gains else f"{args.design} design"
+    print(f"smartbeam robust: {what} ({n_modes}-mode model), plant "
           f"{args.plant_modes} modes, {args.rate:g} Hz")
     print(report)
     print(f"written to {out}/: robust.json, " + ", ".join(p.name for p in paths.values()))
@@ -739,7 +749,9 @@ def build_parser() -> argparse.ArgumentParser:
     p_rob = sub.add_parser(
         "robust", help="robust analysis over a box of plant parameters: worst decay rate, "
                        "stability margin, maneuver peaks and spillover")
-    _add_arm_options(p_rob, default_modes=3)
+    _add_arm_options(p_rob, default_modes=None,
+                     modes_help="design-model modes when no --gains is given (default 3)")
+    _add_loop_options(p_rob, maneuver=False)
     p_rob.add_argument("--range", action="append", default=None, metavar="NAME=LOW,HIGH",
                        help="an uncertain parameter and its range, repeatable (NAME=PCT%% for "
                             "nominal +- PCT %%); default tip_mass=0,0.5 hub_inertia=0.05,0.5 "

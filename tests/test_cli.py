@@ -275,3 +275,18 @@ def test_cli_init_arm_writes_the_template(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--force" in err
     assert main(["init-arm", "--force", str(path)]) == 0
+
+
+def test_robust_reads_the_gains_of_design(tmp_path, capsys):
+    gains = tmp_path / "gains.json"
+    assert main(["design", "--modes", "2", "--plant-modes", "4", "--rate", "2000", "--out",
+                 str(gains)]) == 0
+    capsys.readouterr()
+    out = tmp_path / "robust"
+    assert main(["robust", "--gains", str(gains), "--range", "tip_mass=0,0.05", "--budget", "8",
+                 "--spillover-modes", "6", "--no-margin", "--plant-modes", "4", "--rate", "2000",
+                 "--out", str(out)]) == 0
+    assert f"the design of {gains} (2-mode model)" in capsys.readouterr().out
+    assert (out / "robust.json").exists()
+    assert main(["robust", "--gains", str(gains), "--design", "robust", "--out", str(out)]) == 2
+    assert "give one of them" in _one_error_line(capsys.readouterr().err, "robust")
