@@ -45,6 +45,14 @@ class _DeprecatedAlias(argparse.Action):
         setattr(namespace, self.dest, values)
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line on stderr (exit status 2)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} "
+                     "--help)\n")
+
+
 def _add_renamed(parser, new, old, **kwargs):
     """Add option ``new`` and its deprecated hidden alias ``old`` (same dest and type)."""
     action = parser.add_argument(new, **kwargs)
@@ -576,7 +584,7 @@ def _cmd_robust(args):
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``smartbeam`` command."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="smartbeam",
         description="Model, split, design and simulate controllers for a smart "
                     "(PZT-actuated) single-link flexible arm.",

@@ -290,3 +290,13 @@ def test_robust_reads_the_gains_of_design(tmp_path, capsys):
     assert (out / "robust.json").exists()
     assert main(["robust", "--gains", str(gains), "--design", "robust", "--out", str(out)]) == 2
     assert "give one of them" in _one_error_line(capsys.readouterr().err, "robust")
+
+
+@pytest.mark.parametrize("argv", [["model", "--modes", "three"], ["paper", "--no-such-option"],
+                                  ["export", "--rate"], ["nonsense"]])
+def test_usage_errors_are_one_line_and_status_2(argv, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("smartbeam") and "error:" in err
