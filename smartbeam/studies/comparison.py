@@ -304,8 +304,9 @@ class ComparisonResult:
         settling times relative to the maneuver's peak, ``tip_settling_time_2pct_s``
         and ``tip_settling_time_05pct_s``, ``tip_rms_after_tf_mm``,
         ``tip_peak_after_tf_mm``, ``peak_voltage_V``, ``max_tracking_error_deg``; NaN if
-        the run diverged, with ``diverged`` True) and the linearised loop's ``max_real_part_per_s``, ``min_damping``,
-        ``first_mode_damping``, ``first_mode_decay_per_s``.
+        the run diverged, with ``diverged`` True) and the linearised loop's
+        ``max_real_part_per_s``, ``min_damping``, ``first_mode_damping``,
+        ``first_mode_decay_per_s``.
     responses : dict
         Controller -> TimeResponseData on the nominal plant.
     tunings : dict
