@@ -240,9 +240,10 @@ def _progress(done, total):
 def _cmd_montecarlo(args):
     from .studies import monte_carlo, write_study_figures
 
+    executor = "dask" if args.executor == "dask" else ("process" if args.jobs > 1 else None)
     result = monte_carlo(
-        args.runs, seed=args.seed, executor="process" if args.jobs > 1 else None,
-        jobs=args.jobs, chunk_size=args.chunk_size, out=args.out,
+        args.runs, seed=args.seed, executor=executor, jobs=args.jobs,
+        scheduler=args.scheduler, chunk_size=args.chunk_size, out=args.out,
         progress=None if args.no_progress else _progress, plant_modes=args.plant_modes,
         sample_rate=args.rate, t_end=args.t_end, traces=True,
     )
@@ -362,6 +363,12 @@ def build_parser() -> argparse.ArgumentParser:
     p_mc.add_argument("--runs", type=int, default=100, help="number of runs (default 100)")
     p_mc.add_argument("--jobs", type=int, default=1,
                       help="worker processes (default 1: in this process)")
+    p_mc.add_argument("--executor", choices=("process", "dask"), default="process",
+                      help="where the workers run: processes on this machine (default) or a "
+                           "Dask cluster (needs: pip install \"smartbeam[distributed]\")")
+    p_mc.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                      help="Dask scheduler address, e.g. tcp://host:8786 (with --executor "
+                           "dask; default: a local cluster of --jobs workers)")
     p_mc.add_argument("--out", default="montecarlo",
                       help="output folder; re-running resumes (default montecarlo)")
     p_mc.add_argument("--seed", type=int, default=0, help="random seed (default 0)")

@@ -10,17 +10,19 @@ distributions are in :mod:`smartbeam.studies.scenario`.
 Reproducibility
     Run ``i`` of a study draws its parameters from
     ``numpy.random.SeedSequence(seed, spawn_key=(i, 0))`` and its noise seed
-    from ``spawn_key=(i, 1)``: the results depend on the seed and the run
-    index only, not on the chunking, the executor or the order in which
-    chunks finish. A study can therefore be extended (more runs, same seed)
-    or resumed.
+    from ``spawn_key=(i, 1)``: the runs depend on the seed and the run index
+    only. Their numbers do not depend on the executor, the number of workers,
+    the order in which batches finish or an interruption and resume (to the
+    last bit); the batch a run is simulated in (``chunk_size``, ``batch_size``,
+    ``n_runs``) moves them at round-off only. A study can therefore be
+    extended (more runs, same seed) or resumed.
 
 Incremental results and scale-out
     With ``out=DIR`` every finished chunk of runs is written at once and a
-    re-run of the same call resumes; ``executor`` runs the chunks on any
-    :class:`concurrent.futures.Executor` (a process pool, a Dask cluster). The
-    folder layout and the executors are described in
-    :mod:`smartbeam.studies.runner`.
+    re-run of the same call resumes; ``executor`` runs the batches on a process
+    pool, a Dask cluster or any :class:`concurrent.futures.Executor`. The folder
+    layout and the batches are described in :mod:`smartbeam.studies.runner`, the
+    executors in :mod:`smartbeam.studies.executors`.
 
 A study returns a :class:`StudyResult`; :func:`summarize` gives its statistics and
 the figures are in :mod:`smartbeam.studies.figures`.
@@ -225,7 +227,8 @@ def _run(spec, info, run_list, out, **kwargs):
 
 
 def monte_carlo(n_runs, *, distributions=None, fixed=None, seed=0, executor=None, jobs=None,
-                chunk_size=100, out=None, progress=None, params=None, design=None,
+                chunk_size=100, out=None, progress=None, batch_size=None, scheduler=None,
+                params=None, design=None,
                 design_modes=3, plant_modes=10, sample_rate=10_000.0, theta_f_deg=60.0,
                 t_f=2.0, t_end=5.0, torque_start=0.0, pzt=True, traces=False,
                 trace_rate=100.0, loop=None):
@@ -243,18 +246,28 @@ def monte_carlo(n_runs, *, distributions=None, fixed=None, seed=0, executor=None
         Parameter name -> value held for every run (e.g. ``{"sensor_noise": 0.005}``).
     seed : int, optional
         Seed of the study (see the module notes on reproducibility).
-    executor : None, 'process' or concurrent.futures.Executor, optional
-        Where chunks run (default: this process). See :mod:`smartbeam.studies.runner`
-        for Dask.
+    executor : None, 'process', 'dask', dask.distributed.Client or concurrent.futures.Executor
+        Where the batches run (default: this process): a local process pool, a Dask
+        cluster (the ``distributed`` extra), or any executor; see
+        :mod:`smartbeam.studies.executors`. The results do not depend on it.
     jobs : int, optional
-        Workers of the ``'process'`` pool (default: the CPU count).
+        Workers of the ``'process'`` pool or of the local Dask cluster (default: the CPU
+        count).
     chunk_size : int, optional
-        Runs per chunk: the unit of work of the executor, of the batched
-        simulation and of the files in ``out`` (default 100).
+        Runs per chunk: the unit of the files in ``out`` and of ``progress`` (default 100).
     out : path, optional
         Folder for incremental, resumable results (default: keep in memory).
     progress : callable, optional
         ``progress(done_runs, n_runs)``, called after every chunk.
+    batch_size : int, optional
+        Runs simulated together in one vectorised batch, the unit of work of the
+        executor (rounded up to whole chunks; default
+        :func:`~smartbeam.studies.runner.batch_runs`: up to 500 runs, half the study if
+        that is less). Smaller batches spread a study over more workers, at a higher
+        cost per run.
+    scheduler : str, optional
+        Address of a running Dask scheduler (``"tcp://host:8786"``) for
+        ``executor='dask'``; default: a local cluster of ``jobs`` workers.
     params : ArmParameters, optional
         Nominal parameters (default :meth:`ArmParameters.paper`).
     design : smartbeam.design.DesignSet, optional
@@ -302,8 +315,8 @@ def monte_carlo(n_runs, *, distributions=None, fixed=None, seed=0, executor=None
     >>> res.summary()["n_diverged"]
     0
     """
-    check_chunking(n_runs, chunk_size)
-    check_executor(executor, jobs)
+    check_chunking(n_runs, chunk_size, batch_size)
+    check_executor(executor, jobs, scheduler)
     dists = default_distributions(params) if distributions is None else dict(distributions)
     fixed = dict(fixed or {})
     check_parameter_names(dists, "distributions")
@@ -323,11 +336,13 @@ def monte_carlo(n_runs, *, distributions=None, fixed=None, seed=0, executor=None
     info = _info("monte_carlo", seed, n_runs, spec,
                  {"distributions": {k: v.to_dict() for k, v in sorted(dists.items())}}, fixed)
     return _run(spec, info, run_list, out, executor=executor, jobs=jobs,
-                chunk_size=chunk_size, progress=progress)
+                chunk_size=chunk_size, batch_size=batch_size, progress=progress,
+                scheduler=scheduler)
 
 
 def sweep(grid, *, fixed=None, seed=0, executor=None, jobs=None, chunk_size=100, out=None,
-          progress=None, params=None, design=None, design_modes=3, plant_modes=10,
+          progress=None, batch_size=None, scheduler=None, params=None, design=None,
+          design_modes=3, plant_modes=10,
           sample_rate=10_000.0, theta_f_deg=60.0, t_f=2.0, t_end=5.0, torque_start=0.0,
           pzt=True, traces=False, trace_rate=100.0, loop=None):
     """Full-factorial sweep of the nominal design over a grid of parameter values.
@@ -338,9 +353,9 @@ def sweep(grid, *, fixed=None, seed=0, executor=None, jobs=None, chunk_size=100,
         Parameter name (:data:`~smartbeam.studies.PARAMETERS`) -> sequence of values;
         the runs are the Cartesian product, in ``itertools.product`` order of the names
         as given.
-    fixed, seed, executor, jobs, chunk_size, out, progress, params, design, design_modes,
-    plant_modes, sample_rate, theta_f_deg, t_f, t_end, torque_start, pzt, traces, trace_rate,
-    loop
+    fixed, seed, executor, jobs, chunk_size, out, progress, batch_size, scheduler, params,
+    design, design_modes, plant_modes, sample_rate, theta_f_deg, t_f, t_end, torque_start, pzt,
+    traces, trace_rate, loop
         As in :func:`monte_carlo` (``seed`` only seeds the measurement noise).
 
     Returns
@@ -353,7 +368,7 @@ def sweep(grid, *, fixed=None, seed=0, executor=None, jobs=None, chunk_size=100,
     >>> res.values("tip_mass").tolist()
     [0.0, 0.1]
     """
-    check_executor(executor, jobs)
+    check_executor(executor, jobs, scheduler)
     if not isinstance(grid, dict) or not grid:
         raise ValueError("grid must be a non-empty dict: parameter name -> list of values")
     check_parameter_names(grid, "grid")
@@ -366,7 +381,7 @@ def sweep(grid, *, fixed=None, seed=0, executor=None, jobs=None, chunk_size=100,
             raise ValueError(f"grid[{name!r}] must hold at least one finite value")
         axes.append(values)
     points = list(itertools.product(*axes))
-    check_chunking(len(points), chunk_size)
+    check_chunking(len(points), chunk_size, batch_size)
     _check_seed(seed)
     spec = make_spec(params, design, design_modes=design_modes, plant_modes=plant_modes,
                      sample_rate=sample_rate, theta_f_deg=theta_f_deg, t_f=t_f, t_end=t_end,
@@ -385,4 +400,5 @@ def sweep(grid, *, fixed=None, seed=0, executor=None, jobs=None, chunk_size=100,
     info = _info("sweep", seed, len(points), spec,
                  {"grid": {k: list(v) for k, v in zip(names, axes, strict=True)}}, fixed)
     return _run(spec, info, run_list, out, executor=executor, jobs=jobs,
-                chunk_size=chunk_size, progress=progress)
+                chunk_size=chunk_size, batch_size=batch_size, progress=progress,
+                scheduler=scheduler)

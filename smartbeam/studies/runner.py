@@ -1,26 +1,30 @@
-"""Running a study: chunks of runs on an executor, written to a resumable folder.
+"""Running a study: batches of runs on an executor, written to a resumable folder.
 
 :func:`run_study` takes a :class:`StudySpec` (everything a worker needs to build
 and simulate a run) and a list of runs ``(index, values, noise_seed)``, cuts
-them into chunks and simulates every chunk as one batch
-(:func:`~smartbeam.loop.batch.simulate_batch`).
+them into batches and simulates every batch as one vectorised
+:func:`~smartbeam.loop.batch.simulate_batch` call.
+
+Batches and chunks
+    A *chunk* (``chunk_size`` runs, default 100) is the unit of the files in the
+    study folder and of the progress reports; a *batch* (:func:`batch_runs`: whole
+    chunks, up to about 500 runs -- the batched kernel's cost per run falls until
+    then) is the unit of work of the executor. Batches are aligned to fixed run
+    indices (batch ``k`` holds runs ``k G .. (k + 1) G - 1``) and a batch is always
+    simulated whole, even when some of its chunks are already on disk, so the numbers
+    of a run depend on the seed, its index, ``n_runs``, ``chunk_size`` and
+    ``batch_size`` only -- not on the executor, the number of workers, the order in
+    which batches finish, or an interruption and resume. (The batch's size and
+    composition move results at round-off, about 1e-11 relative, since BLAS sums a
+    product in an order that depends on the matrix width.)
 
 Scale-out
-    ``executor`` is any :class:`concurrent.futures.Executor`: ``None`` runs
-    the chunks in this process, ``'process'`` uses a
-    :class:`~concurrent.futures.ProcessPoolExecutor` with ``jobs`` workers
-    (started with ``spawn``, with single-threaded BLAS: one process per core is
-    faster than BLAS threads competing for the cores -- when passing your own
-    process pool, set ``OPENBLAS_NUM_THREADS=1`` for its workers too), and an
-    executor object is used as given (and not shut down). A Dask cluster works
-    unchanged through its executor::
-
-        from dask.distributed import Client
-        client = Client("scheduler-address:8786")   # or Client() for a local cluster
-        result = monte_carlo(10_000, executor=client.get_executor(), out="mc")
-
-    Results are written by the calling process, so workers need no shared
-    file system; they need smartbeam installed.
+    ``executor`` is ``None`` (this process), ``'process'`` (a local process pool of
+    ``jobs`` workers), ``'dask'`` (a Dask cluster: ``scheduler`` address, or a local
+    cluster of ``jobs`` workers), a ``dask.distributed.Client`` or any
+    :class:`concurrent.futures.Executor`; see :mod:`smartbeam.studies.executors`.
+    Results are written by the calling process, so workers need no shared file
+    system; they need smartbeam installed.
 
 The study folder (``out=DIR``)
     ``DIR/study.json`` records the study's settings; every finished chunk is
@@ -39,12 +43,10 @@ The study folder (``out=DIR``)
 from __future__ import annotations
 
 import concurrent.futures
-import contextlib
 import dataclasses
 import hashlib
 import json
 import math
-import multiprocessing
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -61,11 +63,14 @@ from ..model.arm import FlexibleArm
 from ..model.parameters import ArmParameters
 from ..model.timescale import split
 from ..trajectory import QuinticTrajectory
+from .executors import check_executor, open_executor
 from .scenario import apply_law_values, apply_values, run_disturbances
 
 __all__ = [
+    "DEFAULT_BATCH_SIZE",
     "STUDY_FORMAT",
     "StudySpec",
+    "batch_runs",
     "check_chunking",
     "check_executor",
     "design_digest",
@@ -81,6 +86,11 @@ __all__ = [
 STUDY_FORMAT = {"name": "smartbeam-study", "version": 2}
 
 _PREVIOUS_FORMAT = 1  # the unnamed integer format of the previous release
+
+#: Runs per batch by default (see :func:`batch_runs`): the batched kernel's cost per run
+#: and step falls with the batch up to about this size (its Python overhead per step is
+#: shared by the batch) and rises beyond it (the step's arrays leave the cache).
+DEFAULT_BATCH_SIZE = 500
 
 
 # ----------------------------------------------------------------------- the spec
@@ -251,8 +261,9 @@ def params_digest(params):
 
 
 # ------------------------------------------------------------------- argument checks
-def check_chunking(n_runs, chunk_size):
-    """Raise ValueError unless ``n_runs`` and ``chunk_size`` are integers >= 1.
+def check_chunking(n_runs, chunk_size, batch_size=None):
+    """Raise ValueError unless ``n_runs`` and ``chunk_size`` are integers >= 1 and
+    ``batch_size`` is None or one.
 
     Examples
     --------
@@ -266,78 +277,38 @@ def check_chunking(n_runs, chunk_size):
     if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) \
             or chunk_size < 1:
         raise ValueError(f"chunk_size must be an integer >= 1, got {chunk_size!r}")
+    if batch_size is not None and (isinstance(batch_size, bool)
+                                   or not isinstance(batch_size, (int, np.integer))
+                                   or batch_size < 1):
+        raise ValueError(f"batch_size must be None or an integer >= 1, got {batch_size!r}")
 
 
-def check_executor(executor, jobs):
-    """Raise ValueError unless ``executor`` is None, ``'process'`` or an executor (with a
-    ``submit`` method), and ``jobs`` None or an integer >= 1 for ``'process'``.
+def batch_runs(n_runs, chunk_size, batch_size=None):
+    """Runs per batch: ``batch_size`` (default: :data:`DEFAULT_BATCH_SIZE`, or half the
+    study if that is smaller, so that two workers share a small study) rounded up to
+    whole chunks.
+
+    Batch ``k`` holds the runs ``k G .. (k + 1) G - 1`` of ``G = batch_runs(...)``.
 
     Examples
     --------
-    >>> check_executor("threads", None)
-    Traceback (most recent call last):
-    ...
-    ValueError: executor must be None, 'process' or a concurrent.futures.Executor, got 'threads'
+    >>> batch_runs(1000, 100), batch_runs(200, 100), batch_runs(10_000, 100)
+    (500, 100, 500)
+    >>> batch_runs(10_000, 100, batch_size=250), batch_runs(10, 1000)
+    (300, 1000)
     """
-    _executor(executor, jobs, create=False)
+    target = batch_size if batch_size is not None else \
+        min(DEFAULT_BATCH_SIZE, math.ceil(n_runs / 2))
+    return int(chunk_size) * max(1, math.ceil(target / chunk_size))
 
 
-def _executor(executor, jobs, *, create=True):
-    if executor is None:
-        return None, False
-    if executor == "process":
-        if jobs is not None and (not isinstance(jobs, int) or jobs < 1):
-            raise ValueError(f"jobs must be None or an integer >= 1, got {jobs!r}")
-        if not create:
-            return None, False
-        # fresh interpreters (spawn) so that the single-threaded BLAS set in _blas_env
-        # applies: one process per core beats BLAS threads fighting over the cores
-        return concurrent.futures.ProcessPoolExecutor(
-            max_workers=jobs, mp_context=multiprocessing.get_context("spawn")), True
-    if isinstance(executor, str):
-        raise ValueError(f"executor must be None, 'process' or a concurrent.futures.Executor, "
-                         f"got {executor!r}")
-    if not hasattr(executor, "submit"):
-        raise ValueError(f"executor must be None, 'process' or a concurrent.futures.Executor, "
-                         f"got {type(executor).__name__}")
-    return executor, False
+# ---------------------------------------------------------------------- one batch
+def _simulate_runs(spec: StudySpec, runs):
+    """Build and simulate runs = [(index, values, noise_seed), ...] as one batch.
 
-
-_BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
-
-
-@contextlib.contextmanager
-def _blas_env(active):
-    """Single-threaded BLAS for worker processes started meanwhile (unless the user chose)."""
-    saved = {k: os.environ.get(k) for k in _BLAS_THREADS}
-    if active:
-        for k in _BLAS_THREADS:
-            os.environ.setdefault(k, "1")
-    try:
-        yield
-    finally:
-        if active:
-            for k, v in saved.items():
-                if v is None:
-                    os.environ.pop(k, None)
-                else:
-                    os.environ[k] = v
-
-
-@contextlib.contextmanager
-def _shutdown(pool):
-    try:
-        yield
-    finally:
-        if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
-
-
-# ---------------------------------------------------------------------- one chunk
-def _run_chunk(spec: StudySpec, runs):
-    """Build and simulate one chunk: runs = [(index, values, noise_seed), ...].
-
-    Returns (records, traces or None). Top level, so that process pools can pickle it.
+    Returns (records, traces or None) in the order of ``runs``. The nominal loop (the
+    same for every run) is built once; each run replaces its plant (and its slow law,
+    if the run varies the law's scalars).
     """
     nominal = spec.loop if spec.loop is not None else build_loop(
         spec.design, spec.params, plant_modes=spec.plant_modes, pzt=spec.pzt,
@@ -382,6 +353,21 @@ def _run_chunk(spec: StudySpec, runs):
     return records, traces
 
 
+def _run_batch(spec: StudySpec, runs, pieces):
+    """Simulate one batch and return its records cut into ``pieces`` (lists of run
+    indices: the chunks to write), as ``[(records, traces or None), ...]``.
+
+    Top level, so that process pools can pickle it.
+    """
+    records, traces = _simulate_runs(spec, runs)
+    where = {rec["index"]: j for j, rec in enumerate(records)}
+    out = []
+    for piece in pieces:
+        rows = [where[i] for i in piece]
+        out.append(([records[j] for j in rows], None if traces is None else traces[rows]))
+    return out
+
+
 def _chunks(indices, chunk_size):
     """Consecutive runs of indices cut into chunks of at most chunk_size."""
     chunks, current = [], []
@@ -393,6 +379,18 @@ def _chunks(indices, chunk_size):
     if current:
         chunks.append(current)
     return chunks
+
+
+def _batches(n_runs, done, chunk_size, batch):
+    """The batches to simulate: ``[(members, pieces)]`` -- every run of each aligned batch
+    that still has a run to do, and those runs cut into the chunks to write."""
+    tasks = []
+    for first in range(0, n_runs, batch):
+        members = list(range(first, min(first + batch, n_runs)))
+        todo = [i for i in members if i not in done]
+        if todo:
+            tasks.append((members, _chunks(todo, chunk_size)))
+    return tasks
 
 
 # ------------------------------------------------------------------- the folder
@@ -538,9 +536,9 @@ def write_summary(out, summary):
 
 
 # ---------------------------------------------------------------------- the runner
-def run_study(spec, info, run_list, *, executor=None, jobs=None, chunk_size=100, out=None,
-              progress=None):
-    """Simulate the runs of a study, chunk by chunk, on an executor (see the module notes).
+def run_study(spec, info, run_list, *, executor=None, jobs=None, chunk_size=100,
+              batch_size=None, out=None, progress=None, scheduler=None):
+    """Simulate the runs of a study, batch by batch, on an executor (see the module notes).
 
     Parameters
     ----------
@@ -550,7 +548,7 @@ def run_study(spec, info, run_list, *, executor=None, jobs=None, chunk_size=100,
         whose settings differ (except in ``n_runs``) is refused.
     run_list : list of (int, dict, int)
         ``(index, values, noise_seed)`` of every run, indices ``0 .. n - 1`` in order.
-    executor, jobs, chunk_size, out, progress : optional
+    executor, jobs, chunk_size, batch_size, out, progress, scheduler : optional
         As in :func:`~smartbeam.studies.monte_carlo`.
 
     Returns
@@ -567,41 +565,42 @@ def run_study(spec, info, run_list, *, executor=None, jobs=None, chunk_size=100,
     >>> [("error" in r, r["diverged"]) for r in res["records"]]
     [(False, False), (True, False)]
     """
+    check_executor(executor, jobs, scheduler)
     n_runs = len(run_list)
+    check_chunking(max(n_runs, 1), chunk_size, batch_size)
     trace_time = spec.trace_time()
     done = set()
     if out is not None:
         out = _prepare_out(out, info)
         done = _done_indices(out) & set(range(n_runs))
-    todo = [i for i in range(n_runs) if i not in done]
-    chunks = _chunks(todo, chunk_size)
+    tasks = _batches(n_runs, done, chunk_size, batch_runs(n_runs, chunk_size, batch_size))
     collected = {}  # in memory when out is None
     finished = len(done)
     if progress is not None:
         progress(finished, n_runs)
 
-    def handle(records, traces):
+    def handle(pieces):
         nonlocal finished
-        if out is not None:
-            _write_chunk(out, records, traces, trace_time)
-        else:
-            for j, rec in enumerate(records):
-                collected[rec["index"]] = (rec, None if traces is None else traces[j])
-        finished += len(records)
-        if progress is not None:
-            progress(finished, n_runs)
+        for records, traces in pieces:
+            if out is not None:
+                _write_chunk(out, records, traces, trace_time)
+            else:
+                for j, rec in enumerate(records):
+                    collected[rec["index"]] = (rec, None if traces is None else traces[j])
+            finished += len(records)
+            if progress is not None:
+                progress(finished, n_runs)
 
-    pool, owned = _executor(executor, jobs)
-    with _blas_env(owned), _shutdown(pool if owned else None):
+    with open_executor(executor, jobs, scheduler) as pool:
         if pool is None:
-            for chunk in chunks:
-                handle(*_run_chunk(spec, [run_list[i] for i in chunk]))
+            for members, pieces in tasks:
+                handle(_run_batch(spec, [run_list[i] for i in members], pieces))
         else:
-            futures = [pool.submit(_run_chunk, spec, [run_list[i] for i in chunk])
-                       for chunk in chunks]
+            futures = [pool.submit(_run_batch, spec, [run_list[i] for i in members], pieces)
+                       for members, pieces in tasks]
             try:
                 for fut in concurrent.futures.as_completed(futures):
-                    handle(*fut.result())
+                    handle(fut.result())
             except BaseException:
                 for fut in futures:
                     fut.cancel()

@@ -1,0 +1,208 @@
+"""Where the batches of a study run: this process, a local process pool or a Dask cluster.
+
+:func:`open_executor` turns the ``executor`` argument of
+:func:`~smartbeam.studies.monte_carlo` and :func:`~smartbeam.studies.sweep` into a
+:class:`concurrent.futures.Executor` for the duration of a study:
+
+``None``
+    The batches run one after the other in this process.
+``'process'``
+    A :class:`~concurrent.futures.ProcessPoolExecutor` with ``jobs`` workers
+    (default: the CPU count), started with ``spawn`` and single-threaded BLAS: one
+    process per core is faster than BLAS threads competing for the cores. (When passing
+    your own process pool, set ``OPENBLAS_NUM_THREADS=1`` for its workers too.)
+``'dask'``
+    A Dask cluster through :mod:`dask.distributed` (the optional extra:
+    ``pip install "smartbeam[distributed]"``): the scheduler at ``scheduler``
+    (an address such as ``"tcp://10.0.0.5:8786"``), or without one a
+    :class:`~distributed.LocalCluster` of ``jobs`` single-threaded worker processes,
+    started for the study and closed after it.
+a ``dask.distributed.Client``
+    Its executor (:meth:`~distributed.Client.get_executor` with ``pure=False``: every
+    submission is a new task, even one that repeats a batch an interrupted study had
+    cancelled); the client stays open. (Pass the client rather than its executor; an
+    executor passed as ``client.get_executor()`` keys the batches by their content, and
+    Dask may cancel the repeat of a batch whose cancellation is still under way.)
+any other executor
+    Anything with a ``submit`` method returning :class:`concurrent.futures.Future`
+    objects, used as given and not shut down.
+
+Workers receive a batch's settings and runs and return its records; the calling
+process writes the study folder, so workers need no shared file system -- but they
+need smartbeam (the same version) installed. On a cluster::
+
+    # on the scheduler machine          # on every worker machine
+    $ dask scheduler                     $ pip install "smartbeam[distributed]"
+                                         $ dask worker tcp://scheduler:8786 --nthreads 1
+
+    $ smartbeam montecarlo --runs 100000 --executor dask --scheduler tcp://scheduler:8786
+
+A worker lost mid-study costs nothing that was finished: Dask runs its batches again
+elsewhere, and every finished chunk is already on disk (re-running the same call
+resumes). Results do not depend on the executor: a batch is the same set of runs, and
+gives the same numbers, wherever it runs.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import contextlib
+import logging
+import multiprocessing
+import os
+
+__all__ = ["EXECUTORS", "LOCAL_CLUSTER_OPTIONS", "check_executor", "open_executor"]
+
+#: The executors named by a string.
+EXECUTORS = ("process", "dask")
+
+#: Options of the local Dask cluster of ``executor='dask'`` without a scheduler: no
+#: dashboard, its HTTP server on a free local port, only errors logged.
+LOCAL_CLUSTER_OPTIONS = {"dashboard_address": "127.0.0.1:0",
+                         "scheduler_kwargs": {"dashboard": False},
+                         "silence_logs": logging.ERROR}
+
+_BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+_DASK_MISSING = ("executor='dask' needs dask.distributed, the optional extra of smartbeam: "
+                 "pip install \"smartbeam[distributed]\"")
+
+
+def _is_dask_client(executor):
+    return type(executor).__name__ == "Client" and hasattr(executor, "get_executor") \
+        and type(executor).__module__.split(".")[0] == "distributed"
+
+
+def check_executor(executor, jobs, scheduler=None):
+    """Raise ValueError unless the executor arguments are valid.
+
+    ``executor`` is None, ``'process'``, ``'dask'``, a ``dask.distributed.Client`` or an
+    executor (an object with a ``submit`` method); ``jobs`` None or an integer >= 1;
+    ``scheduler`` (an address) only with ``'dask'``.
+
+    Examples
+    --------
+    >>> check_executor("threads", None)
+    Traceback (most recent call last):
+    ...
+    ValueError: executor must be None, 'process', 'dask', a dask.distributed.Client or a concurrent.futures.Executor, got 'threads'
+    >>> check_executor("process", 2, scheduler="tcp://host:8786")
+    Traceback (most recent call last):
+    ...
+    ValueError: scheduler (a Dask scheduler address) needs executor='dask', got executor='process'
+    """  # noqa: E501
+    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
+        raise ValueError(f"jobs must be None or an integer >= 1, got {jobs!r}")
+    if isinstance(executor, str):
+        if executor not in EXECUTORS:
+            raise ValueError(f"executor must be None, 'process', 'dask', a "
+                             f"dask.distributed.Client or a concurrent.futures.Executor, "
+                             f"got {executor!r}")
+    elif executor is not None and not hasattr(executor, "submit"):
+        raise ValueError(f"executor must be None, 'process', 'dask', a dask.distributed.Client "
+                         f"or a concurrent.futures.Executor, got {type(executor).__name__}")
+    if scheduler is not None:
+        if executor != "dask":
+            raise ValueError(f"scheduler (a Dask scheduler address) needs executor='dask', "
+                             f"got executor={executor!r}")
+        if not isinstance(scheduler, str) or not scheduler.strip():
+            raise ValueError(f"scheduler must be a Dask scheduler address such as "
+                             f"'tcp://host:8786', got {scheduler!r}")
+    if executor == "dask":
+        try:
+            import distributed  # noqa: F401
+        except ImportError:
+            raise ValueError(_DASK_MISSING) from None
+
+
+@contextlib.contextmanager
+def _blas_env():
+    """Single-threaded BLAS for worker processes started meanwhile (unless the user chose)."""
+    saved = {k: os.environ.get(k) for k in _BLAS_THREADS}
+    for k in _BLAS_THREADS:
+        os.environ.setdefault(k, "1")
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+@contextlib.contextmanager
+def _process_pool(jobs):
+    # fresh interpreters (spawn) so that the single-threaded BLAS of _blas_env applies: one
+    # process per core beats BLAS threads fighting over the cores
+    with _blas_env():
+        pool = concurrent.futures.ProcessPoolExecutor(
+            max_workers=jobs, mp_context=multiprocessing.get_context("spawn"))
+        try:
+            yield pool
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+@contextlib.contextmanager
+def _dask(jobs, scheduler):
+    try:
+        import distributed
+    except ImportError:  # pragma: no cover - checked by check_executor
+        raise ValueError(_DASK_MISSING) from None
+    if scheduler is not None:
+        client = distributed.Client(scheduler)
+        cluster = None
+    else:
+        # worker processes with one thread each; Dask's nanny starts them with
+        # single-threaded BLAS (distributed.nanny.pre-spawn-environ)
+        cluster = distributed.LocalCluster(
+            n_workers=jobs or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+            **LOCAL_CLUSTER_OPTIONS)
+        client = distributed.Client(cluster)
+    try:
+        yield client.get_executor(pure=False)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+@contextlib.contextmanager
+def open_executor(executor=None, jobs=None, scheduler=None):
+    """The executor of a study, as a context manager (see the module notes).
+
+    Parameters
+    ----------
+    executor : None, 'process', 'dask', dask.distributed.Client or Executor
+    jobs : int, optional
+        Workers of the ``'process'`` pool or of the local Dask cluster (default: the
+        CPU count).
+    scheduler : str, optional
+        Address of a running Dask scheduler (``executor='dask'`` only).
+
+    Yields
+    ------
+    concurrent.futures.Executor or None
+        None: run in this process. Pools and clusters started here are shut down on
+        exit; executors and clients passed in are left open.
+
+    Examples
+    --------
+    >>> with open_executor(None) as pool:
+    ...     pool is None
+    True
+    """
+    check_executor(executor, jobs, scheduler)
+    if executor is None:
+        yield None
+    elif executor == "process":
+        with _process_pool(jobs) as pool:
+            yield pool
+    elif executor == "dask":
+        with _dask(jobs, scheduler) as pool:
+            yield pool
+    elif _is_dask_client(executor):
+        yield executor.get_executor(pure=False)
+    else:
+        yield executor
