@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..design.uncertainty import apply_plant_values
+from ..design.uncertainty import UNCERTAIN_PARAMETERS, apply_plant_values, plant_values
 from ..loop.disturbances import Disturbances
 from ..model.parameters import ArmParameters
 
@@ -53,14 +53,7 @@ __all__ = [
 #: ``torque_start`` on); ``boundary_layer`` and ``switching_gain`` are the slow
 #: sliding-mode law's alpha and k (controller, not plant).
 PARAMETERS = {
-    "hub_inertia": ("plant: hub inertia I_h", "kg m^2"),
-    "tip_mass": ("plant: tip payload", "kg"),
-    "tip_inertia": ("plant: payload rotary inertia about its centre at the tip", "kg m^2"),
-    "youngs_modulus": ("plant: beam Young's modulus", "Pa"),
-    "density": ("plant: beam density", "kg/m^3"),
-    "d31": ("plant: PZT d31 of both patches", "m/V"),
-    "permittivity": ("plant: PZT permittivity eps33 of both patches", "F/m"),
-    "modal_damping": ("plant: modal damping ratio", "-"),
+    **{name: (f"plant: {what}", unit) for name, (what, unit) in UNCERTAIN_PARAMETERS.items()},
     "sensor_noise": ("measurement: RMS sensor-voltage noise", "V"),
     "encoder_resolution": ("measurement: encoder step", "rad"),
     "disturbance_torque": ("disturbance: constant hub torque", "N m"),
@@ -205,17 +198,9 @@ def nominal_values(params: ArmParameters | None = None):
     >>> nominal_values()["hub_inertia"] == ArmParameters.paper().hub_inertia
     True
     """
-    p = ArmParameters.paper() if params is None else params
-    patch = p.actuator or p.sensor
-    return {
-        "hub_inertia": p.hub_inertia, "tip_mass": p.tip_mass, "tip_inertia": p.tip_inertia,
-        "youngs_modulus": p.beam.youngs_modulus, "density": p.beam.density,
-        "d31": None if patch is None else patch.d31,
-        "permittivity": None if patch is None else patch.permittivity,
-        "modal_damping": p.modal_damping, "sensor_noise": 0.0, "encoder_resolution": 0.0,
-        "disturbance_torque": 0.0, "torque_noise": 0.0,
-        "boundary_layer": None, "switching_gain": None,
-    }
+    return {**plant_values(params), "sensor_noise": 0.0, "encoder_resolution": 0.0,
+            "disturbance_torque": 0.0, "torque_noise": 0.0, "boundary_layer": None,
+            "switching_gain": None}
 
 
 def check_parameter_names(names, what):
