@@ -261,8 +261,9 @@ class FlexibleArm:
         arm._build()
         return arm
 
-    def _output_rows(self):
-        """Rows of theta, v_ps, tip, y_tip in the coordinates [theta, q]."""
+    def output_rows(self):
+        """Rows of the outputs :data:`RESIDUAL_OUTPUTS` (theta, v_ps, tip, y_tip) over the
+        coordinates ``[theta, q]``, shape (4, n_modes + 1)."""
         n = self.n_modes
         rows = np.zeros((len(RESIDUAL_OUTPUTS), n + 1))
         rows[0, 0] = 1.0
@@ -287,7 +288,7 @@ class FlexibleArm:
         q = np.linalg.solve(self.K_qq, np.column_stack([-self.M[1:, 0] / m_tt,
                                                         -self.B_pa[:, 0]]))
         x = np.vstack([-(self.M[0, 1:] @ q) / m_tt, q])
-        self._static_gains = {"exact": exact, "truncated": self._output_rows() @ x}
+        self._static_gains = {"exact": exact, "truncated": self.output_rows() @ x}
 
     def _static_residual(self, hub_row):
         residual = self._static_gains["exact"] - self._static_gains["truncated"]
@@ -315,7 +316,7 @@ class FlexibleArm:
                 f"correction_bandwidth must lie below the first mode left out, "
                 f"{omega[0]:.6g} rad/s ({omega[0] / (2 * np.pi):.4g} Hz), got {w_c!r}"
             )
-        outputs = big._output_rows() @ vectors  # (4, k)
+        outputs = big.output_rows() @ vectors  # (4, k)
         inputs = big.B.T @ vectors  # (2, k): [tau, v_pa] generalised forces
         g = np.log((omega + w_c) / (omega - w_c)) / (2.0 * w_c * omega)
         extra = np.einsum("ik,jk,k->ij", outputs, inputs, g - 1.0 / omega**2)

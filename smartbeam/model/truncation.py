@@ -24,14 +24,7 @@ __all__ = ["TruncationReport", "truncation_report", "undamped_zeros"]
 def _signal_rows(arm):
     """Output rows (theta, v_ps, tip, y_tip) in the coordinates [theta, q] and input
     columns (tau, v_pa) of the undamped model ``M x'' + K x = B u``."""
-    n = arm.n_modes
-    rows = np.zeros((len(RESIDUAL_OUTPUTS), n + 1))
-    rows[0, 0] = 1.0
-    rows[1, 1:] = arm.C_ps[0]
-    rows[2, 1:] = arm.tip_vector
-    rows[3, 0] = arm.params.beam.length
-    rows[3, 1:] = arm.tip_vector
-    return rows, np.asarray(arm.B, dtype=float)
+    return arm.output_rows(), np.asarray(arm.B, dtype=float)
 
 
 def _channel_pairs(arm):
