@@ -565,6 +565,14 @@ def _cmd_robust(args):
     return 0
 
 
+def _add_plant_modes(parser, help="modes of the validation plant (default 10)"):
+    parser.add_argument("--plant-modes", type=int, default=10, help=help)
+
+
+def _add_rate(parser, help="controller sample rate [Hz] (default 10000)"):
+    parser.add_argument("--rate", type=float, default=10_000.0, help=help)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``smartbeam`` command."""
     parser = argparse.ArgumentParser(
@@ -642,11 +650,9 @@ def build_parser() -> argparse.ArgumentParser:
                                "unless --modes is given")
     p_design.add_argument("--max-modes", type=int, default=6,
                           help="largest mode count --recommend-modes tries (default 6)")
-    p_design.add_argument("--plant-modes", type=int, default=10,
-                          help="modes of the validation plant the design is certified on "
+    _add_plant_modes(p_design, help="modes of the validation plant the design is certified on "
                                "(default 10)")
-    p_design.add_argument("--rate", type=float, default=10_000.0,
-                          help="sample rate of the certified loop [Hz] (default 10000)")
+    _add_rate(p_design, help="sample rate of the certified loop [Hz] (default 10000)")
     p_design.add_argument("--out", default="gains.json",
                           help="JSON file (default gains.json); paper, montecarlo, compare "
                                "and export read it with --gains")
@@ -658,12 +664,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_arm_options(p_paper, default_modes=None,
                      modes_help="design-model modes when no --gains is given (default 3)")
     _add_loop_options(p_paper)
-    p_paper.add_argument("--plant-modes", type=int, default=10,
-                         help="modes of the validation plant (default 10)")
+    _add_plant_modes(p_paper)
     p_paper.add_argument("--t-end", type=float, default=None,
                          help="simulated time [s] (default t_f + 3)")
-    p_paper.add_argument("--rate", type=float, default=10_000.0,
-                         help="controller/observer sample rate [Hz] (default 10000)")
+    _add_rate(p_paper, help="controller/observer sample rate [Hz] (default 10000)")
     p_paper.add_argument("--sensor-noise", type=float, default=0.0,
                          help="RMS sensor-voltage noise [V] (default 0)")
     p_paper.add_argument("--encoder-bits", type=int, default=0,
@@ -696,10 +700,8 @@ def build_parser() -> argparse.ArgumentParser:
     p_mc.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p_mc.add_argument("--chunk-size", type=int, default=100,
                       help="runs per chunk written to disk (default 100)")
-    p_mc.add_argument("--plant-modes", type=int, default=10,
-                      help="modes of the validation plant (default 10)")
-    p_mc.add_argument("--rate", type=float, default=10_000.0,
-                      help="controller sample rate [Hz] (default 10000)")
+    _add_plant_modes(p_mc)
+    _add_rate(p_mc)
     p_mc.add_argument("--t-end", type=float, default=None,
                       help="simulated time [s] (default t_f + 3)")
     p_mc.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -714,10 +716,8 @@ def build_parser() -> argparse.ArgumentParser:
                      modes_help="design-model modes when no --gains is given (default 3)")
     _add_loop_options(p_cmp)
     p_cmp.add_argument("--out", default="compare", help="output folder (default compare)")
-    p_cmp.add_argument("--plant-modes", type=int, default=10,
-                       help="modes of the validation plant (default 10)")
-    p_cmp.add_argument("--rate", type=float, default=10_000.0,
-                       help="controller sample rate [Hz] (default 10000)")
+    _add_plant_modes(p_cmp)
+    _add_rate(p_cmp)
     p_cmp.add_argument("--t-end", type=float, default=None,
                        help="simulated time [s] (default t_f + 3)")
     p_cmp.add_argument("--modulus-factors", type=float, nargs="+", default=[0.8, 1.0, 1.2],
@@ -732,10 +732,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_arm_options(p_exp, default_modes=None,
                      modes_help="design-model modes when no --gains is given (default 3)")
     _add_loop_options(p_exp, maneuver=False)
-    p_exp.add_argument("--rate", type=float, default=10_000.0,
-                       help="sample rate of the exported controller [Hz] (default 10000)")
-    p_exp.add_argument("--plant-modes", type=int, default=10,
-                       help="modes of the validation plant it is certified on (default 10)")
+    _add_rate(p_exp, help="sample rate of the exported controller [Hz] (default 10000)")
+    _add_plant_modes(p_exp, help="modes of the validation plant it is certified on (default 10)")
     p_exp.add_argument("--allow-unstable", action="store_true",
                        help="export a controller whose loop is not certified stable")
     p_exp.add_argument("--out", default="controller.json",
@@ -754,10 +752,8 @@ def build_parser() -> argparse.ArgumentParser:
     p_rob.add_argument("--design", choices=("nominal", "robust"), default="nominal",
                        help="design the default requirements for the nominal arm or for the "
                             "whole box (default nominal)")
-    p_rob.add_argument("--plant-modes", type=int, default=10,
-                       help="modes of the validation plant (default 10)")
-    p_rob.add_argument("--rate", type=float, default=10_000.0,
-                       help="controller sample rate [Hz] (default 10000)")
+    _add_plant_modes(p_rob)
+    _add_rate(p_rob)
     p_rob.add_argument("--budget", type=int, default=200,
                        help="loop evaluations of the worst-case search (default 200)")
     p_rob.add_argument("--spillover-modes", type=int, nargs="*", default=[10, 20, 30],
