@@ -175,8 +175,6 @@ def _user_error_cases(tmp):
     slip.write_text(arm.read_text().replace("thickness = 0.004", "thickness = 4"))
     imperial = tmp / "imperial.toml"
     imperial.write_text(arm.read_text().replace('units = "SI"', 'units = "inch"'))
-    f_plant = FlexibleArm(ArmParameters.paper(), 10).natural_frequencies()
-    below_nyquist = int(np.sum(f_plant < 1000.0 / 2))
     return [
         (["model", "--arm", str(tmp / "missing.toml")], "cannot read"),
         (["model", "--arm", str(slip)], "Beam.thickness"),
@@ -194,8 +192,6 @@ def _user_error_cases(tmp):
           "--out", str(tmp / "c")], "modulus_factors"),
         (["export", "--rate", "300", "--plant-modes", "3", "--out", str(tmp / "c.json")],
          "sampling check"),
-        (["export", "--rate", "1000", "--out", str(tmp / "c.json")],
-         f"--plant-modes {below_nyquist}"),
         (["init-arm", str(arm)], "--force"),
     ]
 
@@ -300,3 +296,15 @@ def test_usage_errors_are_one_line_and_status_2(argv, capsys):
     assert info.value.code == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("smartbeam") and "error:" in err
+
+
+def test_export_at_1_khz_when_the_loop_it_forms_is_certified(tmp_path, capsys):
+    """Modes above the Nyquist frequency alias but the exact ZOH plant keeps them: a 1 kHz
+    controller is exported when its loop with the 10-mode plant is certified stable."""
+    from smartbeam import certify_loop, paper_loop
+    from smartbeam.loop.export import load_controller
+
+    assert certify_loop(paper_loop(sample_rate=1000.0, certify="off")).stable
+    out = tmp_path / "ctl.json"
+    assert main(["export", "--rate", "1000", "--out", str(out)]) == 0
+    assert load_controller(out)["sample_rate"] == 1000.0

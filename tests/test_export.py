@@ -46,6 +46,7 @@ def _plain(path, theta_m, v_ps_m, ref):
     c_f, row_f = np.array(fc["C"]), np.array(fc["output_row"])
     held_gain = np.array(fc["held_gain"]).reshape(a_f.shape[0], 2)
     held_out = np.array(fc["held_output"])
+    slow_coupling = np.array(fc["slow_coupling"]).reshape(a_f.shape[0], 2)
     tau_max, v_max, delta_f = (num(law["torque_limit"]), num(fc["voltage_limit"]),
                                num(fc["boundary"]))
     x_s = np.array([theta_m[0], 0.0])
@@ -64,17 +65,21 @@ def _plain(path, theta_m, v_ps_m, ref):
                           -v_max, v_max))
         sw_s = np.clip((theta_m[k] - c_s @ x_s) / so["boundary"], -1, 1)
         sw_f = np.clip((v_ps_m[k] - row_f @ x_f - held_out @ u_prev) / delta_f, -1, 1)
+        x_s_prev = x_s
         x_s = phi_s @ x_s + gam_s @ np.array([tau, theta_m[k], sw_s])
         x_f = a_f @ x_f + b_f.reshape(a_f.shape[0], 4) @ np.array([tau, v, v_ps_m[k], sw_f]) \
-            + held_gain @ u_prev
+            + held_gain @ u_prev + slow_coupling @ np.array([theta_m[k] - x_s_prev[0], sw_s])
         u_prev = np.array([tau, v])
         tau_out.append(tau)
         v_out.append(v)
     return np.array(tau_out), np.array(v_out)
 
 
-def test_plain_reimplementation_reproduces_the_composite_controller(loop, tmp_path):
-    traj = QuinticTrajectory.paper()
+@pytest.mark.parametrize("torque_model", ["commanded", "estimated"])
+def test_plain_reimplementation_reproduces_the_composite_controller(loop, tmp_path,
+                                                                    torque_model):
+    loop = loop.replace(quasi_steady_torque=torque_model)
+    traj = QuinticTrajectory(0.1, 1.1, 2.0)  # the start is off the encoder grid
     resp = loop.simulate(traj, 2.5, disturbances=DIST)
     path = write_controller(loop, tmp_path / "controller.json")
     ref = traj.sample(resp.time)
@@ -159,7 +164,7 @@ def test_truncated_or_unknown_version_files_are_refused(loop, tmp_path):
     (tmp_path / "v.json").write_text(json.dumps(data))
     with pytest.raises(FileFormatError, match="version 999"):
         load_controller(tmp_path / "v.json")
-    (tmp_path / "h.json").write_text(json.dumps({"format": data["format"] | {"version": 2}}))
+    (tmp_path / "h.json").write_text(json.dumps({"format": data["format"] | {"version": 3}}))
     with pytest.raises(FileFormatError, match="slow_observer"):
         load_controller(tmp_path / "h.json")
     (tmp_path / "t.json").write_text(path.read_text()[:200])

@@ -305,15 +305,18 @@ class SampledLoop:
         return np.concatenate([so.error_poles, so.inner_error_poles, self.fast_channel.poles])
 
     def _check_rate(self):
-        f_plant = float(self.plant.natural_frequencies()[-1])
+        # Only the controller's own poles limit the rate: the plant is propagated by an
+        # exact zero-order hold, so modes above the Nyquist frequency are in the discrete
+        # loop as their aliases, and whether the loop they form is stable is the
+        # certificate's question (certify_loop), not this check's.
         f_loop = float(np.max(np.abs(self.closed_loop_poles()))) / (2 * math.pi)
-        needed = max(2.0 * f_plant, 10.0 * f_loop)
+        needed = 10.0 * f_loop
         if self.sample_rate < needed:
             raise ValueError(
                 f"sample_rate {self.sample_rate:g} Hz is too slow: it must be >= {needed:.4g} Hz "
-                f"(twice the plant's highest mode, {f_plant:.4g} Hz, so that no mode aliases, "
-                f"and ten times the fastest observer or fast-loop pole, {f_loop:.4g} Hz); raise "
-                "the rate, slow down the gains or use fewer plant modes"
+                f"(ten times the fastest observer or fast-loop pole, {f_loop:.4g} Hz, so that "
+                "the discrete laws realise the designed dynamics); raise the rate or slow down "
+                "the gains"
             )
 
     # ------------------------------------------------------------ the layout
@@ -402,7 +405,9 @@ class SampledLoop:
                 raise ValueError(f"initial_state must hold the plant's {lay.n_plant} states "
                                  f"(finite numbers), got shape {x0.shape}")
             history[0, :lay.n_plant] = x0
-        history[0, lay.n_plant] = history[0, 0]  # the slow observer starts at the hub angle
+        # the slow observer starts at rest at the first encoder reading (all a controller
+        # knows; the exported controller does the same)
+        history[0, lay.n_plant] = dist.quantise(history[0, 0])
         return t, n_steps, dist, history
 
     def simulate(self, trajectory: QuinticTrajectory, t_end=None, *, disturbances=None,
@@ -433,6 +438,11 @@ class SampledLoop:
         SimulationDivergedError
             If the state becomes non-finite, |theta| exceeds ``divergence_angle`` or
             the tip deflection exceeds the beam length (far outside the linear model).
+
+        See Also
+        --------
+        smartbeam.loop.check_maneuver : whether the maneuver is within the one the design
+            was sized for (run_paper_case and the command line call it).
         """
         t, n_steps, dist, hist = self._setup(trajectory, t_end, disturbances, initial_state)
         theta_d, theta_d_dot, theta_d_ddot = trajectory.sample(t)
@@ -596,7 +606,7 @@ class SampledLoop:
         """
         z = np.linalg.eigvals(self.linearized_system().A).astype(complex)
         # the held inputs are pure one-sample delays (z = 0, no continuous equivalent)
-        z = z[np.abs(z) > 1e-300]
+        z = z[np.abs(z) > 1e-12]
         poles = np.log(z) / self.dt
         return poles[np.argsort(np.abs(poles))]
 

@@ -148,7 +148,8 @@ def _check_loops(loops):
     r_lay = ref.step_layout
     for i, lp in enumerate(loops[1:], start=1):
         lay = lp.step_layout
-        if (lay.n_states, lay.n_plant) != (r_lay.n_states, r_lay.n_plant) \
+        if (lay.n_states, lay.n_plant, lay.n_held) != (r_lay.n_states, r_lay.n_plant,
+                                                       r_lay.n_held) \
                 or lp.model.n_modes != ref.model.n_modes:
             raise ValueError(
                 f"loops[{i}] has state dimensions (n_x={lay.n_states}, n_p={lay.n_plant}, "
@@ -469,8 +470,10 @@ def _simulate_chunk(loops, modal, trajectory, t_end, dists, initial_states, dive
     i_thm, i_vpsm, i_s, i_tau, i_v, i_d = lay.thm, lay.vpsm, lay.s, lay.tau, lay.v, lay.d
     i_kx, i_err, i_err_end, i_sat_end = lay.kx, lay.th_hat2, lay.vps_hat + 1, lay.swf + 1
     n_gemm = lay.n_gemm
-    rblk[0, 0] = x0[:, 0]  # the slow observer starts at the measured angle, at rest
-    rblk[0, i_err] = x0[:, 0]
+    # the slow observer starts at rest at the first encoder reading, as in simulate
+    theta_0 = np.where(res > 0, np.round(x0[:, 0] / res_safe) * res_safe, x0[:, 0])
+    rblk[0, 0] = theta_0
+    rblk[0, i_err] = theta_0
     plant.set_state(x0)
     plant.outputs_raw(raw[0])
     plant.first_two(raw[0], rblk[0, i_thm:i_vpsm + 1])

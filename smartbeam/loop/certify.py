@@ -160,9 +160,12 @@ def certify_loop(loop, *, threshold=MIN_DECAY_RATE):
     f_pole = abs(worst.imag) / (2 * math.pi)
     nyquist = 0.5 * loop.sample_rate
     if abs(worst.imag) > 1e-6 * max(abs(worst), 1.0) and frequencies.size:
-        j = int(np.argmin(np.abs(frequencies - f_pole)))
-        # a pole is a mode's only if it is near that mode's frequency
-        if abs(frequencies[j] - f_pole) <= 0.3 * frequencies[j]:
+        # a mode above the Nyquist frequency appears at its alias in the sampled loop
+        rate = loop.sample_rate
+        folded = np.abs(frequencies - np.round(frequencies / rate) * rate)
+        j = int(np.argmin(np.abs(folded - f_pole)))
+        # a pole is a mode's only if it is near that mode's (folded) frequency
+        if abs(folded[j] - f_pole) <= 0.3 * folded[j]:
             mode, f_mode = j + 1, float(frequencies[j])
     max_real = float(worst.real)
     verdict = "unstable" if max_real >= 0 else ("marginal" if -max_real < threshold

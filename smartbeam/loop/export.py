@@ -6,7 +6,7 @@ motor-only, LQR, PPF or SRF) at its sample rate: the slow law's parameters, the 
 observer's and the fast channel's zero-order-hold matrices, limits and boundary
 layers, and the order of the operations of one sample, as a plain JSON document
 (:mod:`smartbeam._json` conventions, format ``smartbeam-discrete-controller``
-version 2). No smartbeam code is needed to run it; :func:`reference_step` runs one
+version 3). No smartbeam code is needed to run it; :func:`reference_step` runs one
 sample with the package's own law objects, and the tests check that a plain
 re-implementation from the JSON alone reproduces the simulated controller.
 
@@ -25,6 +25,7 @@ channel ``x_f``)::
             (0 if no boundary)
     x_s   = Phi_s x_s + Gamma_s [tau, theta_m, sw_s]
     x_f   = A_f x_f + B_f [tau, v_pa, v_ps_m, sw_f] + held_gain u_prev
+            + slow_coupling [theta_m - x_s[0], sw_s]
     u_prev = [tau, v_pa]
     output tau, v_pa (held until the next sample)
 
@@ -57,7 +58,7 @@ __all__ = [
 ]
 
 #: Name and version of the exported format.
-FORMAT = {"name": "smartbeam-discrete-controller", "version": 2}
+FORMAT = {"name": "smartbeam-discrete-controller", "version": 3}
 
 #: The algorithm of one sample, as written into the file (the module notes).
 ALGORITHM = tuple(line.strip() for line in __doc__.split("::")[1].split("Initial state")[0]
@@ -122,6 +123,7 @@ def export_controller(loop, *, sample_rate=None):
                          "voltage_limit": fc.voltage_limit, "output_row": fc.output_row,
                          "boundary": fc.boundary, "states": list(fc.state_labels),
                          "held_gain": fc.held_gain, "held_output": fc.held_output,
+                         "slow_coupling": fc.slow_coupling,
                          "held_inputs": ["tau_prev", "v_pa_prev"],
                          "initial_state": "zeros"},
         "signals": {"theta_m": "encoder hub angle [rad]", "v_ps_m": "sensor voltage [V]",
@@ -173,7 +175,7 @@ def load_controller(path):
     data = _json.decode(data)
     for block, arrays in (("slow_observer", ("Phi", "Gamma", "C")),
                           ("fast_channel", ("A", "B", "C", "output_row", "held_gain",
-                                            "held_output"))):
+                                            "held_output", "slow_coupling"))):
         if not isinstance(data.get(block), dict):
             raise _json.FileFormatError(f"{path} has no {block!r} block")
         for key in arrays:
@@ -226,11 +228,13 @@ def reference_step(data, state, theta_m, v_ps_m, theta_d, theta_d_dot, theta_d_d
     sw_s = float(sat((theta_m - float(np.dot(so["C"], x_s))) / so["boundary"]))
     boundary_f = float(_json.decode(fc["boundary"]))
     held_gain = np.asarray(fc["held_gain"], dtype=float).reshape(-1, 2)
+    slow_coupling = np.asarray(fc["slow_coupling"], dtype=float).reshape(-1, 2)
+    e_s = theta_m - float(x_s[0])
     predicted = float(np.dot(fc["output_row"], x_f)) + float(np.dot(fc["held_output"], u_prev))
     sw_f = float(sat((v_ps_m - predicted) / boundary_f))
     return tau, v, {
         "x_s": np.asarray(so["Phi"]) @ x_s + np.asarray(so["Gamma"]) @ [tau, theta_m, sw_s],
         "x_f": phi_f @ x_f + np.asarray(fc["B"], dtype=float) @ [tau, v, v_ps_m, sw_f]
-        + held_gain @ u_prev,
+        + held_gain @ u_prev + slow_coupling @ [e_s, sw_s],
         "u_prev": np.array([tau, v]),
     }
