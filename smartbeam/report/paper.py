@@ -110,7 +110,7 @@ def maneuver_metrics(with_pzt, without_pzt, trajectory, *, settle_threshold=1e-3
     dict
         JSON-serialisable; angles in degrees where the key says ``_deg``.
         ``pzt_settling_ratio`` holds, for each band relative to the maneuver's peak
-        tip deflection (:data:`smartbeam.loop.metrics.RELATIVE_BANDS`), the settling
+        tip deflection (:data:`smartbeam.loop.RELATIVE_BANDS`), the settling
         time without PZT over the one with PZT (:func:`settling_ratio`).
     """
     out = {label: run_metrics(resp, trajectory, settle_threshold=settle_threshold,

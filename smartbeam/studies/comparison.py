@@ -509,13 +509,13 @@ def comparison_table(result: ComparisonResult, *, fmt="markdown"):
     --------
     >>> rows = [{"controller": "none", "modulus_factor": 1.0,
     ...          "tip_settling_time_50um_s": 1.0, "tip_settling_time_10um_s": 2.0,
-    ...          "tip_rms_after_tf_mm": 0.1,
+    ...          "tip_settling_time_05pct_s": 0.5, "tip_rms_after_tf_mm": 0.1,
     ...          "peak_voltage_V": 0.0, "max_real_part_per_s": -0.1,
     ...          "first_mode_damping": 0.1, "min_damping": 0.005}]
     >>> print(comparison_table(ComparisonResult(rows)).splitlines()[0])  # doctest: +ELLIPSIS
     | controller | E/E0 | settle 0.05 mm [s] | settle 0.01 mm [s] | ...
     >>> print(comparison_table(ComparisonResult(rows)).splitlines()[2])
-    | none | 1.00 | 1.000 | 2.000 | 0.1000 | 0.0 | -0.100 | 0.1000 | 0.0050 |
+    | none | 1.00 | 1.000 | 2.000 | 0.500 | 0.1000 | 0.0 | -0.100 | 0.1000 | 0.0050 |
     """
     if fmt not in ("markdown", "rst"):
         raise ValueError(f"fmt must be 'markdown' or 'rst', got {fmt!r}")

@@ -262,7 +262,7 @@ def monte_carlo(n_runs, *, distributions=None, fixed=None, seed=0, executor=None
     batch_size : int, optional
         Runs simulated together in one vectorised batch, the unit of work of the
         executor (rounded up to whole chunks; default
-        :func:`~smartbeam.studies.runner.batch_runs`: up to 500 runs, half the study if
+        ``smartbeam.studies.runner.batch_runs``: up to 500 runs, half the study if
         that is less). Smaller batches spread a study over more workers, at a higher
         cost per run.
     scheduler : str, optional

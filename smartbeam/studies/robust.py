@@ -437,6 +437,15 @@ class RobustReport:
         The arguments of the analysis.
     timing : dict
         ``total_s``, ``n_evaluations``.
+
+    Examples
+    --------
+    >>> import smartbeam
+    >>> loop = smartbeam.paper_loop(plant_modes=4, sample_rate=2000.0)
+    >>> report = robust_analysis(loop, uncertainty={"tip_mass": (0.0, 0.2)}, budget=12,
+    ...                          margin=False, spillover_modes=(), maneuver=False)
+    >>> isinstance(report, RobustReport), report.uncertainty.names
+    (True, ('tip_mass',))
     """
 
     uncertainty: UncertaintyBox
