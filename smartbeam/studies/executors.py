@@ -131,14 +131,24 @@ def _blas_env():
                 os.environ[k] = v
 
 
+def _started():
+    """A task that does nothing: submitted once per worker, it starts the worker processes
+    (their interpreters import smartbeam) while the caller prepares the study."""
+    return os.getpid()
+
+
 @contextlib.contextmanager
-def _process_pool(jobs):
+def _process_pool(jobs, warm_up):
     # fresh interpreters (spawn) so that the single-threaded BLAS of _blas_env applies: one
     # process per core beats BLAS threads fighting over the cores
     with _blas_env():
+        workers = jobs or os.cpu_count() or 1
         pool = concurrent.futures.ProcessPoolExecutor(
-            max_workers=jobs, mp_context=multiprocessing.get_context("spawn"))
+            max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
         try:
+            if warm_up:
+                for _ in range(workers):
+                    pool.submit(_started)
             yield pool
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
@@ -169,7 +179,7 @@ def _dask(jobs, scheduler):
 
 
 @contextlib.contextmanager
-def open_executor(executor=None, jobs=None, scheduler=None):
+def open_executor(executor=None, jobs=None, scheduler=None, *, warm_up=False):
     """The executor of a study, as a context manager (see the module notes).
 
     Parameters
@@ -180,6 +190,10 @@ def open_executor(executor=None, jobs=None, scheduler=None):
         CPU count).
     scheduler : str, optional
         Address of a running Dask scheduler (``executor='dask'`` only).
+    warm_up : bool, optional
+        Start the workers of a ``'process'`` pool at once (an empty task each), so that
+        they import smartbeam while the caller prepares the study; by default they start
+        with the first batch.
 
     Yields
     ------
@@ -197,7 +211,7 @@ def open_executor(executor=None, jobs=None, scheduler=None):
     if executor is None:
         yield None
     elif executor == "process":
-        with _process_pool(jobs) as pool:
+        with _process_pool(jobs, warm_up) as pool:
             yield pool
     elif executor == "dask":
         with _dask(jobs, scheduler) as pool:

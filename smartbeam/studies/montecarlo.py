@@ -38,6 +38,7 @@ import numpy as np
 
 from ..loop.export import export_controller
 from ..loop.metrics import METRIC_NAMES
+from .executors import open_executor
 from .runner import (
     STUDY_FORMAT,
     check_chunking,
@@ -322,22 +323,24 @@ def monte_carlo(n_runs, *, distributions=None, fixed=None, seed=0, executor=None
     check_parameter_names(dists, "distributions")
     check_parameter_names(fixed, "fixed")
     _check_seed(seed)
-    spec = make_spec(params, design, design_modes=design_modes, plant_modes=plant_modes,
-                     sample_rate=sample_rate, theta_f_deg=theta_f_deg, t_f=t_f, t_end=t_end,
-                     torque_start=torque_start, pzt=pzt, traces=traces,
-                     trace_rate=trace_rate, loop=loop)
-    check_run_values(spec.params, fixed, torque_start, "fixed")
-    check_distributions(spec.params, dists)
-    run_list = []
-    for i in range(n_runs):
-        values = sample_values(dists, seed, i)
-        values.update(fixed)
-        run_list.append((i, values, noise_seed(seed, i)))
-    info = _info("monte_carlo", seed, n_runs, spec,
-                 {"distributions": {k: v.to_dict() for k, v in sorted(dists.items())}}, fixed)
-    return _run(spec, info, run_list, out, executor=executor, jobs=jobs,
-                chunk_size=chunk_size, batch_size=batch_size, progress=progress,
-                scheduler=scheduler)
+    # workers start (and import) while the nominal design is computed here
+    with open_executor(executor, jobs, scheduler, warm_up=True) as pool:
+        spec = make_spec(params, design, design_modes=design_modes, plant_modes=plant_modes,
+                         sample_rate=sample_rate, theta_f_deg=theta_f_deg, t_f=t_f,
+                         t_end=t_end, torque_start=torque_start, pzt=pzt, traces=traces,
+                         trace_rate=trace_rate, loop=loop)
+        check_run_values(spec.params, fixed, torque_start, "fixed")
+        check_distributions(spec.params, dists)
+        run_list = []
+        for i in range(n_runs):
+            values = sample_values(dists, seed, i)
+            values.update(fixed)
+            run_list.append((i, values, noise_seed(seed, i)))
+        info = _info("monte_carlo", seed, n_runs, spec,
+                     {"distributions": {k: v.to_dict() for k, v in sorted(dists.items())}},
+                     fixed)
+        return _run(spec, info, run_list, out, executor=pool, chunk_size=chunk_size,
+                    batch_size=batch_size, progress=progress)
 
 
 def sweep(grid, *, fixed=None, seed=0, executor=None, jobs=None, chunk_size=100, out=None,
@@ -383,22 +386,23 @@ def sweep(grid, *, fixed=None, seed=0, executor=None, jobs=None, chunk_size=100,
     points = list(itertools.product(*axes))
     check_chunking(len(points), chunk_size, batch_size)
     _check_seed(seed)
-    spec = make_spec(params, design, design_modes=design_modes, plant_modes=plant_modes,
-                     sample_rate=sample_rate, theta_f_deg=theta_f_deg, t_f=t_f, t_end=t_end,
-                     torque_start=torque_start, pzt=pzt, traces=traces,
-                     trace_rate=trace_rate, loop=loop)
-    check_run_values(spec.params, fixed, torque_start, "fixed")
-    for name, values in zip(grid, axes, strict=True):
-        for value in values:
-            check_run_values(spec.params, {name: value}, torque_start, f"grid[{name!r}]")
-    names = list(grid)
-    run_list = []
-    for i, point in enumerate(points):
-        values = dict(zip(names, point, strict=True))
-        values.update(fixed)
-        run_list.append((i, values, noise_seed(seed, i)))
-    info = _info("sweep", seed, len(points), spec,
-                 {"grid": {k: list(v) for k, v in zip(names, axes, strict=True)}}, fixed)
-    return _run(spec, info, run_list, out, executor=executor, jobs=jobs,
-                chunk_size=chunk_size, batch_size=batch_size, progress=progress,
-                scheduler=scheduler)
+    with open_executor(executor, jobs, scheduler, warm_up=True) as pool:
+        spec = make_spec(params, design, design_modes=design_modes, plant_modes=plant_modes,
+                         sample_rate=sample_rate, theta_f_deg=theta_f_deg, t_f=t_f,
+                         t_end=t_end, torque_start=torque_start, pzt=pzt, traces=traces,
+                         trace_rate=trace_rate, loop=loop)
+        check_run_values(spec.params, fixed, torque_start, "fixed")
+        for name, values in zip(grid, axes, strict=True):
+            for value in values:
+                check_run_values(spec.params, {name: value}, torque_start,
+                                 f"grid[{name!r}]")
+        names = list(grid)
+        run_list = []
+        for i, point in enumerate(points):
+            values = dict(zip(names, point, strict=True))
+            values.update(fixed)
+            run_list.append((i, values, noise_seed(seed, i)))
+        info = _info("sweep", seed, len(points), spec,
+                     {"grid": {k: list(v) for k, v in zip(names, axes, strict=True)}}, fixed)
+        return _run(spec, info, run_list, out, executor=pool, chunk_size=chunk_size,
+                    batch_size=batch_size, progress=progress)
