@@ -43,7 +43,7 @@ def _decay(loop, values):
     discrete linearised closed loop (log z / dt)."""
     plant = FlexibleArm(apply_plant_values(loop.plant.params, values), loop.plant.n_modes)
     z = np.linalg.eigvals(loop.replace(plant=plant).linearized_system().A).astype(complex)
-    return float(-np.max(np.log(z).real) / loop.dt)
+    return float(-np.log(np.max(np.abs(z))) / loop.dt)  # the largest |z| decays slowest
 
 
 # ------------------------------------------------------------------ the box
