@@ -232,18 +232,24 @@ class _Scaled:
     ellipsoid: np.ndarray | None = None
 
 
-def _scale_feedback(a, b, vertices, ellipsoid, u_ref):
-    """Scaled data of a state-feedback problem (x' = A x + B u)."""
+def _modal_frame(a, default_omega):
+    """``(basis, omega, T, T^-1)``: the real modal basis of A (None if it has none), the
+    slowest nonzero |eigenvalue| (``default_omega`` if all are zero) and the coordinate
+    change to scale in (identity without a basis)."""
     basis = _real_modal_basis(a)
     eig = np.abs(np.linalg.eigvals(a))
     nonzero = eig[eig > 1e-9 * max(1.0, eig.max(initial=0.0))]
-    omega = float(nonzero.min()) if nonzero.size else 1.0
+    omega = float(nonzero.min()) if nonzero.size else float(default_omega)
     if basis is None:
-        t = np.eye(a.shape[0])
-        t_inv = t
-    else:
-        t, sizes = basis
-        t_inv = np.linalg.inv(t)
+        return None, omega, np.eye(a.shape[0]), np.eye(a.shape[0])
+    return basis, omega, basis[0], np.linalg.inv(basis[0])
+
+
+def _scale_feedback(a, b, vertices, ellipsoid, u_ref):
+    """Scaled data of a state-feedback problem (x' = A x + B u)."""
+    basis, omega, t, t_inv = _modal_frame(a, 1.0)
+    if basis is not None:
+        sizes = basis[1]
         if vertices is not None:
             data = vertices
         elif ellipsoid is not None:
@@ -277,17 +283,9 @@ def _scale_feedback(a, b, vertices, ellipsoid, u_ref):
 
 def _scale_observer(a, c, omega_hint):
     """Scaled data of the dual problem (A', C') of an observer design."""
-    basis = _real_modal_basis(a)
-    eig = np.abs(np.linalg.eigvals(a))
-    nonzero = eig[eig > 1e-9 * max(1.0, eig.max(initial=0.0))]
-    omega = float(nonzero.min()) if nonzero.size else float(omega_hint)
-    if basis is None:
-        t = np.eye(a.shape[0])
-        t_inv = t
-    else:
-        t, sizes = basis
-        t_inv = np.linalg.inv(t)
-        w = _mode_weights(t.T, sizes, c.T, floor=1e-3)  # |C T_i| per mode
+    basis, omega, t, t_inv = _modal_frame(a, omega_hint)
+    if basis is not None:
+        w = _mode_weights(t.T, basis[1], c.T, floor=1e-3)  # |C T_i| per mode
         t = t / w[None, :]
         t_inv = t_inv * w[:, None]
     a_s = t_inv @ a @ t / omega
