@@ -230,6 +230,8 @@ def _cmd_model(args):
     print(f"\n  rigid inertia M_theta_theta  {arm.rigid_inertia:18.6g} kg m^2")
     print(f"\nnatural frequencies, {arm.n_modes} assumed modes")
     print(format_frequencies(arm))
+    if arm.has_actuator or arm.has_sensor:
+        print(f"\n{arm.truncation_report()}")
     return 0
 
 

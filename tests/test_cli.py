@@ -308,3 +308,13 @@ def test_export_at_1_khz_when_the_loop_it_forms_is_certified(tmp_path, capsys):
     out = tmp_path / "ctl.json"
     assert main(["export", "--rate", "1000", "--out", str(out)]) == 0
     assert load_controller(out)["sample_rate"] == 1000.0
+
+
+def test_model_prints_the_truncation_report(capsys):
+    """The report's numbers are the package's truncation_report of the same arm."""
+    from smartbeam import FlexibleArm, truncation_report
+
+    assert main(["model", "--modes", "3"]) == 0
+    out = capsys.readouterr().out
+    expected = str(truncation_report(FlexibleArm(ArmParameters.paper(), 3)))
+    assert expected.splitlines()[0] in out and expected.splitlines()[-1] in out
