@@ -80,7 +80,7 @@ class BatchResult:
 
     Examples
     --------
-    >>> from smartbeam.report.paper import paper_loop
+    >>> from smartbeam import paper_loop
     >>> from smartbeam.trajectory import QuinticTrajectory
     >>> res = simulate_batch([paper_loop(plant_modes=4, sample_rate=2000.0)],
     ...                      QuinticTrajectory.paper(), 2.5, traces=("tip",), decimate=50)
@@ -292,7 +292,7 @@ def simulate_batch(loops, trajectory: QuinticTrajectory, t_end=None, disturbance
     --------
     >>> import dataclasses
     >>> from smartbeam import ArmParameters, Disturbances
-    >>> from smartbeam.report.paper import paper_loop
+    >>> from smartbeam import paper_loop
     >>> from smartbeam.trajectory import QuinticTrajectory
     >>> loop = paper_loop(plant_modes=4, sample_rate=2000.0)
     >>> loops = [loop, loop]

@@ -151,7 +151,7 @@ def tune_alternatives(nominal, *, controllers=("ppf", "srf", "lqr")):
 
     Examples
     --------
-    >>> from smartbeam.report.paper import paper_loop
+    >>> from smartbeam import paper_loop
     >>> tun = tune_alternatives(paper_loop(plant_modes=4, sample_rate=2000.0),
     ...                         controllers=("srf",))
     >>> 0 < tun["srf"]["back_off"] <= 1
