@@ -230,22 +230,26 @@ def test_maneuver_initial_set_is_the_quasi_steady_deflection(models):
 # --------------------------------------------------------------- infeasibility
 def test_infeasible_voltage_limit_is_named_and_fix_works(models, problems):
     model = models[3]
+    # the invariant-ellipsoid bound alone (voltage_bound="ellipsoid"; the default then also
+    # tries exact peaks, tested in test_robust_design.py)
     with pytest.raises(DesignInfeasibleError) as info:
-        problems(3).design(decay_rate=4.0, v_max=5.0)
+        problems(3).design(decay_rate=4.0, v_max=5.0, voltage_bound="ellipsoid")
     err = info.value
     assert err.requirement == "v_max"
     assert "v_max" in str(err) and "raise v_max to at least" in str(err)
     assert err.status == "infeasible"
     assert set(err.relaxations) >= {"v_max", "decay_rate"}
     # the suggested values work
-    fixed = design_fast_feedback(model, decay_rate=4.0, v_max=1.02 * err.relaxations["v_max"])
+    fixed = design_fast_feedback(model, decay_rate=4.0, v_max=1.02 * err.relaxations["v_max"],
+                                 voltage_bound="ellipsoid")
     assert fixed.achieved["decay_rate"] >= 4.0
     slower = design_fast_feedback(model, decay_rate=0.98 * err.relaxations["decay_rate"],
-                                  v_max=5.0)
+                                  v_max=5.0, voltage_bound="ellipsoid")
     assert slower.achieved["peak_voltage_bound"] <= 5.0
     # with a damping requirement too, slowing down alone is not enough: only v_max is named
     with pytest.raises(DesignInfeasibleError) as info:
-        problems(3).design(decay_rate=4.0, min_damping=0.05, v_max=5.0)
+        problems(3).design(decay_rate=4.0, min_damping=0.05, v_max=5.0,
+                           voltage_bound="ellipsoid")
     assert set(info.value.relaxations) == {"v_max"}
 
 
@@ -272,8 +276,9 @@ def test_max_decay_is_the_feasibility_edge(models, problems):
     assert rate > 1.0
     assert best.achieved["peak_voltage_bound"] <= 150.0
     problems(2).design(decay_rate=0.97 * rate, min_damping=0.05, v_max=150.0)
-    with pytest.raises(DesignInfeasibleError):
-        problems(2).design(decay_rate=1.05 * rate, min_damping=0.05, v_max=150.0)
+    with pytest.raises(DesignInfeasibleError):  # the edge of the ellipsoid bound
+        problems(2).design(decay_rate=1.05 * rate, min_damping=0.05, v_max=150.0,
+                           voltage_bound="ellipsoid")
 
 
 # ------------------------------------------------------ against python-control

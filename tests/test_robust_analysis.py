@@ -205,4 +205,5 @@ def test_three_parameter_box_under_30_s():
         smartbeam.ArmParameters.paper(), 3)))
     rep = robust_analysis(design)
     assert rep.uncertainty.dim == 3
-    assert rep.timing["total_s"] < 30.0
+    # CPU time of this process: other jobs on a shared machine stretch the wall clock
+    assert rep.timing["cpu_s"] < 30.0

@@ -15,18 +15,32 @@ import math
 from .. import _json
 from .._compat import renamed_keywords
 from .._json import FileFormatError
+from ..exceptions import DesignInfeasibleError
 from .documents import FORMAT_NAME, FORMAT_VERSION, READABLE_VERSIONS, upgrade_v1
 from .fast_feedback import FastFeedbackDesign, design_fast_feedback
 from .inputs import damping_ratio, positive
 from .observer_gains import ObserverDesign, design_fast_observer, design_slow_observer
+from .robust import robust_polytope
+from .robust_models import rigid_inertia_range
 from .sliding_surface import SlidingModeDesign, design_sliding_surface
 
 __all__ = [
     "DEFAULT_REQUIREMENTS",
+    "DEFAULT_ROBUST_PARTS",
+    "ROBUST_PARTS",
     "DesignSet",
     "default_design",
     "design_all",
 ]
+
+#: The designs :func:`design_all` can make robust over an ``uncertainty`` box.
+ROBUST_PARTS = ("fast_feedback", "fast_observer", "sliding_mode")
+#: Those it makes robust by default. The fast feedback is left out: over a wide box a
+#: state feedback with one Lyapunov matrix for every vertex needs gains several times
+#: the nominal ones (when it exists at all), and those destabilise the validation plant
+#: through the modes the design model leaves out; the robust fast observer and sliding
+#: surface keep the nominal gain working over the box (see the theory page).
+DEFAULT_ROBUST_PARTS = ("fast_observer", "sliding_mode")
 
 _PARTS = (("fast_feedback", FastFeedbackDesign), ("slow_observer", ObserverDesign),
           ("fast_observer", ObserverDesign), ("sliding_mode", SlidingModeDesign))
@@ -144,7 +158,8 @@ class DesignSet:
                   fast_observer_decay="fast_observer_decay_rate")
 def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth=4.0,
                disturbance_bound=0.0, inertia_uncertainty=0.0, slow_observer_decay_rate=None,
-               fast_observer_decay_rate=None, solver="CLARABEL"):
+               fast_observer_decay_rate=None, solver="CLARABEL", uncertainty=None,
+               robust_parts=DEFAULT_ROBUST_PARTS):
     """Design the fast feedback, both observers and the sliding surface in one call.
 
     Parameters
@@ -165,13 +180,33 @@ def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth
         See :func:`design_sliding_surface`.
     slow_observer_decay_rate : float, optional
         Decay rate of the slow observer error [1/s]; default ``2 * bandwidth``
-        (damping 0.7). (Old name ``slow_observer_decay``: deprecated alias.)
+        (damping 0.7; scaled by the inertia ratio in a robust design, see
+        ``uncertainty``). (Old name ``slow_observer_decay``: deprecated alias.)
     fast_observer_decay_rate : float, optional
         Decay rate of the fast observer error [1/s]; default ``3 * decay_rate``
         (damping at least ``min_damping``). (Old name ``fast_observer_decay``:
         deprecated alias.)
     solver : {'CLARABEL', 'SCS'}, optional
         Conic solver.
+    uncertainty : mapping, UncertaintyBox or RobustPolytope, optional
+        A box of plant parameters ``name -> (low, high)`` (names of
+        :data:`smartbeam.design.uncertainty.UNCERTAIN_PARAMETERS`) to design for
+        (:mod:`smartbeam.design.robust`). The parts named in ``robust_parts`` serve
+        the whole box: the fast observer (and the fast feedback) meet their regions
+        on the nominal and every vertex model with a common Lyapunov matrix; the
+        sliding surface's in-layer dynamics decay at
+        ``min(4/3 decay_rate, 3/4 bandwidth)`` over the box's range of rigid inertia
+        ``[M_lo, M_hi]``, and the slow observer's default decay rate becomes
+        ``2 bandwidth M_hi / M_tt`` (its rigid model has the nominal inertia: a faster
+        observer keeps the rate estimate of a heavier arm from lagging).
+        ``metadata['uncertainty']`` records the box (and
+        :func:`smartbeam.robust_analysis` analyses it by default).
+    robust_parts : sequence of str, optional
+        Which of :data:`ROBUST_PARTS` serve the whole box (default
+        :data:`DEFAULT_ROBUST_PARTS`: the fast observer and the sliding surface); the
+        others are designed for the nominal arm. A common Lyapunov matrix may not
+        exist for the fast feedback over a wide box (its DesignInfeasibleError says
+        so).
 
     Returns
     -------
@@ -204,18 +239,47 @@ def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth
     decay_rate = positive("decay_rate", decay_rate, allow_none=False)
     min_damping = damping_ratio("min_damping", min_damping)
     bandwidth = positive("bandwidth", bandwidth, allow_none=False)
+    polytope, inertia_range = None, None
+    parts = tuple(robust_parts)
+    unknown = set(parts) - set(ROBUST_PARTS)
+    if unknown:
+        raise ValueError(f"robust_parts may only name {ROBUST_PARTS}, got {sorted(unknown)}")
+    if uncertainty is not None:
+        polytope = robust_polytope(model, uncertainty)
+        inertia_range = rigid_inertia_range(model.arm.params, polytope.box)
+    robust_smc = polytope is not None and "sliding_mode" in parts
     if slow_observer_decay_rate is None:
-        slow_observer_decay_rate = 2.0 * bandwidth
+        slow_observer_decay_rate = 2.0 * bandwidth * (
+            max(1.0, inertia_range[1] / model.slow_inertia) if robust_smc else 1.0)
     if fast_observer_decay_rate is None:
         fast_observer_decay_rate = 3.0 * decay_rate
-    fast = design_fast_feedback(model, decay_rate=decay_rate, min_damping=min_damping,
-                                v_max=v_max, solver=solver)
+
+    def box_for(part):
+        return polytope if part in parts else None
+
+    try:
+        fast = design_fast_feedback(model, decay_rate=decay_rate, min_damping=min_damping,
+                                    v_max=v_max, solver=solver,
+                                    uncertainty=box_for("fast_feedback"))
+    except DesignInfeasibleError as err:
+        if box_for("fast_feedback") is None:
+            raise
+        raise DesignInfeasibleError(
+            f"{err} -- for the whole box {polytope.box}: no fast feedback with one common "
+            "Lyapunov matrix meets it on every vertex; shrink the box, relax the fast "
+            "requirements, or pass robust_parts=('fast_observer', 'sliding_mode') to keep "
+            "the nominal fast feedback", requirement=err.requirement, status=err.status,
+            relaxations=err.relaxations) from None
     smc = design_sliding_surface(model, bandwidth=bandwidth, disturbance_bound=disturbance_bound,
-                                 inertia_uncertainty=inertia_uncertainty)
+                                 inertia_uncertainty=inertia_uncertainty,
+                                 inertia_range=inertia_range if robust_smc else None,
+                                 decay_rate=min(4.0 * decay_rate / 3.0, 0.75 * bandwidth)
+                                 if robust_smc else None)
     slow_obs = design_slow_observer(model, decay_rate=slow_observer_decay_rate, min_damping=0.7,
                                     solver=solver)
     fast_obs = design_fast_observer(model, decay_rate=fast_observer_decay_rate,
-                                    min_damping=min_damping, solver=solver)
+                                    min_damping=min_damping, solver=solver,
+                                    uncertainty=box_for("fast_observer"))
     metadata = {
         "n_modes": int(getattr(model, "n_modes", fast.n_modes)),
         "epsilon": float(getattr(model, "epsilon", float("nan"))),
@@ -226,6 +290,10 @@ def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth
         "slow_observer_decay_rate": slow_observer_decay_rate,
         "fast_observer_decay_rate": fast_observer_decay_rate,
     }
+    if polytope is not None:
+        metadata["uncertainty"] = polytope.box.to_dict()
+        metadata["robust_parts"] = [p for p in ROBUST_PARTS if p in parts]
+        metadata["inertia_range"] = list(inertia_range)
     return DesignSet(fast_feedback=fast, slow_observer=slow_obs, fast_observer=fast_obs,
                      sliding_mode=smc, metadata=metadata)
 

@@ -18,7 +18,9 @@ import math
 
 import numpy as np
 
+from ..exceptions import DesignInfeasibleError
 from ..loop.laws import FastFeedback
+from ..trajectory import QuinticTrajectory
 from .inputs import (
     arm_limit,
     fast_system,
@@ -35,8 +37,11 @@ from .lmi import (
     region_spec,
     sort_poles,
 )
+from .robust import check_interior, robust_polytope
+from .voltage import maneuver_peak, vertex_peak
 
 __all__ = [
+    "VOLTAGE_BOUNDS",
     "FastFeedbackDesign",
     "FastFeedbackProblem",
     "design_fast_feedback",
@@ -116,6 +121,19 @@ def maneuver_initial_set(model, *, theta_f_deg=60.0, t_f=2.0, torque=None, shape
     return np.vstack([signs * amplitude[:, None], np.zeros((n, signs.shape[1]))])
 
 
+#: How the voltage limit is certified (:mod:`smartbeam.design.voltage`).
+#: ``'ellipsoid'``: the LMI bound on an invariant ellipsoid that contains the initial
+#: set (up to about 3 times the true peak); ``'peak'``: the same, and where it cannot
+#: meet ``v_max`` the exact peak of the free responses from the initial set's vertices
+#: (every torque jump up to the maneuver's peak torque; within 0.1 % above it);
+#: ``'maneuver'``: both, and then the exact peak over the design maneuver itself (the
+#: quintic's torque rate driving the fast loop from rest), for the default initial set.
+VOLTAGE_BOUNDS = ("maneuver", "peak", "ellipsoid")
+
+#: The maneuver of the default initial set and of the ``'maneuver'`` voltage bound.
+_MANEUVER = (60.0, 2.0)
+
+
 # ----------------------------------------------------------------- fast feedback
 #: The design result of :func:`design_fast_feedback` is the law the loop runs: one class,
 #: :class:`smartbeam.loop.FastFeedback`, under its design name.
@@ -142,6 +160,11 @@ class FastFeedbackProblem:
     voltage_scale : float, optional
         Voltage unit of the scaled problem [V]; default the arm's
         ``voltage_limit`` (200 V), else 100 V.
+    uncertainty : mapping, UncertaintyBox or RobustPolytope, optional
+        A box of plant parameters ``name -> (low, high)``: the gain is designed for
+        every arm of it (:mod:`smartbeam.design.robust`: the region LMIs on the
+        nominal and every vertex model with a common Lyapunov matrix; the default
+        initial set is then the union of the vertices' maneuver sets).
 
     Attributes
     ----------
@@ -165,17 +188,20 @@ class FastFeedbackProblem:
     (1, True)
     """
 
-    def __init__(self, model, *, initial_set=None, voltage_scale=None):
+    def __init__(self, model, *, initial_set=None, voltage_scale=None, uncertainty=None):
         fast = fast_system(model)
         self.model = model
+        self.polytope = None if uncertainty is None else robust_polytope(model, uncertainty)
         self._a = np.asarray(fast.A, dtype=float)
         self._b = input_column(fast, "v_pa")
         self.state_labels = tuple(fast.state_labels)
         n2 = self._a.shape[0]
         if initial_set is None:
             self.initial_set_kind = "maneuver"
-            initial_set = maneuver_initial_set(model) if fast.find_input("tau_f") is not None \
-                else None
+            initial_set = None if fast.find_input("tau_f") is None else (
+                maneuver_initial_set(model) if self.polytope is None else
+                self.polytope.maneuver_set(quintic_peak_acceleration(math.radians(_MANEUVER[0]),
+                                                                     _MANEUVER[1])))
         else:
             self.initial_set_kind = "user"
         if initial_set is None:
@@ -185,8 +211,9 @@ class FastFeedbackProblem:
         if voltage_scale is None:
             voltage_scale = arm_limit(model, "voltage_limit") or 100.0
         self.voltage_scale = positive("voltage_scale", voltage_scale, allow_none=False)
-        self._engine = RegionEngine.for_feedback(self._a, self._b, self._vertices,
-                                                 self._ellipsoid, self.voltage_scale)
+        self._engine = RegionEngine.for_feedback(
+            self._a, self._b, self._vertices, self._ellipsoid, self.voltage_scale,
+            models=() if self.polytope is None else self.polytope.feedback_pairs())
 
     @property
     def n_builds(self):
@@ -201,9 +228,74 @@ class FastFeedbackProblem:
         """Vertices (columns) of the initial set, or None (ellipsoid or no set)."""
         return None if self._vertices is None else self._vertices.copy()
 
+    def _peak_design(self, spec, objective, solver, voltage_bound):
+        """Design without the ellipsoid voltage LMI and certify v_max by an exact peak:
+        from the initial set's vertices, else (``'maneuver'``, default set) over the
+        maneuver. Raise naming v_max if neither meets it."""
+        engine, v_max = self._engine, spec["v_max"]
+        free = dict(spec, v_max=None)
+        use_maneuver = voltage_bound == "maneuver" and self.initial_set_kind == "maneuver"
+        best = None
+        for obj in dict.fromkeys((objective if objective != "min_voltage" else "min_gain",
+                                  "min_voltage")):
+            out, ach, report, used = engine.design(free, obj, solver, "fast-loop feedback")
+            k = engine.gain(out)
+            x = engine.physical_certificate(out)
+            x = 0.5 * (x + x.T)
+            for kind, peak in (("vertex_peak", self.vertex_peak(k, x)["peak"]),
+                               *((("maneuver_peak", self.maneuver_peak(k, x)["peak"]),)
+                                 if use_maneuver else ())):
+                if peak <= v_max:
+                    return out, ach, report, dict(used, v_max=v_max), kind
+                if best is None or peak < best[0]:
+                    best = (peak, kind)
+        peak, kind = best
+        region = ", ".join(f"{k}={v:.4g}" for k, v in free.items() if v is not None)
+        what = ("over the design maneuver" if kind == "maneuver_peak"
+                else "from the initial set's vertices")
+        raise DesignInfeasibleError(
+            f"fast-loop feedback: the pole region {region} needs a peak PZT "
+            f"voltage of at least {peak:.4g} V {what} (certified), above v_max = "
+            f"{v_max:.4g} V; raise v_max to at least {1.02 * peak:.4g} V or relax the pole "
+            "region", requirement="v_max", status="peak_voltage",
+            relaxations={"v_max": 1.02 * peak})
+
+    def maneuver_peak(self, gain, certificate):
+        """Certified peak voltage of the closed fast loop over the design maneuver (every
+        model of a robust design): :func:`smartbeam.design.voltage.maneuver_peak`; None
+        without a ``tau_f`` input or slow inertia."""
+        inertia = getattr(self.model, "slow_inertia", None)
+        g = getattr(self.model, "quasi_steady_gain", None)
+        if inertia is None or g is None:
+            return None
+        traj = QuinticTrajectory.from_degrees(0.0, *_MANEUVER)
+        n = len(g)
+        models = [(self._a, self._b, g, inertia)] + (
+            [] if self.polytope is None else
+            [(m.A, m.B_v, m.quasi_steady_gain, m.slow_inertia) for m in self.polytope.models[1:]])
+        out = [maneuver_peak(a - b @ gain, gain, np.r_[-np.asarray(gi), np.zeros(n)],
+                             certificate, traj, mi) for a, b, gi, mi in models]
+        return max(out, key=lambda r: r["peak"])
+
+    def vertex_peak(self, gain, certificate):
+        """Certified peak voltage of the closed fast loop from the initial set's vertices
+        (every model of a robust design): :func:`smartbeam.design.lmi.vertex_peak`;
+        None for an ellipsoid or no initial set."""
+        if self._vertices is None:
+            return None
+        models = [(self._a, self._b)] + ([] if self.polytope is None
+                                         else list(self.polytope.feedback_pairs()))
+        out = [vertex_peak(a - b @ gain, gain, self._vertices, certificate)
+               for a, b in models]
+        return max(out, key=lambda r: r["peak"])
+
     def design(self, *, decay_rate=None, min_damping=None, max_frequency=None, v_max=None,
-               max_gain=None, objective="min_gain", solver="CLARABEL"):
+               max_gain=None, objective="min_gain", solver="CLARABEL", refine=2,
+               voltage_bound="maneuver"):
         """Design the gain; see :func:`design_fast_feedback` for the parameters."""
+        if voltage_bound not in VOLTAGE_BOUNDS:
+            raise ValueError(f"voltage_bound must be one of {VOLTAGE_BOUNDS}, got "
+                             f"{voltage_bound!r}")
         objective = check_objective(objective)
         solver = check_solver(solver)
         spec = region_spec(decay_rate, min_damping, max_frequency)
@@ -220,12 +312,45 @@ class FastFeedbackProblem:
         spec["v_max"] = v_max
         spec["max_gain"] = positive("max_gain", max_gain)
         engine = self._engine
-        out, ach, report, spec = engine.design(spec, objective, solver, "fast-loop feedback")
+        certificate = "ellipsoid"
+        try:
+            out, ach, report, spec = engine.design(spec, objective, solver, "fast-loop feedback")
+        except DesignInfeasibleError as err:
+            if v_max is None or voltage_bound == "ellipsoid" or self._vertices is None \
+                    or "v_max" not in err.relaxations:
+                raise
+            # only the ellipsoid bound's v_max is in the way: certify an exact peak instead
+            # (from the initial set's vertices, else over the maneuver)
+            out, ach, report, spec, certificate = self._peak_design(spec, objective, solver,
+                                                                    voltage_bound)
         k = engine.gain(out)
         poles = np.linalg.eigvals(self._a - self._b @ k)
         x_phys = engine.physical_certificate(out)
         y_phys = -k @ x_phys
-        requirements = dict(spec, objective=objective, initial_set=self.initial_set_kind)
+        x_sym = 0.5 * (x_phys + x_phys.T)
+        peak = self.vertex_peak(k, x_sym)
+        if peak is not None:
+            ach = dict(ach, peak_voltage=peak["peak"], peak_voltage_sampled=peak["sampled"],
+                       voltage_certificate=certificate)
+        man = self.maneuver_peak(k, x_sym)
+        if man is not None:
+            ach = dict(ach, maneuver_peak_voltage=man["peak"])
+        requirements = dict(spec, objective=objective, initial_set=self.initial_set_kind,
+                            voltage_bound=voltage_bound)
+        if self.polytope is not None:
+            failing = check_interior(self.model, self.polytope, lambda m: m.A - m.B_v @ k, spec)
+            if failing and refine > 0:  # an interior arm misses the region: add it, again
+                user = None if self.initial_set_kind != "user" else (
+                    self._vertices if self._ellipsoid is None else {"ellipsoid": self._ellipsoid})
+                again = FastFeedbackProblem(
+                    self.model, initial_set=user, voltage_scale=self.voltage_scale,
+                    uncertainty=self.polytope.with_points(self.model, [failing[0][0]]))
+                return again.design(decay_rate=decay_rate, min_damping=min_damping,
+                                    max_frequency=max_frequency, v_max=v_max, max_gain=max_gain,
+                                    objective=objective, solver=solver, refine=refine - 1,
+                                    voltage_bound=voltage_bound)
+            requirements["uncertainty"] = self.polytope.box.to_dict()
+            ach = dict(ach, n_models=self.polytope.n_models, interior_failures=len(failing))
         return FastFeedbackDesign(
             gain=k, quasi_steady_gain=getattr(self.model, "quasi_steady_gain", None),
             voltage_limit=math.inf if v_max is None else v_max,
@@ -238,7 +363,7 @@ class FastFeedbackProblem:
 
 def design_fast_feedback(model, *, decay_rate=None, min_damping=None, max_frequency=None,
                          v_max=None, initial_set=None, max_gain=None, objective="min_gain",
-                         solver="CLARABEL"):
+                         solver="CLARABEL", uncertainty=None, voltage_bound="maneuver"):
     """Design the fast-loop PZT feedback ``v_pa = -(K_p z_f + K_d eps dz_f/dt)`` by LMIs.
 
     Parameters
@@ -274,6 +399,24 @@ def design_fast_feedback(model, *, decay_rate=None, min_damping=None, max_freque
     solver : {'CLARABEL', 'SCS'}, optional
         Conic solver; SCS is also the automatic fallback if Clarabel fails
         numerically.
+    uncertainty : mapping, UncertaintyBox or RobustPolytope, optional
+        Design one gain for every arm of a box of plant parameters
+        (``name -> (low, high)``, see :class:`FastFeedbackProblem`): ``achieved``
+        then holds the worst region metrics over the polytope's models (the
+        nominal's under ``achieved['nominal']``), ``requirements['uncertainty']``
+        the box. Interior arms are checked (:func:`smartbeam.design.robust.check_interior`)
+        and a failing one is added to the polytope (twice at most).
+    voltage_bound : {'maneuver', 'peak', 'ellipsoid'}, optional
+        How ``v_max`` is certified (:data:`VOLTAGE_BOUNDS`). A specification that the
+        invariant-ellipsoid LMI bound cannot meet within ``v_max`` is designed without
+        it and accepted if an exact peak of the closed fast loop is within ``v_max``:
+        with ``'peak'`` the peak of the free responses from the initial set's vertices
+        (every torque jump up to the maneuver's peak torque), with ``'maneuver'`` (the
+        default) that or else the peak over the design maneuver itself (60 degrees in
+        2 s). ``achieved['voltage_certificate']`` says which guarantee holds
+        (``'ellipsoid'``, ``'vertex_peak'`` or ``'maneuver_peak'``);
+        ``achieved['peak_voltage']`` and ``achieved['maneuver_peak_voltage']`` are the
+        two certified peaks of the gain found.
 
     Returns
     -------
@@ -308,8 +451,8 @@ def design_fast_feedback(model, *, decay_rate=None, min_damping=None, max_freque
     >>> d.achieved["decay_rate"] >= 1.0, d.achieved["peak_voltage_bound"] <= 200.0
     (True, True)
     """
-    problem = FastFeedbackProblem(model, initial_set=initial_set)
+    problem = FastFeedbackProblem(model, initial_set=initial_set, uncertainty=uncertainty)
     return problem.design(decay_rate=decay_rate, min_damping=min_damping,
                           max_frequency=max_frequency, v_max=v_max, max_gain=max_gain,
-                          objective=objective, solver=solver)
+                          objective=objective, solver=solver, voltage_bound=voltage_bound)
 

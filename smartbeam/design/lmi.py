@@ -230,10 +230,12 @@ class _Scaled:
     gain_map_inv: np.ndarray
     vertices: np.ndarray | None = None
     ellipsoid: np.ndarray | None = None
+    models: tuple = ()
 
 
-def _scale_feedback(a, b, vertices, ellipsoid, u_ref):
-    """Scaled data of a state-feedback problem (x' = A x + B u)."""
+def _scale_feedback(a, b, vertices, ellipsoid, u_ref, models=()):
+    """Scaled data of a state-feedback problem (x' = A x + B u); ``models``: further
+    (A_i, B_i) in the same coordinates (robust design), scaled like the first."""
     basis = _real_modal_basis(a)
     eig = np.abs(np.linalg.eigvals(a))
     nonzero = eig[eig > 1e-9 * max(1.0, eig.max(initial=0.0))]
@@ -271,12 +273,14 @@ def _scale_feedback(a, b, vertices, ellipsoid, u_ref):
             e_s = None if e_s is None else e_s / s**2
     a_s = t_inv @ a @ t / omega
     b_s = t_inv @ b * (u_ref / omega)
+    extra = tuple((t_inv @ ai @ t / omega, t_inv @ bi * (u_ref / omega)) for ai, bi in models)
     return _Scaled(a=a_s, b=b_s, t=t, t_inv=t_inv, omega=omega, u_ref=u_ref,
-                   gain_map=t_inv, gain_map_inv=t, vertices=v_s, ellipsoid=e_s)
+                   gain_map=t_inv, gain_map_inv=t, vertices=v_s, ellipsoid=e_s, models=extra)
 
 
-def _scale_observer(a, c, omega_hint):
-    """Scaled data of the dual problem (A', C') of an observer design."""
+def _scale_observer(a, c, omega_hint, models=()):
+    """Scaled data of the dual problem (A', C') of an observer design; ``models``: further
+    (A_i, C_i) in the same coordinates (robust design)."""
     basis = _real_modal_basis(a)
     eig = np.abs(np.linalg.eigvals(a))
     nonzero = eig[eig > 1e-9 * max(1.0, eig.max(initial=0.0))]
@@ -295,8 +299,9 @@ def _scale_observer(a, c, omega_hint):
     # Dual feedback problem x' = A_s' x + C_s' u with gain K_s = L_s' (error dynamics
     # A_s - L_s C_s in scaled time); the physical gain is L = omega T L_s, i.e.
     # L' = omega K_s T'.
+    extra = tuple(((t_inv @ ai @ t / omega).T, (ci @ t).T) for ai, ci in models)
     return _Scaled(a=a_s.T, b=c_s.T, t=t, t_inv=t_inv, omega=omega, u_ref=omega,
-                   gain_map=t.T, gain_map_inv=t_inv.T)
+                   gain_map=t.T, gain_map_inv=t_inv.T, models=extra)
 
 
 # ------------------------------------------------------------------ LMI problems
@@ -330,20 +335,25 @@ class _LMIProblem:
             "alpha": cp.Parameter(nonneg=True, value=0.0, name="alpha"),
             "margin": cp.Parameter(nonneg=True, value=1e-7, name="margin"),
         }
-        ax = a @ x + b @ y
-        h = ax + ax.T
         mg = par["margin"]
-        cons = [x >> mg * eye, h + 2 * par["alpha"] * x << -mg * eye]
+        cons = [x >> mg * eye]
         if cone:
             par["sin"] = cp.Parameter(nonneg=True, value=1.0, name="sin")
             par["cos"] = cp.Parameter(nonneg=True, value=0.0, name="cos")
-            s = ax - ax.T
-            cons.append(cp.bmat([[par["sin"] * h, par["cos"] * s],
-                                 [-par["cos"] * s, par["sin"] * h]]) << -mg * eye2)
         if disc:
             par["radius"] = cp.Parameter(pos=True, value=1.0, name="radius")
-            cons.append(cp.bmat([[-par["radius"] * x, ax], [ax.T, -par["radius"] * x]])
-                        << -mg * eye2)
+        # one set of region LMIs per model, with the common X and Y (robust design)
+        for a_i, b_i in ((a, b), *scaled.models):
+            ax = a_i @ x + b_i @ y
+            h = ax + ax.T
+            cons.append(h + 2 * par["alpha"] * x << -mg * eye)
+            if cone:
+                s = ax - ax.T
+                cons.append(cp.bmat([[par["sin"] * h, par["cos"] * s],
+                                     [-par["cos"] * s, par["sin"] * h]]) << -mg * eye2)
+            if disc:
+                cons.append(cp.bmat([[-par["radius"] * x, ax], [ax.T, -par["radius"] * x]])
+                            << -mg * eye2)
         homogeneous = True
         if use_set and scaled.vertices is not None:
             for v in _symmetric_representatives(scaled.vertices).T:
@@ -451,31 +461,39 @@ class RegionEngine:
         Number of solver calls so far.
     """
 
-    def __init__(self, scaled: _Scaled, a_phys, b_phys, *, kind):
+    def __init__(self, scaled: _Scaled, a_phys, b_phys, *, kind, models_phys=()):
         self.scaled = scaled
         self.a_phys = np.asarray(a_phys, dtype=float)
         self.b_phys = np.asarray(b_phys, dtype=float)
+        #: further (A_i, B_i) of a robust design, physical units (dual pairs for observers)
+        self.models_phys = tuple((np.asarray(ai, dtype=float), np.asarray(bi, dtype=float))
+                                 for ai, bi in models_phys)
         self.kind = kind  # 'feedback' or 'observer'
         self._problems = {}
         self.n_builds = 0
         self.n_solves = 0
 
     @classmethod
-    def for_feedback(cls, a, b, vertices, ellipsoid, u_ref):
+    def for_feedback(cls, a, b, vertices, ellipsoid, u_ref, models=()):
         """State feedback ``u = -K x`` of ``x' = A x + B u``.
 
         ``vertices`` (columns) or ``ellipsoid`` describe the initial set of the
         voltage limit (both None: no set); ``u_ref`` is the input scale [V].
+        ``models``: further ``(A_i, B_i)`` in the same coordinates that the gain must
+        serve too (robust design: common X and Y, every region LMI on every model).
         """
-        return cls(_scale_feedback(a, b, vertices, ellipsoid, u_ref), a, b, kind="feedback")
+        return cls(_scale_feedback(a, b, vertices, ellipsoid, u_ref, models), a, b,
+                   kind="feedback", models_phys=models)
 
     @classmethod
-    def for_observer(cls, a, c, omega_hint):
+    def for_observer(cls, a, c, omega_hint, models=()):
         """Observer gain ``L`` (error dynamics ``A - L C``) as the dual feedback of ``(A', C')``.
 
-        ``omega_hint`` [rad/s] is the time scale used if ``A`` has no nonzero eigenvalue.
+        ``omega_hint`` [rad/s] is the time scale used if ``A`` has no nonzero eigenvalue;
+        ``models``: further ``(A_i, C_i)`` for a robust gain.
         """
-        return cls(_scale_observer(a, c, omega_hint), a.T, c.T, kind="observer")
+        return cls(_scale_observer(a, c, omega_hint, models), a.T, c.T, kind="observer",
+                   models_phys=tuple((ai.T, ci.T) for ai, ci in models))
 
     @property
     def omega(self):
@@ -563,6 +581,15 @@ class RegionEngine:
         k = self.gain(out)
         poles = np.linalg.eigvals(self.a_phys - self.b_phys @ k)
         ach = _closed_loop_metrics(poles)
+        if self.models_phys:  # robust: the region must hold on every model
+            nominal = dict(ach)
+            for a_i, b_i in self.models_phys:
+                m = _closed_loop_metrics(np.linalg.eigvals(a_i - b_i @ k))
+                ach = {"decay_rate": min(ach["decay_rate"], m["decay_rate"]),
+                       "min_damping": min(ach["min_damping"], m["min_damping"]),
+                       "max_frequency": max(ach["max_frequency"], m["max_frequency"])}
+            ach["nominal"] = nominal
+            ach["n_models"] = 1 + len(self.models_phys)
         bad = []
         tol_f = _CHECK_RTOL * max(s.omega, ach["max_frequency"])
         if spec.get("decay_rate") is not None and ach["decay_rate"] < spec["decay_rate"] - tol_f:
@@ -584,10 +611,13 @@ class RegionEngine:
             bad.append("certificate X is not positive definite")
             return ach, bad
         k_s = k @ s.gain_map_inv / s.u_ref
-        a_cl = s.a - s.b @ k_s
-        lyap = a_cl @ x + x @ a_cl.T + 2 * (spec.get("decay_rate") or 0.0) / s.omega * x
-        if np.max(np.linalg.eigvalsh(0.5 * (lyap + lyap.T))) > 1e-8 * np.linalg.norm(lyap, 2):
-            bad.append("Lyapunov inequality of the certificate fails")
+        for a_i, b_i in ((s.a, s.b), *s.models):
+            a_cl = a_i - b_i @ k_s
+            lyap = a_cl @ x + x @ a_cl.T + 2 * (spec.get("decay_rate") or 0.0) / s.omega * x
+            if np.max(np.linalg.eigvalsh(0.5 * (lyap + lyap.T))) > \
+                    1e-8 * np.linalg.norm(lyap, 2):
+                bad.append("Lyapunov inequality of the certificate fails")
+                break
         if self.kind == "feedback":
             # Any multiple c X of the certificate is invariant too: the smallest one that
             # contains the initial set gives the (valid, tightest) peak-voltage bound.

@@ -19,6 +19,7 @@ import numpy as np
 from .documents import ResultFields, encode_result
 from .inputs import positive
 from .lmi import RegionEngine, check_objective, check_solver, region_spec, sort_poles
+from .robust import check_interior, robust_polytope
 
 __all__ = [
     "ObserverDesign",
@@ -138,7 +139,8 @@ def _observer_system(system_or_model, output):
 
 
 def design_observer_gains(system_or_model, *, decay_rate, min_damping=None, max_frequency=None,
-                          output=None, max_gain=None, objective="min_gain", solver="CLARABEL"):
+                          output=None, max_gain=None, objective="min_gain", solver="CLARABEL",
+                          uncertainty=None):
     """Observer gain L by the dual LMIs: the error dynamics ``A - L C`` meet a pole region.
 
     Parameters
@@ -160,6 +162,15 @@ def design_observer_gains(system_or_model, *, decay_rate, min_damping=None, max_
         As in :func:`design_fast_feedback` (no voltage objective).
     solver : {'CLARABEL', 'SCS'}, optional
         Conic solver.
+    uncertainty : mapping, UncertaintyBox or RobustPolytope, optional
+        With a split model: one gain for every arm of a box of plant parameters
+        (:mod:`smartbeam.design.robust`). For the fast observer the error dynamics
+        ``A_i - L C_i`` of the nominal and every vertex model (in the nominal
+        coordinates) meet the region with a common Lyapunov matrix; ``achieved``
+        holds the worst metrics over them (the nominal's under
+        ``achieved['nominal']``). The slow observer's rigid model ``(A, C)`` is the
+        same for every arm (only its input gain 1/M_tt changes), so its gain is the
+        nominal one. ``requirements['uncertainty']`` records the box.
 
     Returns
     -------
@@ -168,7 +179,8 @@ def design_observer_gains(system_or_model, *, decay_rate, min_damping=None, max_
     Raises
     ------
     ValueError
-        If an argument is out of range.
+        If an argument is out of range, or ``uncertainty`` is given with a plain
+        StateSpace.
     DesignInfeasibleError
         If the region cannot be met (e.g. an unobservable mode outside it).
 
@@ -192,15 +204,30 @@ def design_observer_gains(system_or_model, *, decay_rate, min_damping=None, max_
     sys, rows, subsystem = _observer_system(system_or_model, output)
     a = np.asarray(sys.A, dtype=float)
     c = np.asarray(sys.C, dtype=float)[rows]
-    engine = RegionEngine.for_observer(a, c, omega_hint=decay_rate)
+    polytope, models = None, ()
+    if uncertainty is not None:
+        if subsystem is None:
+            raise ValueError("uncertainty needs a split model (the box is applied to its arm), "
+                             "not a plain StateSpace")
+        polytope = robust_polytope(system_or_model, uncertainty)
+        if subsystem == "fast":
+            models = polytope.observer_pairs()
+    engine = RegionEngine.for_observer(a, c, omega_hint=decay_rate, models=models)
     out, ach, report, spec = engine.design(spec, objective, solver, "observer")
     gain = engine.gain(out).T  # L = K_dual'
     poles = np.linalg.eigvals(a - gain @ c)
     x_phys = engine.physical_certificate(out)
     labels = list(sys.output_labels)
+    requirements = dict(spec, objective=objective)
+    if polytope is not None:
+        requirements["uncertainty"] = polytope.box.to_dict()
+        if models:
+            failing = check_interior(system_or_model, polytope, lambda m: m.A - gain @ m.C,
+                                     spec)
+            ach = dict(ach, n_models=polytope.n_models, interior_failures=len(failing))
     return ObserverDesign(
         gain=gain, error_poles=sort_poles(poles), achieved=ach,
-        requirements=dict(spec, objective=objective), X=0.5 * (x_phys + x_phys.T),
+        requirements=requirements, X=0.5 * (x_phys + x_phys.T),
         Y=-gain.T @ x_phys, solver_report=report, state_labels=tuple(sys.state_labels),
         output_labels=tuple(labels[r] for r in rows), subsystem=subsystem,
     )

@@ -75,6 +75,33 @@ def _separation(model, bandwidth):
     return ratio, threshold, omega_fast, verdict, report
 
 
+def _robust_layer(inertia_range, decay_rate, lam, inertia, c0, c1, alpha):
+    """The boundary layer whose in-layer gain k / alpha gives the decay rate over the
+    inertia range (see design_sliding_surface); alpha itself if it already does."""
+    try:
+        m_lo, m_hi = (float(x) for x in inertia_range)
+    except (TypeError, ValueError):
+        raise ValueError(f"inertia_range must be a (low, high) pair [kg m^2], got "
+                         f"{inertia_range!r}") from None
+    if not (0 < m_lo <= m_hi and np.isfinite(m_hi)):
+        raise ValueError(f"inertia_range must satisfy 0 < low <= high, got {inertia_range!r}")
+    a = 0.5 * lam if decay_rate is None else positive("decay_rate", decay_rate,
+                                                      allow_none=False)
+    if a >= lam:
+        raise ValueError(f"decay_rate={a:.4g} 1/s must be below the sliding slope lambda = "
+                         f"bandwidth = {lam:.4g} rad/s (the sliding dynamics e' = -lambda e)")
+    c_min = max(2.0 * m_hi * a - inertia * lam, a * (inertia * lam - m_lo * a) / (lam - a),
+                0.0) * (1.0 + 1e-6)
+    if c0 + c1 * alpha >= c_min * alpha:
+        return alpha
+    if c_min <= c1:
+        raise ValueError(
+            f"inertia_range={tuple(inertia_range)!r}: the in-layer gain must exceed "
+            f"{c_min:.4g} N m s/rad, below the error-rate term {c1:.4g} of the reaching "
+            "condition; give max_error_rate or lower inertia_uncertainty")
+    return c0 / (c_min - c1)
+
+
 # ----------------------------------------------------------------------- slow loop
 #: The design result of :func:`design_sliding_surface` is the law the loop runs: one
 #: class, :class:`smartbeam.loop.SlidingModeController`, under its design name.
@@ -84,7 +111,7 @@ SlidingModeDesign = SlidingModeController
 def design_sliding_surface(model, *, bandwidth, disturbance_bound=0.0, inertia_uncertainty=0.0,
                            boundary_layer=None, reaching_rate=None,
                            max_reference_acceleration=None, max_error_rate=None,
-                           torque_limit=None):
+                           torque_limit=None, inertia_range=None, decay_rate=None):
     """Pick lambda, k and alpha of the slow-loop sliding-mode law from a bandwidth and bounds.
 
     The slow subsystem is the rigid body ``M theta'' = tau + d`` (paper eq. 9,
@@ -150,6 +177,21 @@ def design_sliding_surface(model, *, bandwidth, disturbance_bound=0.0, inertia_u
     torque_limit : float, optional
         Hub torque limit [N m]; default the arm's ``torque_limit``; ``np.inf``
         for none.
+    inertia_range : (float, float), optional
+        Range ``[M_lo, M_hi]`` [kg m^2] of the true rigid inertia (a robust design:
+        :func:`smartbeam.design.robust_models.rigid_inertia_range` of a box). Inside
+        the layer the loop is ``M s^2 + (M0 lambda + c) s + c lambda`` with
+        ``c = k / alpha`` and ``M0`` the design model's inertia; its roots have real
+        parts ``<= -decay_rate`` for every ``M`` of the range if
+        ``c >= max(2 M_hi a - M0 lambda, a (M0 lambda - M_lo a) / (lambda - a))``
+        (``a = decay_rate``; shift ``s = -a + u`` and ask both coefficients to stay
+        positive), so the boundary layer is thinned until ``k / alpha`` reaches that
+        bound. The reaching condition keeps ``inertia_uncertainty``: covering a range
+        of several times M0 with the switching gain would push the in-layer pole into
+        the flexible modes' band.
+    decay_rate : float, optional
+        Decay rate [1/s] of the in-layer dynamics over ``inertia_range`` (default
+        ``lambda / 2``); must be below lambda.
 
     Returns
     -------
@@ -233,10 +275,19 @@ def design_sliding_surface(model, *, bandwidth, disturbance_bound=0.0, inertia_u
                 f"inertia_uncertainty={delta:.3g} is too large for bandwidth {lam:.4g} rad/s: "
                 "the boundary layer cannot keep its pole in the slow time scale; lower either")
         alpha = c0 / denom
+    if inertia_range is not None:
+        alpha = _robust_layer(inertia_range, decay_rate, lam, inertia, c0, c1, alpha)
     k = c0 + c1 * alpha
     if err_rate is None:
         err_rate = 2.0 * alpha
     pole = k / ((1.0 - delta) * inertia * alpha)
+    if inertia_range is not None and boundary_layer is None \
+            and pole > threshold * omega_f * (1 + 1e-12):
+        warnings.warn(
+            f"inertia_range={tuple(inertia_range)!r} needs an in-layer pole of {pole:.4g} "
+            f"rad/s, above {threshold:.2f} x the slowest fast frequency ({omega_f:.4g} "
+            "rad/s): the slow loop reaches into the flexible modes; check the loop with "
+            "smartbeam.robust_analysis", SeparationWarning, stacklevel=2)
     if boundary_layer is not None and pole > threshold * omega_f * (1 + 1e-12):
         warnings.warn(
             f"boundary_layer={alpha:.4g} rad/s puts the inner-layer pole at {pole:.4g} rad/s, "

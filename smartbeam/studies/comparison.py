@@ -302,10 +302,11 @@ class ComparisonResult:
         comparison, by default ``tip_settling_time_50um_s`` and
         ``tip_settling_time_10um_s`` -- see :func:`settling_time_key` --, the
         settling times relative to the maneuver's peak, ``tip_settling_time_2pct_s``
-        and ``tip_settling_time_05pct_s``, ``tip_rms_after_tf_mm``, ``tip_peak_after_tf_mm``, ``peak_voltage_V``,
-        ``max_tracking_error_deg``; NaN if the run diverged, with ``diverged``
-        True) and the linearised loop's ``max_real_part_per_s``, ``min_damping``,
-        ``first_mode_damping``, ``first_mode_decay_per_s``.
+        and ``tip_settling_time_05pct_s``, ``tip_rms_after_tf_mm``,
+        ``tip_peak_after_tf_mm``, ``peak_voltage_V``, ``max_tracking_error_deg``; NaN
+        if the run diverged, with ``diverged`` True) and the linearised loop's
+        ``max_real_part_per_s``, ``min_damping``, ``first_mode_damping``,
+        ``first_mode_decay_per_s``.
     responses : dict
         Controller -> TimeResponseData on the nominal plant.
     tunings : dict
@@ -500,13 +501,13 @@ def comparison_table(result: ComparisonResult, *, fmt="markdown"):
     --------
     >>> rows = [{"controller": "none", "modulus_factor": 1.0,
     ...          "tip_settling_time_50um_s": 1.0, "tip_settling_time_10um_s": 2.0,
-    ...          "tip_rms_after_tf_mm": 0.1,
+    ...          "tip_settling_time_05pct_s": 0.5, "tip_rms_after_tf_mm": 0.1,
     ...          "peak_voltage_V": 0.0, "max_real_part_per_s": -0.1,
     ...          "first_mode_damping": 0.1, "min_damping": 0.005}]
     >>> print(comparison_table(ComparisonResult(rows)).splitlines()[0])  # doctest: +ELLIPSIS
     | controller | E/E0 | settle 0.05 mm [s] | settle 0.01 mm [s] | ...
     >>> print(comparison_table(ComparisonResult(rows)).splitlines()[2])
-    | none | 1.00 | 1.000 | 2.000 | 0.1000 | 0.0 | -0.100 | 0.1000 | 0.0050 |
+    | none | 1.00 | 1.000 | 2.000 | 0.500 | 0.1000 | 0.0 | -0.100 | 0.1000 | 0.0050 |
     """
     if fmt not in ("markdown", "rst"):
         raise ValueError(f"fmt must be 'markdown' or 'rst', got {fmt!r}")

@@ -436,7 +436,19 @@ class RobustReport:
     settings : dict
         The arguments of the analysis.
     timing : dict
-        ``total_s``, ``n_evaluations``.
+        ``total_s`` (wall clock), ``cpu_s`` (this process's CPU time), ``n_evaluations``.
+
+    Examples
+    --------
+    >>> import smartbeam
+    >>> loop = smartbeam.paper_loop(plant_modes=4, sample_rate=2000.0)
+    >>> report = smartbeam.robust_analysis(loop, uncertainty={"hub_inertia": (0.08, 0.3)},
+    ...                                    budget=10, margin=False, spillover_modes=(),
+    ...                                    maneuver=False)
+    >>> print(str(report).splitlines()[0])
+    Robust analysis over hub_inertia in [0.08, 0.3]
+    >>> report.worst_case["hub_inertia"] in (0.08, 0.3) or report.worst_decay[1] > 0
+    True
     """
 
     uncertainty: UncertaintyBox
@@ -602,7 +614,7 @@ def robust_analysis(design, params=None, uncertainty=None, *, plant_modes=None,
     >>> bool(lower <= worst <= report.nominal_decay)
     True
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     if isinstance(design, SampledLoop):
         loop = design
         base = loop.plant.params if params is None else params
@@ -758,5 +770,6 @@ def robust_analysis(design, params=None, uncertainty=None, *, plant_modes=None,
                   "spillover_modes": [int(n) for n in spillover_modes],
                   "loop": loop.kind, "pzt": bool(loop.pzt_on),
                   "parameters": {n: UNCERTAIN_PARAMETERS[n] for n in box.names}},
-        timing={"total_s": time.perf_counter() - t0, "n_evaluations": f.n_evaluations},
+        timing={"total_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0,
+                "n_evaluations": f.n_evaluations},
     )
