@@ -284,7 +284,7 @@ def _cmd_compare(args):
 
 
 def _cmd_robust(args):
-    from .design import design_all, uncertainty_box
+    from .design import ROBUST_REQUIREMENTS, design_all, uncertainty_box
     from .design.uncertainty import default_uncertainty, plant_values
     from .model import split
     from .studies import robust_analysis, write_robust_figures
@@ -311,12 +311,11 @@ def _cmd_robust(args):
                                  "(e.g. tip_mass=0,0.2 or youngs_modulus=20%)") from None
     box = uncertainty_box(box, params, what="--range")
     model = split(FlexibleArm(params, args.modes))
-    requirements = dict(DEFAULT_REQUIREMENTS)
     if args.design == "robust":
         design = design_all(model, uncertainty=box.as_mapping(), v_max=params.voltage_limit,
-                            **requirements)
+                            **ROBUST_REQUIREMENTS)
     else:
-        design = design_all(model, v_max=params.voltage_limit, **requirements)
+        design = design_all(model, v_max=params.voltage_limit, **DEFAULT_REQUIREMENTS)
     report = robust_analysis(design, params, box, plant_modes=args.plant_modes,
                              sample_rate=args.rate, budget=args.budget,
                              spillover_modes=args.spillover_modes, margin=not args.no_margin)
@@ -458,8 +457,9 @@ def build_parser() -> argparse.ArgumentParser:
                             "nominal +- PCT %%); default tip_mass=0,0.5 hub_inertia=0.05,0.5 "
                             "youngs_modulus=20%%")
     p_rob.add_argument("--design", choices=("nominal", "robust"), default="nominal",
-                       help="design the default requirements for the nominal arm or for the "
-                            "whole box (default nominal)")
+                       help="the default design (DEFAULT_REQUIREMENTS, nominal arm) or the "
+                            "robust one for the whole box (ROBUST_REQUIREMENTS); default "
+                            "nominal")
     p_rob.add_argument("--plant-modes", type=int, default=10,
                        help="modes of the validation plant (default 10)")
     p_rob.add_argument("--rate", type=float, default=10_000.0,

@@ -28,6 +28,7 @@ __all__ = [
     "DEFAULT_REQUIREMENTS",
     "DEFAULT_ROBUST_PARTS",
     "ROBUST_PARTS",
+    "ROBUST_REQUIREMENTS",
     "DesignSet",
     "default_design",
     "design_all",
@@ -320,6 +321,17 @@ DEFAULT_REQUIREMENTS = {
     "slow_observer_decay_rate": 40.0,
     "fast_observer_decay_rate": 20.0,
 }
+
+
+#: Requirements of a robust design over a wide box (the keywords of :func:`design_all`,
+#: with ``uncertainty=``): with these, the loop of the paper's arm decays at 2 1/s or
+#: faster over payload 0-0.5 kg, hub inertia 0.05-0.5 kg m^2 and Young's modulus
+#: +-20 % (:func:`smartbeam.design.default_uncertainty`, issue 12's target; see the
+#: theory page). Slower fast-loop and observer requirements than
+#: :data:`DEFAULT_REQUIREMENTS`: a robust fast observer of 20 1/s destabilises the
+#: loop on the heavy arms, and the robust sliding surface already damps what the
+#: faster PZT loop would.
+ROBUST_REQUIREMENTS = {"decay_rate": 3.0, "min_damping": 0.05, "bandwidth": 6.0}
 
 
 @renamed_keywords(fast_decay_rate="decay_rate", fast_min_damping="min_damping",

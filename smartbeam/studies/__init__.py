@@ -7,7 +7,8 @@ study folder), :mod:`~smartbeam.studies.montecarlo` (:func:`monte_carlo`,
 :func:`sweep`, :class:`StudyResult`), :mod:`~smartbeam.studies.figures`,
 :mod:`~smartbeam.studies.sliding_claim`, :mod:`~smartbeam.studies.comparison` and
 :mod:`~smartbeam.studies.robust` (:func:`robust_analysis`, with
-:mod:`~smartbeam.studies.robust_figures`).
+:mod:`~smartbeam.studies.robust_figures`) and :mod:`~smartbeam.studies.pzt_payoff`
+(where the PZT loop pays off).
 The user-facing names are re-exported here; the building blocks of the study machinery
 (spec, runner, value application) stay public in their own modules.
 """
@@ -18,6 +19,8 @@ from .figures import *  # noqa: F403
 from .figures import __all__ as _figures
 from .montecarlo import *  # noqa: F403
 from .montecarlo import __all__ as _montecarlo
+from .pzt_payoff import *  # noqa: F403
+from .pzt_payoff import __all__ as _pzt_payoff
 from .robust import *  # noqa: F403
 from .robust import __all__ as _robust
 from .robust_figures import *  # noqa: F403
@@ -49,4 +52,5 @@ __all__ = [
     *_comparison,
     *_robust,
     *_robust_figures,
+    *_pzt_payoff,
 ]
