@@ -196,6 +196,13 @@ def test_cli_robust(tmp_path, capsys):
     assert "worst decay rate" in capsys.readouterr().out
     assert main(["robust", "--out", str(out), "--range", "tip_mass=0;2"]) == 2
     assert "--range" in capsys.readouterr().err
+    # the robust design of the box, with a relative range
+    assert main(["robust", "--out", str(out), "--design", "robust", "--range",
+                 "youngs_modulus=10%", "--plant-modes", "4", "--rate", "2000", "--budget", "6",
+                 "--spillover-modes", "--no-margin"]) == 0
+    data = json.loads((out / "robust.json").read_text())
+    assert data["uncertainty"]["youngs_modulus"] == pytest.approx([0.9 * 76e9, 1.1 * 76e9])
+    assert "robust design" in capsys.readouterr().out
 
 
 @pytest.mark.slow

@@ -262,7 +262,7 @@ class FastFeedbackProblem:
 
     def maneuver_peak(self, gain, certificate):
         """Certified peak voltage of the closed fast loop over the design maneuver (every
-        model of a robust design): :func:`smartbeam.design.voltage.maneuver_peak`; None
+        model of a robust design): ``maneuver_peak`` (:mod:`smartbeam.design.voltage`); None
         without a ``tau_f`` input or slow inertia."""
         inertia = getattr(self.model, "slow_inertia", None)
         g = getattr(self.model, "quasi_steady_gain", None)
@@ -279,7 +279,7 @@ class FastFeedbackProblem:
 
     def vertex_peak(self, gain, certificate):
         """Certified peak voltage of the closed fast loop from the initial set's vertices
-        (every model of a robust design): :func:`smartbeam.design.lmi.vertex_peak`;
+        (every model of a robust design): ``vertex_peak`` (:mod:`smartbeam.design.voltage`);
         None for an ellipsoid or no initial set."""
         if self._vertices is None:
             return None
@@ -404,7 +404,7 @@ def design_fast_feedback(model, *, decay_rate=None, min_damping=None, max_freque
         (``name -> (low, high)``, see :class:`FastFeedbackProblem`): ``achieved``
         then holds the worst region metrics over the polytope's models (the
         nominal's under ``achieved['nominal']``), ``requirements['uncertainty']``
-        the box. Interior arms are checked (:func:`smartbeam.design.robust.check_interior`)
+        the box. Interior arms are checked (``check_interior`` (:mod:`smartbeam.design.robust`))
         and a failing one is added to the polytope (twice at most).
     voltage_bound : {'maneuver', 'peak', 'ellipsoid'}, optional
         How ``v_max`` is certified (:data:`VOLTAGE_BOUNDS`). A specification that the

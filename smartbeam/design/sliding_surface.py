@@ -179,7 +179,7 @@ def design_sliding_surface(model, *, bandwidth, disturbance_bound=0.0, inertia_u
         for none.
     inertia_range : (float, float), optional
         Range ``[M_lo, M_hi]`` [kg m^2] of the true rigid inertia (a robust design:
-        :func:`smartbeam.design.robust_models.rigid_inertia_range` of a box). Inside
+        ``rigid_inertia_range`` (:mod:`smartbeam.design.robust_models`) of a box). Inside
         the layer the loop is ``M s^2 + (M0 lambda + c) s + c lambda`` with
         ``c = k / alpha`` and ``M0`` the design model's inertia; its roots have real
         parts ``<= -decay_rate`` for every ``M`` of the range if
