@@ -191,6 +191,9 @@ def pzt_payoff(design, params=None, *, hub_inertia=(0.05, 0.1, 0.2, 0.5, 1.0),
 def plot_pzt_payoff(result: PZTPayoff, *, label=None, fig=None):
     """Two panels: the ratio over hub inertia x maneuver time, and over payload.
 
+    A cell where only the PZT loop settles within the record reads "PZT only", one
+    where neither settles "-".
+
     Parameters
     ----------
     result : PZTPayoff
@@ -207,20 +210,22 @@ def plot_pzt_payoff(result: PZTPayoff, *, label=None, fig=None):
         raise ValueError(f"result must be a PZTPayoff, got {type(result).__name__}")
     fig = Figure(figsize=(9.0, 3.8), layout="constrained") if fig is None else fig
     ax1, ax2 = fig.subplots(1, 2, width_ratios=(1.3, 1.0))
-    shown = np.where(np.isfinite(result.ratio_map), result.ratio_map, np.nan)
-    top = np.nanmax(shown) if np.any(np.isfinite(shown)) else 2.0
+    finite = np.where(np.isfinite(result.ratio_map), result.ratio_map, np.nan)
+    top = max(2.0, np.nanmax(finite) if np.any(np.isfinite(finite)) else 2.0)
+    # inf: only the PZT loop settles (drawn at the top of the scale); NaN: neither does
+    shown = np.where(np.isposinf(result.ratio_map), top, finite)
     mesh = ax1.imshow(shown, origin="lower", aspect="auto", cmap="viridis",
-                      vmin=min(1.0, np.nanmin(shown) if np.any(np.isfinite(shown)) else 1.0),
-                      vmax=max(2.0, top))
+                      vmin=min(1.0, np.nanmin(finite) if np.any(np.isfinite(finite)) else 1.0),
+                      vmax=top)
     ax1.set_xticks(range(result.maneuver_time.size),
                    [f"{t:g}" for t in result.maneuver_time])
     ax1.set_yticks(range(result.hub_inertia.size), [f"{h:g}" for h in result.hub_inertia])
     for i in range(result.hub_inertia.size):
         for j in range(result.maneuver_time.size):
             r = result.ratio_map[i, j]
-            ax1.text(j, i, "-" if not np.isfinite(r) else f"{r:.2f}", ha="center",
-                     va="center", fontsize=8, color="white" if r < 0.7 * max(2.0, top)
-                     else "black")
+            text = "PZT only" if np.isposinf(r) else ("-" if not np.isfinite(r) else f"{r:.2f}")
+            ax1.text(j, i, text, ha="center", va="center", fontsize=8,
+                     color="white" if np.isfinite(r) and r < 0.7 * top else "black")
     ax1.set_xlabel("maneuver time t_f [s]")
     ax1.set_ylabel("hub inertia [kg m^2]")
     fig.colorbar(mesh, ax=ax1, label="settling time: motor only / with PZT")

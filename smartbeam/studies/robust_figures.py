@@ -43,7 +43,7 @@ def _axes_pair(report):
 
 
 def plot_robust_decay(report: RobustReport):
-    """Decay rate at every parameter point the analysis evaluated, with the worst case.
+    """Decay rate at every point of the box the analysis evaluated, with the worst case.
 
     One panel over the two parameters with the largest effect (colour: decay rate
     [1/s]); with a single uncertain parameter, decay rate against it.
@@ -54,8 +54,12 @@ def plot_robust_decay(report: RobustReport):
     """
     _check(report)
     names = _axes_pair(report)
-    pts = report.evaluations["points"]
-    decay = np.asarray(report.evaluations["decay"], dtype=float)
+    box = report.uncertainty
+    every = report.evaluations["points"]
+    inside = np.array([box.contains({n: every[n][i] for n in box.names})
+                       for i in range(len(report.evaluations["decay"]))], dtype=bool)
+    pts = {n: np.asarray(every[n])[inside] for n in box.names}  # the margin's rays leave it
+    decay = np.asarray(report.evaluations["decay"], dtype=float)[inside]
     fig = _figure()
     ax = fig.add_subplot()
     lo, hi = report.decay_lower_bound, report.decay_upper_bound
