@@ -526,7 +526,7 @@ _EPILOG = ("exit status: 0 done; 1 the loop is not certified (unstable on its va
 
 
 def _cmd_robust(args):
-    from .design import design_all, uncertainty_box
+    from .design import ROBUST_REQUIREMENTS, design_all, uncertainty_box
     from .design.uncertainty import default_uncertainty, plant_values
     from .model import split
     from .studies import robust_analysis, write_robust_figures
@@ -560,14 +560,13 @@ def _cmd_robust(args):
                                  "(e.g. tip_mass=0,0.2 or youngs_modulus=20%)") from None
     box = uncertainty_box(box, params, what="--range")
     model = split(FlexibleArm(params, n_modes))
-    requirements = dict(DEFAULT_REQUIREMENTS)
     if design is not None:
         pass
     elif args.design == "robust":
         design = design_all(model, uncertainty=box.as_mapping(), v_max=params.voltage_limit,
-                            **requirements)
+                            **ROBUST_REQUIREMENTS)
     else:
-        design = design_all(model, v_max=params.voltage_limit, **requirements)
+        design = design_all(model, v_max=params.voltage_limit, **DEFAULT_REQUIREMENTS)
     report = robust_analysis(design, params, box, plant_modes=args.plant_modes,
                              sample_rate=args.rate, budget=args.budget,
                              spillover_modes=args.spillover_modes, margin=not args.no_margin)
@@ -772,8 +771,9 @@ def build_parser() -> argparse.ArgumentParser:
                             "nominal +- PCT %%); default tip_mass=0,0.5 hub_inertia=0.05,0.5 "
                             "youngs_modulus=20%%")
     p_rob.add_argument("--design", choices=("nominal", "robust"), default="nominal",
-                       help="design the default requirements for the nominal arm or for the "
-                            "whole box (default nominal)")
+                       help="the default design (DEFAULT_REQUIREMENTS, nominal arm) or the "
+                            "robust one for the whole box (ROBUST_REQUIREMENTS); default "
+                            "nominal")
     _add_plant_modes(p_rob)
     _add_rate(p_rob)
     p_rob.add_argument("--budget", type=int, default=200,

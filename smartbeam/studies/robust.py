@@ -436,7 +436,7 @@ class RobustReport:
     settings : dict
         The arguments of the analysis.
     timing : dict
-        ``total_s``, ``n_evaluations``.
+        ``total_s`` (wall clock), ``cpu_s`` (this process's CPU time), ``n_evaluations``.
 
     Examples
     --------
@@ -611,7 +611,7 @@ def robust_analysis(design, params=None, uncertainty=None, *, plant_modes=None,
     >>> bool(lower <= worst <= report.nominal_decay)
     True
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     if isinstance(design, SampledLoop):
         loop = design
         base = loop.plant.params if params is None else params
@@ -767,5 +767,6 @@ def robust_analysis(design, params=None, uncertainty=None, *, plant_modes=None,
                   "spillover_modes": [int(n) for n in spillover_modes],
                   "loop": loop.kind, "pzt": bool(loop.pzt_on),
                   "parameters": {n: UNCERTAIN_PARAMETERS[n] for n in box.names}},
-        timing={"total_s": time.perf_counter() - t0, "n_evaluations": f.n_evaluations},
+        timing={"total_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0,
+                "n_evaluations": f.n_evaluations},
     )
