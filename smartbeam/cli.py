@@ -592,6 +592,21 @@ def _add_rate(parser, help="controller sample rate [Hz] (default 10000)"):
     parser.add_argument("--rate", type=float, default=10_000.0, help=help)
 
 
+def _add_loop_command(sub, name, help, *, maneuver=True, rate_help=None, plant_help=None,
+                      epilog=_EPILOG):
+    """A subcommand that builds a loop: the arm, gains, maneuver, plant and rate options."""
+    parser = sub.add_parser(name, help=help, epilog=epilog)
+    _add_arm_options(parser, default_modes=None,
+                     modes_help="design-model modes when no --gains is given (default 3)")
+    _add_loop_options(parser, maneuver=maneuver)
+    _add_plant_modes(parser, **({} if plant_help is None else {"help": plant_help}))
+    _add_rate(parser, **({} if rate_help is None else {"help": rate_help}))
+    if maneuver:
+        parser.add_argument("--t-end", type=float, default=None,
+                            help="simulated time [s] (default t_f + 3)")
+    return parser
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``smartbeam`` command."""
     parser = _Parser(
@@ -631,34 +646,30 @@ def build_parser() -> argparse.ArgumentParser:
     _add_arm_options(p_design, default_modes=None,
                      modes_help=f"design-model modes, 1 to {MAX_MODES} (default 3, or the "
                                 "recommended count with --recommend-modes)")
-    d = DEFAULT_REQUIREMENTS
-    _add_renamed(p_design, "--decay-rate", "--decay", type=float, default=d["decay_rate"],
-                 help="minimum decay rate of the fast closed loop [1/s] "
-                      f"(default {d['decay_rate']:g})")
-    _add_renamed(p_design, "--min-damping", "--damping-ratio", type=float,
-                 default=d["min_damping"],
-                 help="minimum damping ratio of the fast closed loop "
-                      f"(default {d['min_damping']:g})")
+    # (flag, deprecated flag, requirement, help); the default is DEFAULT_REQUIREMENTS[key]
+    requirement_options = (
+        ("--decay-rate", "--decay", "decay_rate",
+         "minimum decay rate of the fast closed loop [1/s]"),
+        ("--min-damping", "--damping-ratio", "min_damping",
+         "minimum damping ratio of the fast closed loop"),
+        ("--bandwidth", None, "bandwidth", "slow tracking bandwidth [rad/s]"),
+        ("--disturbance-bound", None, "disturbance_bound",
+         "bound on the hub disturbance torque [N m]"),
+        ("--inertia-uncertainty", None, "inertia_uncertainty", "relative inertia uncertainty"),
+        ("--slow-observer-decay-rate", "--slow-observer-decay", "slow_observer_decay_rate",
+         "decay rate of the slow observer error [1/s]"),
+        ("--fast-observer-decay-rate", "--fast-observer-decay", "fast_observer_decay_rate",
+         "decay rate of the fast observer error [1/s]"),
+    )
+    for flag, old, key, text in requirement_options:
+        default = DEFAULT_REQUIREMENTS[key]
+        kwargs = {"type": float, "default": default, "help": f"{text} (default {default:.4g})"}
+        if old is None:
+            p_design.add_argument(flag, **kwargs)
+        else:
+            _add_renamed(p_design, flag, old, **kwargs)
     p_design.add_argument("--v-max", type=float, default=None,
                           help="PZT voltage limit [V] (default the arm's voltage_limit)")
-    p_design.add_argument("--bandwidth", type=float, default=d["bandwidth"],
-                          help="slow tracking bandwidth [rad/s] "
-                               f"(default {d['bandwidth']:.4g})")
-    p_design.add_argument("--disturbance-bound", type=float, default=d["disturbance_bound"],
-                          help="bound on the hub disturbance torque [N m] "
-                               f"(default {d['disturbance_bound']:g})")
-    p_design.add_argument("--inertia-uncertainty", type=float,
-                          default=d["inertia_uncertainty"],
-                          help="relative inertia uncertainty "
-                               f"(default {d['inertia_uncertainty']:g})")
-    _add_renamed(p_design, "--slow-observer-decay-rate", "--slow-observer-decay", type=float,
-                 default=d["slow_observer_decay_rate"],
-                 help="decay rate of the slow observer error [1/s] "
-                      f"(default {d['slow_observer_decay_rate']:g})")
-    _add_renamed(p_design, "--fast-observer-decay-rate", "--fast-observer-decay", type=float,
-                 default=d["fast_observer_decay_rate"],
-                 help="decay rate of the fast observer error [1/s] "
-                      f"(default {d['fast_observer_decay_rate']:g})")
     p_design.add_argument("--theta-f-deg", type=float, default=None,
                           help="the maneuver to design for: angle [deg] (default 60)")
     p_design.add_argument("--t-f", type=float, default=None,
@@ -677,16 +688,10 @@ def build_parser() -> argparse.ArgumentParser:
                                "and export read it with --gains")
     p_design.set_defaults(func=_cmd_design)
 
-    p_paper = sub.add_parser(
-        "paper", help="the maneuver (the paper's 60 degrees in 2 s) with and without PZT: "
-                      "figures 2-8 and metrics.json", epilog=_EPILOG)
-    _add_arm_options(p_paper, default_modes=None,
-                     modes_help="design-model modes when no --gains is given (default 3)")
-    _add_loop_options(p_paper)
-    _add_plant_modes(p_paper)
-    p_paper.add_argument("--t-end", type=float, default=None,
-                         help="simulated time [s] (default t_f + 3)")
-    _add_rate(p_paper, help="controller/observer sample rate [Hz] (default 10000)")
+    p_paper = _add_loop_command(
+        sub, "paper", "the maneuver (the paper's 60 degrees in 2 s) with and without PZT: "
+                      "figures 2-8 and metrics.json",
+        rate_help="controller/observer sample rate [Hz] (default 10000)")
     p_paper.add_argument("--sensor-noise", type=float, default=0.0,
                          help="RMS sensor-voltage noise [V] (default 0)")
     p_paper.add_argument("--encoder-bits", type=int, default=0,
@@ -699,12 +704,9 @@ def build_parser() -> argparse.ArgumentParser:
     p_paper.add_argument("--out", default="results", help="output folder (default results)")
     p_paper.set_defaults(func=_cmd_paper)
 
-    p_mc = sub.add_parser(
-        "montecarlo", help="Monte Carlo over plant parameters, noise and disturbance with the "
-                           "nominal design (resumable)", epilog=_EPILOG)
-    _add_arm_options(p_mc, default_modes=None,
-                     modes_help="design-model modes when no --gains is given (default 3)")
-    _add_loop_options(p_mc)
+    p_mc = _add_loop_command(
+        sub, "montecarlo", "Monte Carlo over plant parameters, noise and disturbance with the "
+                           "nominal design (resumable)")
     p_mc.add_argument("--runs", type=int, default=100, help="number of runs (default 100)")
     p_mc.add_argument("--jobs", type=int, default=1,
                       help="worker processes (default 1: in this process)")
@@ -719,40 +721,26 @@ def build_parser() -> argparse.ArgumentParser:
     p_mc.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p_mc.add_argument("--chunk-size", type=int, default=100,
                       help="runs per chunk written to disk (default 100)")
-    _add_plant_modes(p_mc)
-    _add_rate(p_mc)
-    p_mc.add_argument("--t-end", type=float, default=None,
-                      help="simulated time [s] (default t_f + 3)")
     p_mc.add_argument("--no-progress", action="store_true", help="no progress bar")
     p_mc.set_defaults(func=_cmd_montecarlo)
 
     from .studies import CONTROLLERS
 
-    p_cmp = sub.add_parser(
-        "compare", help="PD (paper), LQR, PPF, SRF and no PZT control on the same maneuver "
-                        "and plant, with modulus errors", epilog=_EPILOG)
-    _add_arm_options(p_cmp, default_modes=None,
-                     modes_help="design-model modes when no --gains is given (default 3)")
-    _add_loop_options(p_cmp)
+    p_cmp = _add_loop_command(
+        sub, "compare", "PD (paper), LQR, PPF, SRF and no PZT control on the same maneuver "
+                        "and plant, with modulus errors")
     p_cmp.add_argument("--out", default="compare", help="output folder (default compare)")
-    _add_plant_modes(p_cmp)
-    _add_rate(p_cmp)
-    p_cmp.add_argument("--t-end", type=float, default=None,
-                       help="simulated time [s] (default t_f + 3)")
     p_cmp.add_argument("--modulus-factors", type=float, nargs="+", default=[0.8, 1.0, 1.2],
                        help="plant modulus factors of the sensitivity study (default 0.8 1 1.2)")
     p_cmp.add_argument("--controllers", nargs="+", choices=CONTROLLERS, default=list(CONTROLLERS),
                        help="controllers to compare (default all)")
     p_cmp.set_defaults(func=_cmd_compare)
 
-    p_exp = sub.add_parser(
-        "export", help="the discrete controller as JSON for an embedded implementation, after "
-                       "the sampling check and the certification at that rate", epilog=_EPILOG)
-    _add_arm_options(p_exp, default_modes=None,
-                     modes_help="design-model modes when no --gains is given (default 3)")
-    _add_loop_options(p_exp, maneuver=False)
-    _add_rate(p_exp, help="sample rate of the exported controller [Hz] (default 10000)")
-    _add_plant_modes(p_exp, help="modes of the validation plant it is certified on (default 10)")
+    p_exp = _add_loop_command(
+        sub, "export", "the discrete controller as JSON for an embedded implementation, after "
+                       "the sampling check and the certification at that rate", maneuver=False,
+        rate_help="sample rate of the exported controller [Hz] (default 10000)",
+        plant_help="modes of the validation plant it is certified on (default 10)")
     p_exp.add_argument("--allow-unstable", action="store_true",
                        help="export a controller whose loop is not certified stable")
     p_exp.add_argument("--out", default="controller.json",
@@ -760,12 +748,9 @@ def build_parser() -> argparse.ArgumentParser:
     p_exp.set_defaults(func=_cmd_export)
 
 
-    p_rob = sub.add_parser(
-        "robust", help="robust analysis over a box of plant parameters: worst decay rate, "
-                       "stability margin, maneuver peaks and spillover")
-    _add_arm_options(p_rob, default_modes=None,
-                     modes_help="design-model modes when no --gains is given (default 3)")
-    _add_loop_options(p_rob, maneuver=False)
+    p_rob = _add_loop_command(
+        sub, "robust", "robust analysis over a box of plant parameters: worst decay rate, "
+                       "stability margin, maneuver peaks and spillover", maneuver=False)
     p_rob.add_argument("--range", action="append", default=None, metavar="NAME=LOW,HIGH",
                        help="an uncertain parameter and its range, repeatable (NAME=PCT%% for "
                             "nominal +- PCT %%); default tip_mass=0,0.5 hub_inertia=0.05,0.5 "
@@ -774,8 +759,6 @@ def build_parser() -> argparse.ArgumentParser:
                        help="the default design (DEFAULT_REQUIREMENTS, nominal arm) or the "
                             "robust one for the whole box (ROBUST_REQUIREMENTS); default "
                             "nominal")
-    _add_plant_modes(p_rob)
-    _add_rate(p_rob)
     p_rob.add_argument("--budget", type=int, default=200,
                        help="loop evaluations of the worst-case search (default 200)")
     p_rob.add_argument("--spillover-modes", type=int, nargs="*", default=[10, 20, 30],

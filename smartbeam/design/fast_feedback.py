@@ -187,10 +187,8 @@ class FastFeedbackProblem:
 
     Attributes
     ----------
-    n_builds : int
-        Number of cvxpy problems built so far.
-    n_solves : int
-        Number of solver calls so far.
+    n_builds, n_solves : int
+        Problems built and solver calls so far (of the underlying ``RegionEngine``).
 
     See Also
     --------

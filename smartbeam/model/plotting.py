@@ -219,12 +219,7 @@ def plot_pole_zero(model, channels=None):
     -------
     matplotlib.figure.Figure
         Two axes per channel (map, then frequency order), in that order in
-        ``fig.axes``.
-
-    Raises
-    ------
-    ValueError
-        On an unknown channel (the message lists the allowed ones).
+        ``fig.axes``. An unknown channel raises ValueError (as in :func:`plot_bode`).
 
     Examples
     --------

@@ -438,14 +438,9 @@ class RobustReport:
     timing : dict
         ``total_s`` (wall clock), ``cpu_s`` (this process's CPU time), ``n_evaluations``.
 
-    Examples
+    See Also
     --------
-    >>> import smartbeam
-    >>> loop = smartbeam.paper_loop(plant_modes=4, sample_rate=2000.0)
-    >>> report = robust_analysis(loop, uncertainty={"tip_mass": (0.0, 0.2)}, budget=12,
-    ...                          margin=False, spillover_modes=(), maneuver=False)
-    >>> isinstance(report, RobustReport), report.uncertainty.names
-    (True, ('tip_mass',))
+    robust_analysis : computes the report (with an example).
     """
 
     uncertainty: UncertaintyBox
