@@ -592,15 +592,23 @@ def _add_rate(parser, help="controller sample rate [Hz] (default 10000)"):
     parser.add_argument("--rate", type=float, default=10_000.0, help=help)
 
 
-def _add_loop_command(sub, name, help, *, maneuver=True, rate_help=None, plant_help=None,
-                      epilog=_EPILOG):
-    """A subcommand that builds a loop: the arm, gains, maneuver, plant and rate options."""
+def _add_loop_command(sub, name, help, *, out, out_help=None, seed=False, maneuver=True,
+                      rate_help=None, plant_help=None, unstable_help=None, epilog=_EPILOG):
+    """A subcommand that builds a loop: the arm, gains, maneuver, plant, rate and output
+    options (``out``: the default output; ``seed``: a --seed option too;
+    ``unstable_help``: an --allow-unstable option with that help)."""
     parser = sub.add_parser(name, help=help, epilog=epilog)
+    parser.add_argument("--out", default=out,
+                        help=out_help or f"output folder (default {out})")
+    if seed:
+        parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     _add_arm_options(parser, default_modes=None,
                      modes_help="design-model modes when no --gains is given (default 3)")
     _add_loop_options(parser, maneuver=maneuver)
     _add_plant_modes(parser, **({} if plant_help is None else {"help": plant_help}))
     _add_rate(parser, **({} if rate_help is None else {"help": rate_help}))
+    if unstable_help is not None:
+        parser.add_argument("--allow-unstable", action="store_true", help=unstable_help)
     if maneuver:
         parser.add_argument("--t-end", type=float, default=None,
                             help="simulated time [s] (default t_f + 3)")
@@ -690,7 +698,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p_paper = _add_loop_command(
         sub, "paper", "the maneuver (the paper's 60 degrees in 2 s) with and without PZT: "
-                      "figures 2-8 and metrics.json",
+                      "figures 2-8 and metrics.json", out="results", seed=True,
+        unstable_help="run a loop that is not certified stable (default: exit 1)",
         rate_help="controller/observer sample rate [Hz] (default 10000)")
     p_paper.add_argument("--sensor-noise", type=float, default=0.0,
                          help="RMS sensor-voltage noise [V] (default 0)")
@@ -698,15 +707,12 @@ def build_parser() -> argparse.ArgumentParser:
                          help="encoder resolution in bits per turn (default 0: ideal)")
     p_paper.add_argument("--disturbance", type=float, default=0.0,
                          help="constant disturbance torque [N m] (default 0)")
-    p_paper.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p_paper.add_argument("--allow-unstable", action="store_true",
-                         help="run a loop that is not certified stable (default: exit 1)")
-    p_paper.add_argument("--out", default="results", help="output folder (default results)")
     p_paper.set_defaults(func=_cmd_paper)
 
     p_mc = _add_loop_command(
         sub, "montecarlo", "Monte Carlo over plant parameters, noise and disturbance with the "
-                           "nominal design (resumable)")
+                           "nominal design (resumable)", out="montecarlo", seed=True,
+        out_help="output folder; re-running resumes (default montecarlo)")
     p_mc.add_argument("--runs", type=int, default=100, help="number of runs (default 100)")
     p_mc.add_argument("--jobs", type=int, default=1,
                       help="worker processes (default 1: in this process)")
@@ -716,9 +722,6 @@ def build_parser() -> argparse.ArgumentParser:
     p_mc.add_argument("--scheduler", default=None, metavar="ADDRESS",
                       help="Dask scheduler address, e.g. tcp://host:8786 (with --executor "
                            "dask; default: a local cluster of --jobs workers)")
-    p_mc.add_argument("--out", default="montecarlo",
-                      help="output folder; re-running resumes (default montecarlo)")
-    p_mc.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p_mc.add_argument("--chunk-size", type=int, default=100,
                       help="runs per chunk written to disk (default 100)")
     p_mc.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -728,8 +731,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p_cmp = _add_loop_command(
         sub, "compare", "PD (paper), LQR, PPF, SRF and no PZT control on the same maneuver "
-                        "and plant, with modulus errors")
-    p_cmp.add_argument("--out", default="compare", help="output folder (default compare)")
+                        "and plant, with modulus errors", out="compare")
     p_cmp.add_argument("--modulus-factors", type=float, nargs="+", default=[0.8, 1.0, 1.2],
                        help="plant modulus factors of the sensitivity study (default 0.8 1 1.2)")
     p_cmp.add_argument("--controllers", nargs="+", choices=CONTROLLERS, default=list(CONTROLLERS),
@@ -739,18 +741,16 @@ def build_parser() -> argparse.ArgumentParser:
     p_exp = _add_loop_command(
         sub, "export", "the discrete controller as JSON for an embedded implementation, after "
                        "the sampling check and the certification at that rate", maneuver=False,
+        out="controller.json", out_help="JSON file (default controller.json)",
         rate_help="sample rate of the exported controller [Hz] (default 10000)",
-        plant_help="modes of the validation plant it is certified on (default 10)")
-    p_exp.add_argument("--allow-unstable", action="store_true",
-                       help="export a controller whose loop is not certified stable")
-    p_exp.add_argument("--out", default="controller.json",
-                       help="JSON file (default controller.json)")
+        plant_help="modes of the validation plant it is certified on (default 10)",
+        unstable_help="export a controller whose loop is not certified stable")
     p_exp.set_defaults(func=_cmd_export)
-
 
     p_rob = _add_loop_command(
         sub, "robust", "robust analysis over a box of plant parameters: worst decay rate, "
-                       "stability margin, maneuver peaks and spillover", maneuver=False)
+                       "stability margin, maneuver peaks and spillover", maneuver=False,
+        out="robust")
     p_rob.add_argument("--range", action="append", default=None, metavar="NAME=LOW,HIGH",
                        help="an uncertain parameter and its range, repeatable (NAME=PCT%% for "
                             "nominal +- PCT %%); default tip_mass=0,0.5 hub_inertia=0.05,0.5 "
@@ -764,7 +764,6 @@ def build_parser() -> argparse.ArgumentParser:
     p_rob.add_argument("--spillover-modes", type=int, nargs="*", default=[10, 20, 30],
                        help="plant mode counts of the spillover check (default 10 20 30)")
     p_rob.add_argument("--no-margin", action="store_true", help="skip the stability margin")
-    p_rob.add_argument("--out", default="robust", help="output folder (default robust)")
     p_rob.set_defaults(func=_cmd_robust)
     return parser
 

@@ -98,7 +98,7 @@ def test_voltage_infeasibility_names_the_gentler_maneuver_that_works(model2):
         design_all(model2, trajectory=traj, **req)
     err = info.value
     message = str(err)
-    assert "gentler maneuver" in message and "initial set" in message
+    assert "gentler maneuver" in message and "proportional to the move's angle" in message
     t_ok, theta_ok = err.relaxations["t_f"], err.relaxations["theta_f_deg"]
     assert f"t_f >= {t_ok:.4g} s" in message and f"{theta_ok:.4g} degrees" in message
     # homogeneity: the needed voltage scales with the peak acceleration
@@ -106,10 +106,15 @@ def test_voltage_infeasibility_names_the_gentler_maneuver_that_works(model2):
     assert t_ok == pytest.approx(math.sqrt(needed / 200.0 / 0.99), rel=1e-12)
     # independent check: the suggested maneuvers are feasible, slightly faster ones are not
     ok = design_all(model2, trajectory=QuinticTrajectory.from_degrees(0, 90, t_ok), **req)
-    assert ok.fast_feedback.achieved["peak_voltage_bound"] <= 200.0 * (1 + 1e-6)
+    ach = ok.fast_feedback.achieved
+    key = {"ellipsoid": "peak_voltage_bound", "vertex_peak": "peak_voltage",
+           "maneuver_peak": "maneuver_peak_voltage"}[ach["voltage_certificate"]]
+    assert ach[key] <= 200.0 * (1 + 1e-6)
     design_all(model2, trajectory=QuinticTrajectory.from_degrees(0, theta_ok, 1.0), **req)
+    # the angle is exact (a linear loop; the relaxation keeps 2 % + 1 % clear): 8 % more fails
     with pytest.raises(DesignInfeasibleError):
-        design_all(model2, trajectory=QuinticTrajectory.from_degrees(0, 90, 0.97 * t_ok), **req)
+        design_all(model2, trajectory=QuinticTrajectory.from_degrees(0, 1.08 * theta_ok, 1.0),
+                   **req)
 
 
 def test_torque_infeasibility_names_the_gentler_maneuver_that_works(model2):

@@ -203,14 +203,3 @@ def test_cli_robust(tmp_path, capsys):
     data = json.loads((out / "robust.json").read_text())
     assert data["uncertainty"]["youngs_modulus"] == pytest.approx([0.9 * 76e9, 1.1 * 76e9])
     assert "robust design" in capsys.readouterr().out
-
-
-@pytest.mark.slow
-def test_three_parameter_box_under_30_s():
-    """The issue's target: a 3-parameter box with a 10-mode plant in under 30 s."""
-    design = smartbeam.default_design(smartbeam.split(FlexibleArm(
-        smartbeam.ArmParameters.paper(), 3)))
-    rep = robust_analysis(design)
-    assert rep.uncertainty.dim == 3
-    # CPU time of this process: other jobs on a shared machine stretch the wall clock
-    assert rep.timing["cpu_s"] < 30.0

@@ -229,8 +229,8 @@ def _maneuver_relaxation(err, trajectory, needed_voltage, v_max, model):
             return err
         factor = float(limit) / float(needed_voltage)
         what = (f"the PZT voltage needed for this maneuver is {needed_voltage:.4g} V against "
-                f"v_max = {float(limit):.4g} V (the fast loop's initial set is the "
-                "quasi-steady deflection of the maneuver's peak torque)")
+                f"v_max = {float(limit):.4g} V (it is proportional to the move's angle, and "
+                "about to its peak acceleration for a longer t_f)")
     elif "max_reference_acceleration" in err.relaxations:
         acc_max = err.relaxations["max_reference_acceleration"]
         factor = acc_max / maneuver_acceleration(trajectory)
@@ -240,7 +240,10 @@ def _maneuver_relaxation(err, trajectory, needed_voltage, v_max, model):
         return err
     if not 0 < factor < 1:
         return err
-    margin = 0.99  # the relaxation is exact; keep clear of the boundary
+    # Exact in the angle (the fast loop is linear); in t_f exact for the initial-set
+    # certificates and conservative for the one over the maneuver, whose slower forcing
+    # the fast loop follows more quasi-statically. Keep clear of the boundary.
+    margin = 0.99
     gentler = gentler_maneuver(trajectory, factor * margin)
     angle = math.degrees(abs(trajectory.theta_f - trajectory.theta_0))
     text = str(err).rstrip()

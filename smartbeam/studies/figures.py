@@ -92,13 +92,12 @@ def plot_histograms(result: StudyResult, metrics=("tip_settling_time_s", "tip_rm
     Returns
     -------
     matplotlib.figure.Figure
+        One axes per metric, titled with the count of runs without a finite value.
 
     Examples
     --------
-    >>> recs = [{"index": i, "parameters": {"tip_mass": 0.01 * i}, "seed": 0,
-    ...          "diverged": False, "diverged_at": float("nan"),
-    ...          "metrics": {m: 0.1 * (i + 1) for m in METRIC_NAMES}} for i in range(3)]
-    >>> res = StudyResult(recs, info={"kind": "monte_carlo"})
+    >>> res = StudyResult.from_arrays({"tip_mass": [0.0, 0.01, 0.02]},
+    ...                               {"peak_voltage_V": [30.0, 35.0, 41.0]})
     >>> len(plot_histograms(res, ["peak_voltage_V"]).axes)
     1
     """
@@ -127,13 +126,12 @@ def plot_metric_vs_parameter(result: StudyResult, metric, parameter, *, ax=None)
     Returns
     -------
     matplotlib.figure.Figure
+        The figure of ``ax`` (a new one without it).
 
     Examples
     --------
-    >>> recs = [{"index": i, "parameters": {"tip_mass": 0.01 * i}, "seed": 0,
-    ...          "diverged": False, "diverged_at": float("nan"),
-    ...          "metrics": {m: 0.1 * (i + 1) for m in METRIC_NAMES}} for i in range(3)]
-    >>> res = StudyResult(recs, info={"kind": "monte_carlo"})
+    >>> res = StudyResult.from_arrays({"tip_mass": [0.0, 0.01, 0.02]},
+    ...                               {"peak_voltage_V": [30.0, 35.0, 41.0]})
     >>> fig = plot_metric_vs_parameter(res, "peak_voltage_V", "tip_mass")
     >>> fig.axes[0].get_xlabel()
     'tip_mass [kg]'

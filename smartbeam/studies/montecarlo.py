@@ -147,6 +147,50 @@ class StudyResult:
         return summarize(self, percentiles=percentiles)
 
     @classmethod
+    def from_arrays(cls, parameters, metrics, *, info=None):
+        """A study result from per-run arrays, e.g. of runs made elsewhere (on hardware).
+
+        Parameters
+        ----------
+        parameters : mapping
+            ``name -> values`` of the varied parameters, one value per run.
+        metrics : mapping
+            ``name -> values`` (names of :data:`~smartbeam.loop.metrics.METRIC_NAMES`),
+            one value per run; a NaN marks a run without that metric.
+        info : dict, optional
+            The study's settings (default ``{"kind": "monte_carlo"}``).
+
+        Returns
+        -------
+        StudyResult
+            No run diverged, every seed 0.
+
+        Examples
+        --------
+        >>> res = StudyResult.from_arrays({"tip_mass": [0.0, 0.01, 0.02]},
+        ...                               {"peak_voltage_V": [30.0, 35.0, 41.0]})
+        >>> len(res), res.values("tip_mass").tolist(), res.metric("peak_voltage_V")[2]
+        (3, [0.0, 0.01, 0.02], np.float64(41.0))
+        """
+        columns = {**{("parameters", k): v for k, v in parameters.items()},
+                   **{("metrics", k): v for k, v in metrics.items()}}
+        unknown = sorted(set(metrics) - set(METRIC_NAMES))
+        if unknown:
+            raise ValueError(f"metrics may only name {METRIC_NAMES}, got {unknown}")
+        arrays = {key: np.asarray(v, dtype=float).reshape(-1) for key, v in columns.items()}
+        sizes = {a.size for a in arrays.values()}
+        if len(sizes) != 1:
+            raise ValueError("parameters and metrics must hold one value per run each, got "
+                             f"lengths {sorted(sizes)}")
+        n = sizes.pop()
+        records = [{"index": i, "seed": 0, "diverged": False, "diverged_at": math.nan,
+                    "parameters": {k: float(a[i]) for (part, k), a in arrays.items()
+                                   if part == "parameters"},
+                    "metrics": {k: float(a[i]) for (part, k), a in arrays.items()
+                                if part == "metrics"}} for i in range(n)]
+        return cls(records, info={"kind": "monte_carlo"} if info is None else dict(info))
+
+    @classmethod
     def load(cls, out):
         """Read a study written with ``out=`` (complete or not).
 
@@ -171,10 +215,8 @@ def summarize(result: StudyResult, percentiles=(5, 25, 50, 75, 95)):
 
     Examples
     --------
-    >>> recs = [{"index": i, "parameters": {"tip_mass": 0.01 * i}, "seed": 0,
-    ...          "diverged": False, "diverged_at": float("nan"),
-    ...          "metrics": {m: 0.1 * (i + 1) for m in METRIC_NAMES}} for i in range(3)]
-    >>> res = StudyResult(recs, info={"kind": "monte_carlo"})
+    >>> res = StudyResult.from_arrays({"tip_mass": [0.0, 0.01, 0.02]},
+    ...                               {"peak_voltage_V": [0.1, 0.2, 0.3]})
     >>> s = summarize(res)["metrics"]["peak_voltage_V"]
     >>> bool(np.isclose(s["mean"], 0.2) and np.isclose(s["p50"], 0.2)), s["n"]
     (True, 3)

@@ -440,7 +440,16 @@ class RobustReport:
 
     See Also
     --------
-    robust_analysis : computes the report (with an example).
+    robust_analysis : computes the report.
+
+    Examples
+    --------
+    >>> import smartbeam
+    >>> report = smartbeam.robust_analysis(
+    ...     smartbeam.paper_loop(plant_modes=4, sample_rate=2000.0), budget=10, margin=False,
+    ...     uncertainty={"hub_inertia": (0.08, 0.3)}, spillover_modes=(), maneuver=False)
+    >>> str(report).splitlines()[0]
+    'Robust analysis over hub_inertia in [0.08, 0.3]'
     """
 
     uncertainty: UncertaintyBox
