@@ -52,7 +52,10 @@ class DesignInfeasibleError(SmartbeamError):
         The solver status.
     relaxations : dict
         Each requirement whose relaxation alone makes the problem feasible,
-        mapped to the value that does it.
+        mapped to the boundary value found (by bisection, or the certified peak
+        voltage). The message suggests values 2 % beyond these boundaries, on the
+        feasible side, so that a design with the suggested value does not sit on
+        the solver's tolerance.
 
     Examples
     --------

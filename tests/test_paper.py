@@ -126,3 +126,20 @@ def test_tip_settling_time_definition():
     assert tip_settling_time(t, tip, 2.0, 1e-3) == pytest.approx(0.5, abs=0.011)
     assert tip_settling_time(t, np.full_like(t, 1e-4), 2.0, 1e-3) == 0.0
     assert tip_settling_time(t, np.full_like(t, 2e-3), 2.0, 1e-3) == math.inf
+
+
+def test_readme_figure_is_of_the_current_paper_case(result):
+    """docs/_static/tip_with_without_pzt.png records the numbers it shows; a change that
+    moves them needs ``python docs/readme_figure.py`` (the figure cannot go stale)."""
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    from PIL import Image
+
+    script = Path(__file__).resolve().parents[1] / "docs" / "readme_figure.py"
+    spec = importlib.util.spec_from_file_location("readme_figure", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    recorded = json.loads(Image.open(module.PATH).info[module.KEY])
+    assert recorded == module.figure_record(result), "run: python docs/readme_figure.py"

@@ -84,9 +84,11 @@ def test_no_certificate_names_v_max_and_its_fix_works(nominal):
         smartbeam.design_fast_feedback(model, decay_rate=4.0, min_damping=0.1, v_max=5.0)
     err = info.value
     assert err.requirement == "v_max" and "certified" in str(err)
+    suggested = 1.02 * err.relaxations["v_max"]  # the boundary, and the message's 2 % beyond
+    assert f"raise v_max to at least {suggested:.4g} V" in str(err)
     fixed = smartbeam.design_fast_feedback(model, decay_rate=4.0, min_damping=0.1,
-                                           v_max=err.relaxations["v_max"])
+                                           v_max=suggested)
     assert fixed.achieved["voltage_certificate"] == "maneuver_peak"
-    assert fixed.achieved["maneuver_peak_voltage"] <= err.relaxations["v_max"]
+    assert fixed.achieved["maneuver_peak_voltage"] <= suggested
     with pytest.raises(ValueError, match="voltage_bound"):
         smartbeam.design_fast_feedback(model, decay_rate=1.0, voltage_bound="exact")

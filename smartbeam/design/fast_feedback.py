@@ -276,7 +276,7 @@ class FastFeedbackProblem:
             f"voltage of at least {peak:.4g} V {what} (certified), above v_max = "
             f"{v_max:.4g} V; raise v_max to at least {1.02 * peak:.4g} V or relax the pole "
             "region", requirement="v_max", status="peak_voltage",
-            relaxations={"v_max": 1.02 * peak})
+            relaxations={"v_max": peak})
 
     def maneuver_peak(self, gain, certificate):
         """Certified peak voltage of the closed fast loop over the design maneuver (every

@@ -16,6 +16,7 @@ import numpy as np
 __all__ = [
     "METRIC_NAMES",
     "RELATIVE_BANDS",
+    "metric_label",
     "relative_settling_times",
     "response_metrics",
     "run_metrics",
@@ -53,6 +54,43 @@ METRIC_NAMES = (
 #: that it reads 0 s with and without PZT control; a band relative to the peak measures
 #: how fast the vibration the maneuver excited dies out.
 RELATIVE_BANDS = {"tip_settling_time_2pct_s": 0.02, "tip_settling_time_05pct_s": 0.005}
+
+# Unit suffixes of metric names, longest first, and how a label writes them.
+_UNIT_SUFFIXES = (("_rad_s", "rad/s"), ("_per_s", "1/s"), ("_deg", "deg"), ("_rad", "rad"),
+                  ("_mm", "mm"), ("_Nm", "N m"), ("_V", "V"), ("_s", "s"))
+_NAME_WORDS = {"tf": "t_f", "rms": "RMS", "pzt": "PZT"}
+
+
+def metric_label(name):
+    """Axis label of a metric name: words and its unit, e.g. ``'tip peak after t_f [mm]'``.
+
+    The unit is read from the name's suffix (``_mm``, ``_s``, ``_deg``, ``_V``,
+    ``_Nm``, ``_per_s``, ...); a band written into the name (``2pct``, ``05pct``,
+    ``50um``) becomes ``2 %``, ``0.5 %``, ``50 um``. Names without a unit suffix
+    (ratios, modal observer errors) get none.
+
+    Examples
+    --------
+    >>> metric_label("tip_settling_time_05pct_s")
+    'tip settling time 0.5 % [s]'
+    >>> metric_label("tip_decay_rate_per_s"), metric_label("first_mode_damping")
+    ('tip decay rate [1/s]', 'first mode damping')
+    """
+    unit = ""
+    for suffix, text in _UNIT_SUFFIXES:
+        if name.endswith(suffix):
+            name, unit = name[: -len(suffix)], f" [{text}]"
+            break
+    words = []
+    for word in name.split("_"):
+        if word.endswith("pct") and word[:-3].isdigit():
+            digits = word[:-3]  # "05pct" is 0.5 %
+            value = int(digits) / 10 ** (len(digits) - 1) if digits[0] == "0" else int(digits)
+            word = f"{value:g} %"
+        elif word.endswith("um") and word[:-2].isdigit():
+            word = f"{word[:-2]} um"
+        words.append(_NAME_WORDS.get(word, word))
+    return " ".join(words) + unit
 
 
 def tip_settling_time(time, tip, t_f, threshold):

@@ -96,28 +96,42 @@ def _running_peak(time, values, window):
 def plot_tip_and_sensor(result):
     """Fig. 4: tip deflection and sensor voltage, with and without the PZT loop.
 
-    A third panel shows the envelope of the residual tip vibration after
-    ``t_f`` on a log scale, where the two decay rates can be read.
+    Left, the whole record: during the maneuver the quasi-steady deflection (the same
+    in both runs) fills the scale and the curves overlap. Right, the same signals in
+    the first second after ``t_f`` on their own scale (micrometres, millivolts), where
+    the PZT loop's effect is. Bottom, the envelope of the residual tip vibration on a log scale,
+    where the two decay rates can be read.
     """
     t_f = result.trajectory.t_f
-    fig, ax = _figure(3)
+    fig = Figure(figsize=(9.0, 7.2), layout="constrained")
+    grid = fig.add_gridspec(3, 2)
+    ax_tip, ax_tip_after = fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[0, 1])
+    ax_v, ax_v_after = fig.add_subplot(grid[1, 0]), fig.add_subplot(grid[1, 1])
+    ax_env = fig.add_subplot(grid[2, :])
     for resp, style, label in ((result.without_pzt, WITHOUT, "motor only"),
                                (result.with_pzt, WITH, "with PZT loop")):
-        tip = _sig(resp, "tip")
-        ax[0, 0].plot(resp.time, 1e3 * tip, label=label, **style)
-        ax[1, 0].plot(resp.time, _sig(resp, "v_ps"), label=label, **style)
-        after = resp.time >= t_f
+        tip, v_ps, after = _sig(resp, "tip"), _sig(resp, "v_ps"), resp.time >= t_f
+        ax_tip.plot(resp.time, 1e3 * tip, label=label, **style)
+        ax_v.plot(resp.time, v_ps, label=label, **style)
+        ax_tip_after.plot(resp.time[after], 1e6 * tip[after], label=label, **style)
+        ax_v_after.plot(resp.time[after], 1e3 * v_ps[after], label=label, **style)
         envelope = _running_peak(resp.time[after], tip[after], 0.05)
-        ax[2, 0].semilogy(resp.time[after], 1e3 * np.maximum(envelope, 1e-12), label=label,
-                          **style)
-    ax[0, 0].set_ylabel("tip deflection [mm]")
-    ax[1, 0].set_ylabel(r"sensor voltage $v_{ps}$ [V]")
-    ax[2, 0].set_ylabel("residual |tip| envelope [mm]")
-    ax[2, 0].set_xlabel("time [s]")
-    ax[2, 0].set_xlim(ax[0, 0].get_xlim())
-    ax[0, 0].legend(loc="upper right")
-    ax[2, 0].legend(loc="upper right")
-    for a in ax[:, 0]:
+        ax_env.semilogy(resp.time[after], 1e3 * np.maximum(envelope, 1e-12), label=label,
+                        **style)
+    ax_tip.set_ylabel("tip deflection [mm]")
+    ax_v.set_ylabel(r"sensor voltage $v_{ps}$ [V]")
+    ax_tip_after.set_ylabel(r"tip after $t_f$ [$\mu$m]")
+    ax_v_after.set_ylabel(r"$v_{ps}$ after $t_f$ [mV]")
+    ax_env.set_ylabel("residual |tip| envelope [mm]")
+    ax_env.set_xlim(ax_tip.get_xlim())
+    for a in (ax_tip_after, ax_v_after):  # the first second after t_f holds the difference
+        a.set_xlim(t_f, min(t_f + 1.0, result.with_pzt.time[-1]))
+    ax_tip.legend(loc="upper right")
+    ax_env.legend(loc="upper right")
+    for a in fig.axes:
+        a.grid(True, alpha=0.3)
+        a.set_xlabel("time [s]")
+    for a in (ax_tip, ax_v, ax_env):
         _mark_tf(a, t_f)
     fig.suptitle("Tip vibration with and without the PZT loop (Fig. 4)")
     return fig
@@ -140,6 +154,15 @@ def plot_slow_observer(result):
         ([(_deg("theta_dot", "theta_dot_hat"), None, WITH)],
          r"$\dot\theta-\hat{\dot\theta}$ [deg/s]"),
         legend_loc="upper right", title="Slow observer errors (Fig. 6)")
+
+
+def _fast_state_unit(result):
+    """Unit of the fast states z = K_qq q (and eps dz/dt): that of K_qq times the modal
+    coordinate, which the normalisation of the assumed modes sets."""
+    arm = getattr(getattr(result.loop, "model", None), "arm", None)
+    if getattr(arm, "normalization", "mass") == "tip":
+        return "N"  # q in m (unit tip deflection), K_qq in N/m
+    return r"kg$^{1/2}$ m/s$^2$"  # q in kg^1/2 m (unit modal mass), K_qq in 1/s^2
 
 
 def plot_fast_observer(result, state="z_f1", *, zones=None):
@@ -167,10 +190,11 @@ def plot_fast_observer(result, state="z_f1", *, zones=None):
     ax_err = fig.add_subplot(grid[1, :])
     ax_state.plot(r.time, true, label="actual", **WITH)
     ax_state.plot(r.time, est, label="estimate", **EST)
-    ax_state.set_ylabel(label)
+    unit = _fast_state_unit(result)
+    ax_state.set_ylabel(f"{label} [{unit}]")
     ax_state.legend(loc="upper right")
     ax_err.plot(r.time, true - est, **WITH)
-    ax_err.set_ylabel("estimation error")
+    ax_err.set_ylabel(f"estimation error [{unit}]")
     ax_err.set_xlabel("time [s]")
     for k, (a, b) in enumerate(zones):
         ax = fig.add_subplot(grid[2, k])
@@ -179,6 +203,7 @@ def plot_fast_observer(result, state="z_f1", *, zones=None):
         ax.plot(r.time[window], est[window], **EST)
         ax.set_title(f"Zone {'I' * (k + 1)}: {a:.2f}-{b:.2f} s", fontsize=9)
         ax.set_xlabel("time [s]")
+        ax.set_ylabel(f"{label} [{unit}]")
     for ax in fig.axes:
         ax.grid(True, alpha=0.3)
     fig.suptitle(f"Fast observer: {label} (Fig. {7 if base == 'z_f' else 8})")

@@ -72,7 +72,7 @@ from ..loop.compensator import CompensatorLoop
 from ..loop.composite import CompositeLoop
 from ..loop.factory import build_loop
 from ..loop.laws import CompositeController, FastFeedback
-from ..loop.metrics import response_metrics
+from ..loop.metrics import metric_label, response_metrics
 from ..model.arm import FlexibleArm
 from ..model.parameters import ArmParameters
 from ..model.timescale import split
@@ -81,6 +81,7 @@ from ..trajectory import QuinticTrajectory
 __all__ = [
     "COMPARISON_FORMAT",
     "CONTROLLERS",
+    "CONTROLLER_LABELS",
     "ComparisonResult",
     "compare_controllers",
     "comparison_table",
@@ -547,9 +548,19 @@ def comparison_table(result: ComparisonResult, *, fmt="markdown"):
 _COLORS = {"none": "#999999", "pd": "#222222", "lqr": "#7570b3", "ppf": "#d95f02",
            "srf": "#1b9e77"}
 
+#: Legend labels of the controllers of :data:`CONTROLLERS`.
+CONTROLLER_LABELS = {"none": "motor only (no PZT)", "pd": "PD on the observer (paper)",
+                     "lqr": "LQR on the observer", "ppf": "positive position feedback",
+                     "srf": "strain-rate feedback"}
+
 
 def plot_comparison(result: ComparisonResult):
     """Tip deflection and PZT voltage of every controller on the nominal plant.
+
+    The top panel is the whole record; the middle one the residual vibration after
+    ``t_f`` in micrometres, where the controllers differ (during the maneuver the
+    quasi-steady deflection, the same for all, hides them); the bottom one the PZT
+    voltage.
 
     Returns
     -------
@@ -560,24 +571,29 @@ def plot_comparison(result: ComparisonResult):
     >>> res = compare_controllers(modulus_factors=(1.0,), controllers=("none",),
     ...                           plant_modes=4, sample_rate=2000.0, t_end=2.5)
     >>> len(plot_comparison(res).axes)
-    2
+    3
     """
     if not result.responses:
         raise ValueError("result holds no nominal responses (modulus factor 1 not run)")
-    fig = Figure(figsize=(7.0, 5.0), layout="constrained")
-    ax_tip, ax_v = fig.subplots(2, 1, sharex=True)
+    fig = Figure(figsize=(7.0, 7.0), layout="constrained")
+    ax_tip, ax_after, ax_v = fig.subplots(3, 1)
     t_f = result.settings.get("t_f", 2.0)
     for name, resp in result.responses.items():
-        s = dict(zip(resp.output_labels, resp.outputs, strict=True))
-        style = {"color": _COLORS.get(name), "linewidth": 1.0}
-        ax_tip.plot(resp.time, 1e3 * s["tip"], label=name, **style)
-        ax_v.plot(resp.time, s["v_pa"], label=name, **style)
+        tip, after = resp.outputs["tip"], resp.time >= t_f
+        style = {"color": _COLORS.get(name), "linewidth": 1.0,
+                 "label": CONTROLLER_LABELS.get(name, name)}
+        ax_tip.plot(resp.time, 1e3 * tip, **style)
+        ax_after.plot(resp.time[after], 1e6 * tip[after], **style)
+        ax_v.plot(resp.time, resp.outputs["v_pa"], **style)
     for ax in (ax_tip, ax_v):
         ax.axvline(t_f, color="#bbbbbb", linewidth=0.8, linestyle=(0, (4, 2)))
     ax_tip.set_ylabel("tip deflection [mm]")
-    ax_v.set_ylabel("v_pa [V]")
-    ax_v.set_xlabel("time [s]")
-    ax_tip.legend(ncols=len(result.responses), fontsize=7, loc="upper right")
+    ax_after.set_ylabel(r"tip after $t_f$ [$\mu$m]")
+    ax_v.set_ylabel(r"PZT voltage $v_{pa}$ [V]")
+    for ax in (ax_tip, ax_after, ax_v):
+        ax.set_xlabel("time [s]")
+        ax.grid(True, alpha=0.3)
+    ax_tip.legend(ncols=2, fontsize=7, loc="upper right")
     ax_tip.set_title("fast-loop controllers on the paper's maneuver (nominal plant)")
     return fig
 
@@ -615,9 +631,10 @@ def plot_sensitivity(result: ComparisonResult, metric="tip_rms_after_tf_mm"):
         rows = sorted((r for r in result.rows if r["controller"] == name),
                       key=lambda r: r["modulus_factor"])
         ax.plot([r["modulus_factor"] for r in rows], [r.get(metric, math.nan) for r in rows],
-                marker="o", markersize=3, color=_COLORS.get(name), label=name)
+                marker="o", markersize=3, color=_COLORS.get(name),
+                label=CONTROLLER_LABELS.get(name, name))
     ax.set_xlabel("plant beam modulus / design modulus")
-    ax.set_ylabel(metric)
+    ax.set_ylabel(metric_label(metric))
     ax.legend(fontsize=7)
     return fig
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..loop.metrics import METRIC_NAMES
+from ..loop.metrics import METRIC_NAMES, metric_label
 from .montecarlo import StudyResult
 from .scenario import PARAMETERS
 from .sliding_claim import SlidingModeStudy
@@ -92,7 +92,8 @@ def plot_histograms(result: StudyResult, metrics=("tip_settling_time_s", "tip_rm
     Returns
     -------
     matplotlib.figure.Figure
-        One axes per metric, titled with the count of runs without a finite value.
+        One axes per metric, titled with the count of runs without a finite value
+        (if any).
 
     Examples
     --------
@@ -115,7 +116,9 @@ def plot_histograms(result: StudyResult, metrics=("tip_settling_time_s", "tip_rm
         if finite.size:
             ax.hist(finite, bins=bins, color="#7570b3", alpha=0.85)
         extra = x.size - finite.size
-        ax.set_title(name + (f" ({extra} not finite)" if extra else ""))
+        ax.set_xlabel(metric_label(name))
+        if extra:
+            ax.set_title(f"{extra} runs not finite", fontsize=8)
         ax.set_ylabel("runs")
     return fig
 
@@ -156,7 +159,7 @@ def plot_metric_vs_parameter(result: StudyResult, metric, parameter, *, ax=None)
         ax.scatter(x, y, s=6, color="#d95f02", alpha=0.7)
     unit = PARAMETERS[parameter][1]
     ax.set_xlabel(f"{parameter} [{unit}]")
-    ax.set_ylabel(metric)
+    ax.set_ylabel(metric_label(metric))
     return fig
 
 
