@@ -471,26 +471,46 @@ def _progress(done, total):
         sys.stderr.write("\n")
 
 
-def _cmd_montecarlo(args):
-    from .loop import build_loop
-    from .studies import monte_carlo, write_study_figures
+def _parse_grid(items):
+    """``--grid NAME=V1,V2,...`` options -> ``{name: [values]}``."""
+    grid = {}
+    for item in items:
+        name, _, text = item.partition("=")
+        name = name.strip().replace("-", "_")
+        try:
+            values = [float(v) for v in text.split(",")]
+        except ValueError:
+            raise ValueError(f"--grid {item!r}: expected NAME=V1,V2,... (e.g. "
+                             "tip_mass=0,0.1,0.2)") from None
+        if not name or name in grid:
+            raise ValueError(f"--grid {item!r}: each parameter once, as NAME=V1,V2,...")
+        grid[name] = values
+    return grid
 
+
+def _cmd_study(args):
+    """``montecarlo`` and ``sweep``: the same loop, executor, files and summary."""
+    from .loop import build_loop
+    from .studies import monte_carlo, sweep, write_study_figures
+
+    grid = _parse_grid(args.grid) if args.command == "sweep" else None
     params, design, trajectory = _loop_gains(args)
     build_loop(design, params, plant_modes=args.plant_modes, sample_rate=args.rate)  # certify
     _maneuver_check(design, trajectory)
     executor = "dask" if args.executor == "dask" else ("process" if args.jobs > 1 else None)
-    result = monte_carlo(
-        args.runs, seed=args.seed, executor=executor, jobs=args.jobs,
+    settings = dict(
+        seed=args.seed, executor=executor, jobs=args.jobs,
         scheduler=args.scheduler, chunk_size=args.chunk_size, out=args.out,
         progress=None if args.no_progress else _progress, plant_modes=args.plant_modes,
         sample_rate=args.rate, t_end=trajectory.t_f + 3.0 if args.t_end is None else args.t_end,
         traces=True, params=params, design=design, design_modes=design.fast_feedback.n_modes,
         theta_f_deg=math.degrees(trajectory.theta_f), t_f=trajectory.t_f,
     )
+    result = sweep(grid, **settings) if grid is not None else monte_carlo(args.runs, **settings)
     figures = write_study_figures(result, args.out)
     summary = result.summary()
-    print(f"smartbeam montecarlo: {summary['n_runs']} runs, {summary['n_diverged']} diverged, "
-          f"{summary['n_failed']} failed (seed {args.seed})")
+    print(f"smartbeam {args.command}: {summary['n_runs']} runs, {summary['n_diverged']} "
+          f"diverged, {summary['n_failed']} failed (seed {args.seed})")
     for key in ("tip_rms_after_tf_mm", "tip_settling_time_fine_s", "max_tracking_error_deg",
                 "peak_voltage_V"):
         stats = summary["metrics"][key]
@@ -709,23 +729,36 @@ def build_parser() -> argparse.ArgumentParser:
                          help="constant disturbance torque [N m] (default 0)")
     p_paper.set_defaults(func=_cmd_paper)
 
-    p_mc = _add_loop_command(
-        sub, "montecarlo", "Monte Carlo over plant parameters, noise and disturbance with the "
-                           "nominal design (resumable)", out="montecarlo", seed=True,
-        out_help="output folder; re-running resumes (default montecarlo)")
-    p_mc.add_argument("--runs", type=int, default=100, help="number of runs (default 100)")
-    p_mc.add_argument("--jobs", type=int, default=1,
-                      help="worker processes (default 1: in this process)")
-    p_mc.add_argument("--executor", choices=("process", "dask"), default="process",
-                      help="where the workers run: processes on this machine (default) or a "
-                           "Dask cluster (needs: pip install \"smartbeam[distributed]\")")
-    p_mc.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                      help="Dask scheduler address, e.g. tcp://host:8786 (with --executor "
-                           "dask; default: a local cluster of --jobs workers)")
-    p_mc.add_argument("--chunk-size", type=int, default=100,
-                      help="runs per chunk written to disk (default 100)")
-    p_mc.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p_mc.set_defaults(func=_cmd_montecarlo)
+    for name, help_text in (
+            ("montecarlo", "Monte Carlo over plant parameters, noise and disturbance with the "
+                           "nominal design (resumable)"),
+            ("sweep", "full-factorial sweep of the nominal design over a grid of plant "
+                      "parameters (resumable)")):
+        p_study = _add_loop_command(
+            sub, name, help_text, out=name, seed=True,
+            out_help=f"output folder; re-running resumes (default {name})")
+        if name == "montecarlo":
+            p_study.add_argument("--runs", type=int, default=100,
+                                 help="number of runs (default 100)")
+        else:
+            p_study.add_argument("--grid", action="append", required=True,
+                                 metavar="NAME=V1,V2,...",
+                                 help="a parameter and its values, repeatable (the runs are "
+                                      "every combination), e.g. tip_mass=0,0.1,0.2")
+        p_study.add_argument("--jobs", type=int, default=1,
+                             help="worker processes (default 1: in this process)")
+        p_study.add_argument("--executor", choices=("process", "dask"), default="process",
+                             help="where the workers run: processes on this machine (default) "
+                                  "or a Dask cluster (needs: pip install "
+                                  "\"smartbeam[distributed]\")")
+        p_study.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                             help="Dask scheduler address, e.g. tcp://host:8786 (with "
+                                  "--executor dask; default: a local cluster of --jobs "
+                                  "workers)")
+        p_study.add_argument("--chunk-size", type=int, default=100,
+                             help="runs per chunk written to disk (default 100)")
+        p_study.add_argument("--no-progress", action="store_true", help="no progress bar")
+        p_study.set_defaults(func=_cmd_study)
 
     from .studies import CONTROLLERS
 

@@ -152,6 +152,26 @@ def test_montecarlo_writes_resumable_study(tmp_path, capsys):
     assert [c.stat().st_mtime_ns for c in chunks] == stamp
 
 
+def test_sweep_runs_the_grid_and_refuses_a_bad_one(tmp_path, capsys):
+    from smartbeam.studies import StudyResult
+
+    args = ["sweep", "--grid", "tip_mass=0,0.1", "--grid", "hub_inertia=0.1,0.2",
+            "--t-end", "2.5", "--no-progress", "--plant-modes", "4", "--rate", "2000",
+            "--out", str(tmp_path / "sw")]
+    assert main(args) == 0
+    assert "4 runs, 0 diverged" in capsys.readouterr().out
+    res = StudyResult.load(tmp_path / "sw")
+    # the full-factorial grid in itertools.product order of the names as given
+    assert res.values("tip_mass").tolist() == [0.0, 0.0, 0.1, 0.1]
+    assert res.values("hub_inertia").tolist() == [0.1, 0.2, 0.1, 0.2]
+    heavier = res.metric("tip_peak_mm")
+    assert heavier[2] > heavier[0]  # a payload deflects the tip more on the same maneuver
+    for bad in (["--grid", "tip_mass=a"], ["--grid", "tip_mass=0", "--grid", "tip_mass=1"]):
+        assert main(["sweep", *bad, "--out", str(tmp_path / "bad")]) == 2
+        _one_error_line(capsys.readouterr().err, "sweep")
+    assert not (tmp_path / "bad").exists()
+
+
 def test_compare_prints_table(tmp_path, capsys):
     assert main(["compare", "--controllers", "none", "pd", "--modulus-factors", "1.0",
                  "--t-end", "3", "--plant-modes", "6", "--out", str(tmp_path)]) == 0
