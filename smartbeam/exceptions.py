@@ -7,6 +7,7 @@ __all__ = [
     "DesignInfeasibleError",
     "ManeuverWarning",
     "MarginalLoopWarning",
+    "ObserverTimeScaleWarning",
     "ParameterWarning",
     "SeparationWarning",
     "SimulationDivergedError",
@@ -144,6 +145,19 @@ class ParameterWarning(UserWarning):
     Examples
     --------
     >>> issubclass(ParameterWarning, UserWarning)
+    True
+    """
+
+
+class ObserverTimeScaleWarning(UserWarning):
+    """A slow observer is not on the slow time scale: its error poles reach above
+    :data:`~smartbeam.design.OBSERVER_TIME_SCALE_RATIO` (0.2) times the first flexible
+    frequency, so the flexible modes' reaction on the hub passes into its estimate.
+
+    Examples
+    --------
+    >>> import smartbeam
+    >>> issubclass(smartbeam.ObserverTimeScaleWarning, UserWarning)
     True
     """
 

@@ -12,16 +12,20 @@ the PZT sensor voltage ``v_ps``.
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 import control
 import numpy as np
 
+from ..exceptions import ObserverTimeScaleWarning
 from .documents import ResultFields, encode_result
 from .inputs import positive
 from .lmi import RegionEngine, check_objective, check_solver, region_spec, sort_poles
 
 __all__ = [
+    "OBSERVER_TIME_SCALE_RATIO",
     "ObserverDesign",
+    "check_observer_time_scale",
     "design_fast_observer",
     "design_observer_gains",
     "design_slow_observer",
@@ -206,6 +210,53 @@ def design_observer_gains(system_or_model, *, decay_rate, min_damping=None, max_
     )
 
 
+#: The time-scale rule of the slow observer: its error poles at most this fraction of the
+#: first flexible frequency (the same margin as a slow bandwidth in the split).
+OBSERVER_TIME_SCALE_RATIO = 0.2
+
+
+def check_observer_time_scale(poles, model, *, name="slow observer", stacklevel=2):
+    """Warn if a slow observer's poles leave the slow time scale.
+
+    The rule: every error pole ``|s| <= OBSERVER_TIME_SCALE_RATIO * w_1`` with ``w_1`` the
+    first flexible (free-hub) frequency of the design model
+    (``model.slowest_fast_frequency``). A faster slow observer responds to the flexible
+    modes' reaction torque on the hub, which it treats as unknown input.
+
+    Parameters
+    ----------
+    poles : array_like
+        Error poles [1/s].
+    model : TwoTimeScaleModel
+    name : str, optional
+        What the poles belong to (for the message).
+    stacklevel : int, optional
+
+    Returns
+    -------
+    float
+        ``max |s| / w_1``.
+
+    Warns
+    -----
+    ObserverTimeScaleWarning
+        With the poles, the frequency and the limit.
+    """
+    poles = np.asarray(poles, dtype=complex).ravel()
+    w1 = float(model.slowest_fast_frequency)
+    ratio = float(np.max(np.abs(poles))) / w1 if poles.size else 0.0
+    if ratio > OBSERVER_TIME_SCALE_RATIO:
+        mags = ", ".join(f"{m:.3g}" for m in sorted(set(np.round(np.abs(poles), 6))))
+        warnings.warn(
+            f"{name} poles |s| = {mags} 1/s reach {ratio:.2f} times the first flexible "
+            f"frequency {w1:.3g} rad/s, above the time-scale rule "
+            f"{OBSERVER_TIME_SCALE_RATIO} ({OBSERVER_TIME_SCALE_RATIO * w1:.3g} 1/s): the "
+            f"observer is not slow, it sees the flexible modes' reaction torque; lower its "
+            f"decay rate (or accept it: see the theory page, observers)",
+            ObserverTimeScaleWarning, stacklevel=stacklevel + 1)
+    return ratio
+
+
 def design_slow_observer(model, *, decay_rate, min_damping=None, max_frequency=None, **kwargs):
     """Linear part of the slow observer: theta_dot from theta (A = [[0, 1], [0, 0]], C = [1, 0]).
 
@@ -223,6 +274,11 @@ def design_slow_observer(model, *, decay_rate, min_damping=None, max_frequency=N
     ObserverDesign
         ``gain`` has shape (2, 1): ``[l_theta, l_theta_dot]``.
 
+    Warns
+    -----
+    ObserverTimeScaleWarning
+        If the error poles break the time-scale rule (:func:`check_observer_time_scale`).
+
     See Also
     --------
     design_observer_gains
@@ -234,8 +290,10 @@ def design_slow_observer(model, *, decay_rate, min_damping=None, max_frequency=N
     >>> design_slow_observer(model, decay_rate=10.0, min_damping=0.7).gain.shape
     (2, 1)
     """
-    return design_observer_gains(model, decay_rate=decay_rate, min_damping=min_damping,
-                                 max_frequency=max_frequency, output="theta", **kwargs)
+    result = design_observer_gains(model, decay_rate=decay_rate, min_damping=min_damping,
+                                   max_frequency=max_frequency, output="theta", **kwargs)
+    check_observer_time_scale(result.error_poles, model, name="slow observer (linear part)")
+    return result
 
 
 def design_fast_observer(model, *, decay_rate, min_damping=None, max_frequency=None, **kwargs):

@@ -19,18 +19,34 @@ stacked into one discrete linear system (:class:`StepLayout`)::
 
     X[k+1] = A X[k] + B n[k],     y[k] = C X[k],
 
-``X = [x_plant, x_slow_observer, x_fast]``, with the seven nonlinear scalars
-``n = [tau, d, v_pa, theta_m, v_ps_m, sw_s, sw_f]`` (saturated torque, disturbance,
-saturated voltage, quantised encoder angle, noisy sensor voltage, the observers'
-switching values) and the signals ``y = [theta, v_ps, theta_hat, theta_dot_hat, u_f,
+``X = [x_plant, x_slow_observer, x_fast, x_delay, x_held]``, with the eight nonlinear
+scalars ``n = [tau, d, v_pa, theta_m, v_ps_m, sw_s, sw_f, sw_s2]`` (saturated torque,
+disturbance, saturated voltage, quantised encoder angle, noisy sensor voltage, the
+observers' switching values; ``sw_s2`` only for the super-twisting slow observer)
+and the signals ``y = [theta, v_ps, theta_hat, theta_dot_hat, u_f,
 v_ps_hat, tip]`` they are computed from (``u_f = C x_f``). :meth:`SampledLoop.simulate`
 evaluates only those scalars in Python; :func:`~smartbeam.loop.batch.simulate_batch`
 evaluates them for many loops at once; :meth:`SampledLoop.linearized_system` replaces
 them by their linear form inside every boundary layer, read from the law objects.
 
-Timing: the control computed from the sample at ``t_k`` is applied at ``t_k`` (no
-computation delay) and held until ``t_{k+1}``; the observers are in predictor form
-(the estimate used at ``t_k`` holds the measurements up to ``t_{k-1}``).
+Timing (two loop options, :data:`COMPUTATION_DELAYS` and :data:`OBSERVER_FORMS`):
+
+* ``computation_delay=0`` (default): the control computed from the sample at ``t_k`` is
+  applied at ``t_k`` and held until ``t_{k+1}``; ``computation_delay=1``: it is applied
+  at ``t_{k+1}`` (a controller that needs the whole sample to compute), held until
+  ``t_{k+2}``. Two delay states (the pending ``[tau, v_pa]``) join ``X``, so the
+  linearisation carries the delay; the observers' model inputs are the commands applied.
+* ``observer_form='predictor'`` (default): the estimate used at ``t_k`` holds the
+  measurements up to ``t_{k-1}`` (``x_hat[k]`` is the observer's prediction);
+  ``'current'``: the law uses the current estimate
+  ``x_bar[k] = x_hat[k] + M [e_k, s_k]`` with ``M = Phi_m^-1 Gamma_e``, where
+  ``x_hat[k+1] = Phi_m x_hat[k] + Gamma_u u[k] + Gamma_e [e_k, s_k]`` is the observer's
+  discrete update split into its model part ``Phi_m`` and its injection of the output
+  error ``e_k`` and switching values ``s_k`` (so that
+  ``x_hat[k+1] = Phi_m x_bar[k] + Gamma_u u[k]``, Franklin and Powell's current
+  estimator with the same error dynamics). For a loop without a fast observer (a
+  compensator, which already reads ``v_ps_m`` through its D) only the slow observer
+  changes.
 """
 
 from __future__ import annotations
@@ -47,10 +63,15 @@ from .discretize import zoh
 from .disturbances import Disturbances
 from .laws import affine_coefficients
 
-__all__ = ["FastChannel", "SampledLoop", "StepLayout"]
+__all__ = ["COMPUTATION_DELAYS", "OBSERVER_FORMS", "FastChannel", "SampledLoop", "StepLayout"]
 
-#: Names of the nonlinear scalars of one sample, in the order of :attr:`StepLayout.B`.
-SCALARS = ("tau", "d", "v_pa", "theta_m", "v_ps_m", "sw_s", "sw_f")
+#: Names of the nonlinear scalars of one sample, in the order of :attr:`StepLayout.B`
+#: (``sw_s2``: the super-twisting observer's second switching value, zero otherwise).
+SCALARS = ("tau", "d", "v_pa", "theta_m", "v_ps_m", "sw_s", "sw_f", "sw_s2")
+#: Allowed ``computation_delay`` of a loop [samples].
+COMPUTATION_DELAYS = (0, 1)
+#: Allowed ``observer_form`` of a loop.
+OBSERVER_FORMS = ("predictor", "current")
 #: Names of the signal rows :attr:`StepLayout.C`.
 SIGNALS = ("theta", "v_ps", "theta_hat", "theta_dot_hat", "u_f", "v_ps_hat", "tip")
 #: External inputs of the linearised loop and of :meth:`SampledLoop.interconnect`.
@@ -158,6 +179,9 @@ class StepLayout:
     n_plant : int
         Plant states, first in ``X``; the slow observer's two states follow, then the
         fast channel's.
+    n_delay : int
+        0, or 2 with ``computation_delay=1``: the pending commands ``[tau, v_pa]``,
+        before the held inputs.
     n_held : int
         0, or 3 when the plant has a feedthrough (the truncation correction) or the fast
         channel uses the previous commands: the last states of ``X`` then hold the
@@ -170,6 +194,7 @@ class StepLayout:
     C: np.ndarray
     n_plant: int
     n_held: int = 0
+    n_delay: int = 0
 
     scalars = SCALARS
     signals = SIGNALS
@@ -192,7 +217,13 @@ class StepLayout:
     @property
     def fast(self) -> slice:
         """Fast-channel states in ``X``."""
-        return slice(self.n_plant + 2, self.n_states - self.n_held)
+        return slice(self.n_plant + 2, self.n_states - self.n_held - self.n_delay)
+
+    @property
+    def delay(self) -> slice:
+        """The pending commands ``[tau, v_pa]`` in ``X`` (empty without computation delay)."""
+        stop = self.n_states - self.n_held
+        return slice(stop - self.n_delay, stop)
 
     @property
     def held(self) -> slice:
@@ -231,13 +262,33 @@ class SampledLoop:
     slow_observer : SlidingModeObserver
     sample_rate : float, optional
         Control and observer rate [Hz] (default 10 kHz).
+    computation_delay : {0, 1}, optional
+        Samples between a measurement and the command computed from it being applied
+        (module notes).
+    observer_form : {'predictor', 'current'}, optional
+        Whether the laws use the observers' prediction or their current estimate
+        (module notes).
     """
 
     #: Name of the loop kind (``TimeResponseData.sysname`` of its runs).
     kind = "sampled_loop"
 
-    def __init__(self, plant, model, slow_law, slow_observer, *, sample_rate=10_000.0):
+    def __init__(self, plant, model, slow_law, slow_observer, *, sample_rate=10_000.0,
+                 computation_delay=0, observer_form="predictor"):
         self.sample_rate = _check_rate_value(sample_rate)
+        if isinstance(computation_delay, bool) or computation_delay not in COMPUTATION_DELAYS:
+            raise ValueError(f"computation_delay must be one of {COMPUTATION_DELAYS} [samples], "
+                             f"got {computation_delay!r}")
+        if observer_form not in OBSERVER_FORMS:
+            raise ValueError(f"observer_form must be one of {OBSERVER_FORMS}, got "
+                             f"{observer_form!r}")
+        from .observers import SlidingModeObserver, SuperTwistingObserver
+
+        if not isinstance(slow_observer, (SlidingModeObserver, SuperTwistingObserver)):
+            raise ValueError(f"slow_observer must be a SlidingModeObserver or a "
+                             f"SuperTwistingObserver, got {type(slow_observer).__name__}")
+        self.computation_delay = int(computation_delay)
+        self.observer_form = observer_form
         if plant.normalization != model.arm.normalization:
             raise ValueError("plant and design model must use the same mode normalisation")
         if plant.n_modes < model.n_modes:
@@ -267,6 +318,37 @@ class SampledLoop:
     def _extra_outputs(self, hist, tau):
         """Labels and rows of outputs a loop adds to :data:`BASE_OUTPUTS`."""
         return [], []
+
+    @property
+    def slow_observer_kind(self) -> str:
+        """``'linear'`` (:class:`~smartbeam.loop.SlidingModeObserver`, linear injection
+        plus boundary layer) or ``'super_twisting'``
+        (:class:`~smartbeam.loop.SuperTwistingObserver`)."""
+        from .observers import SuperTwistingObserver
+
+        return "super_twisting" if isinstance(self.slow_observer, SuperTwistingObserver) \
+            else "linear"
+
+    def _timing_args(self):
+        return {"computation_delay": self.computation_delay, "observer_form": self.observer_form}
+
+    def require_default_options(self, what):
+        """Raise a ValueError naming the loop options ``what`` does not support.
+
+        ``what`` (e.g. ``'simulate_batch'``) supports only the linear slow observer,
+        ``computation_delay=0`` and ``observer_form='predictor'``.
+        """
+        if self.slow_observer_kind != "linear":
+            raise ValueError(f"{what} does not support the super-twisting slow observer "
+                             f"(slow_observer=SuperTwistingObserver): use the single-run "
+                             f"loop.simulate, or the linear SlidingModeObserver")
+        if self.computation_delay != 0:
+            raise ValueError(f"{what} does not support computation_delay="
+                             f"{self.computation_delay}: use loop.simulate, or "
+                             f"computation_delay=0")
+        if self.observer_form != "predictor":
+            raise ValueError(f"{what} does not support observer_form={self.observer_form!r}: "
+                             f"use loop.simulate, or observer_form='predictor'")
 
     # ---------------------------------------------------------------- public
     def replace(self, **changes):
@@ -336,13 +418,15 @@ class SampledLoop:
         self._plant_sys = sys
         n_p = sys.nstates
         phi_p, gamma_p = zoh(sys.A, sys.B, self.dt)
-        phi_s, gamma_s = self.slow_observer.discretize(self.dt)  # [tau, theta_m, sw_s]
+        # [tau, theta_m, sw_s] (+ sw_s2 for the super-twisting observer)
+        phi_s, gamma_s = self.slow_observer.discretize(self.dt)
         fc = self.fast_channel
         d_plant = np.asarray(sys.D, dtype=float)
         n_h = 3 if (np.any(d_plant != 0) or np.any(fc.held_gain != 0)
                     or np.any(fc.held_output != 0)) else 0
+        n_d = 2 if self.computation_delay else 0
         n_f = fc.n_states
-        n_x = n_p + 2 + n_f + n_h
+        n_x = n_p + 2 + n_f + n_d + n_h
         a = np.zeros((n_x, n_x))
         bn = np.zeros((n_x, len(SCALARS)))
         a[:n_p, :n_p] = phi_p
@@ -351,6 +435,8 @@ class SampledLoop:
         s = slice(n_p, n_p + 2)
         a[s, s] = phi_s
         bn[s, 0], bn[s, 3], bn[s, 5] = gamma_s[:, 0], gamma_s[:, 1], gamma_s[:, 2]
+        if gamma_s.shape[1] > 3:
+            bn[s, 7] = gamma_s[:, 3]
         f = slice(n_p + 2, n_p + 2 + n_f)
         a[f, f] = fc.A
         bn[f, 0], bn[f, 2], bn[f, 4], bn[f, 6] = fc.B[:, 0], fc.B[:, 1], fc.B[:, 2], fc.B[:, 3]
@@ -377,7 +463,44 @@ class SampledLoop:
             tau_h, v_h = n_x - 3, n_x - 1
             a[f, tau_h], a[f, v_h] = fc.held_gain[:, 0], fc.held_gain[:, 1]
             c[5, tau_h], c[5, v_h] = fc.held_output  # the controller knows its commands only
-        return StepLayout(A=a, B=bn, C=c, n_plant=n_p, n_held=n_h)
+        if n_d:
+            # the commands computed at t_k wait in two states and act from t_{k+1}: every
+            # state update driven by tau or v_pa (plant, observers, held inputs) reads them
+            # there; the disturbance still acts at once
+            dl = n_x - n_h - n_d
+            for col, state in ((0, dl), (2, dl + 1)):
+                a[:, state] += bn[:, col]
+                bn[:, col] = 0.0
+            bn[dl, 0] = bn[dl + 1, 2] = 1.0
+        return StepLayout(A=a, B=bn, C=c, n_plant=n_p, n_held=n_h, n_delay=n_d)
+
+    def current_correction(self):
+        """Coefficients of the current estimate (``observer_form='current'``; zeros for
+        ``'predictor'``).
+
+        Returns
+        -------
+        slow : ndarray, shape (2, 3)
+            ``x_bar_s - x_hat_s = slow @ [e_s, sw_s, sw_s2]``, ``e_s = theta_m - theta_hat``.
+        fast : ndarray, shape (4,)
+            ``C (x_bar_f - x_f) = fast @ [e_f, sw_f, e_s, sw_s]`` (the change of the fast
+            channel's ``u_f``), ``e_f = v_ps_m - v_ps_hat``; zeros without a fast observer.
+        """
+        slow, fast = np.zeros((2, 3)), np.zeros(4)
+        if self.observer_form == "predictor":
+            return slow, fast
+        so = self.slow_observer
+        phi, gamma = so.discretize(self.dt)
+        gamma = np.column_stack([gamma, np.zeros((2, 4 - gamma.shape[1]))])
+        # x+ = phi x + g_u tau + g_y theta_m + ... = (phi + g_y C) x + g_u tau + g_y e_s + ...
+        model_part = phi + np.outer(gamma[:, 1], so.C)
+        slow = np.linalg.solve(model_part, gamma[:, 1:4])
+        fc = self.fast_channel
+        if fc.estimates_fast_state and math.isfinite(fc.boundary):
+            model_part = fc.A + np.outer(fc.B[:, 2], fc.output_row)
+            inject = np.column_stack([fc.B[:, 2], fc.B[:, 3], fc.slow_coupling])
+            fast = fc.C @ np.linalg.solve(model_part, inject)
+        return slow, fast
 
     # ------------------------------------------------------------ simulation
     def _setup(self, trajectory, t_end, disturbances, initial_state):
@@ -454,7 +577,12 @@ class SampledLoop:
         lam, k_sw, alpha, m_hat = law.slope, law.switching_gain, law.boundary_layer, law.inertia
         tau_max, v_max = self.torque_limit, fc.voltage_limit
         kpg, dv = fc.tau_gain, fc.measurement_gain
-        delta_s, delta_f = self.slow_observer.boundary, fc.boundary
+        sto = self.slow_observer_kind == "super_twisting"
+        delta_s = math.inf if sto else self.slow_observer.boundary
+        delta_f = fc.boundary
+        current = self.observer_form == "current"
+        corr_s, corr_f = self.current_correction()
+        (cs0, cs1, cs2), (cf0, cf1, cf2, cf3) = corr_s[1], corr_f
         res = dist.encoder_resolution
         step = lay.step_matrix
         top, bottom = step[:n_x], step[n_x:]
@@ -465,26 +593,39 @@ class SampledLoop:
         tip_limit = self.plant.params.beam.length
         # The step is inlined scalar code (a function call per step would cost more than
         # the step). It is the arithmetic of SlidingModeController.torque, the fast
-        # channel's voltage and SlidingModeObserver.switching_value; tests check the
-        # recorded tau, v_pa and switching values against those methods.
+        # channel's voltage, SlidingModeObserver.switching_value and
+        # laws.super_twisting_injection; tests check the recorded tau, v_pa and switching
+        # values against those functions.
+        sw_s2 = 0.0
         for k in range(n_steps + 1):
             theta_m = round(th / res) * res if res else th
             vps_m = vps + noise_l[k]
+            e_s = theta_m - th_hat
+            if sto:
+                sw_s2 = 1.0 if e_s > 0.0 else (-1.0 if e_s < 0.0 else 0.0)
+                sw_s = sw_s2 * math.sqrt(abs(e_s))
+            else:
+                sw_s = e_s / delta_s
+                sw_s = 1.0 if sw_s > 1.0 else (-1.0 if sw_s < -1.0 else sw_s)
+            e_f = vps_m - vps_hat
+            sw_f = e_f / delta_f
+            sw_f = 1.0 if sw_f > 1.0 else (-1.0 if sw_f < -1.0 else sw_f)
+            if current:  # the current estimate: the prediction plus its measurement update
+                om_used = om_hat + cs0 * e_s + cs1 * sw_s + cs2 * sw_s2
+                uf_used = uf + cf0 * e_f + cf1 * sw_f + cf2 * e_s + cf3 * sw_s
+            else:
+                om_used, uf_used = om_hat, uf
             e = theta_m - td[k]
-            e_dot = om_hat - tdd[k]
+            e_dot = om_used - tdd[k]
             sigma = lam * e + e_dot
             s = sigma / alpha
             s = 1.0 if s > 1.0 else (-1.0 if s < -1.0 else s)
             tau = m_hat * (tddd[k] - lam * e_dot) - k_sw * s
             tau = tau_max if tau > tau_max else (-tau_max if tau < -tau_max else tau)
-            sw_s = (theta_m - th_hat) / delta_s
-            sw_s = 1.0 if sw_s > 1.0 else (-1.0 if sw_s < -1.0 else sw_s)
-            v = uf + kpg * tau + dv * vps_m
+            v = uf_used + kpg * tau + dv * vps_m
             v = v_max if v > v_max else (-v_max if v < -v_max else v)
-            sw_f = (vps_m - vps_hat) / delta_f
-            sw_f = 1.0 if sw_f > 1.0 else (-1.0 if sw_f < -1.0 else sw_f)
             row = hist[k]
-            row[n_x:] = (tau, dist_l[k], v, theta_m, vps_m, sw_s, sw_f)
+            row[n_x:] = (tau, dist_l[k], v, theta_m, vps_m, sw_s, sw_f, sw_s2)
             sigma_hist[k] = sigma
             if k == n_steps:
                 break
@@ -526,15 +667,22 @@ class SampledLoop:
             y = y + np.column_stack([held[:, 0] + held[:, 1], held[:, 2]]) @ sys.D.T
         tau, dist_torque, v = hist[:, n_x], hist[:, n_x + 1], hist[:, n_x + 2]
         theta_m, vps_m = hist[:, n_x + 3], hist[:, n_x + 4]
+        # the commands acting on the plant (one sample late with a computation delay)
+        tau_app, v_app = (hist[:, lay.delay].T if lay.n_delay else (tau, v))
+        x_s = hist[:, lay.slow_observer]
+        if self.observer_form == "current":  # the estimates the laws used
+            e_s = theta_m - x_s[:, 0]
+            x_s = x_s + np.column_stack([e_s, hist[:, n_x + 5], hist[:, n_x + 7]]) \
+                @ self.current_correction()[0].T
         n_q = self.plant.n_modes
         v_ps = y[:, labels.index("v_ps")] if "v_ps" in labels else np.zeros(t.size)
         rows = [y[:, labels.index("theta")], theta_d, x_p[:, 1 + n_q], theta_d_dot,
-                hist[:, n_p], hist[:, n_p + 1], theta_m, y[:, labels.index("tip")], v_ps, vps_m,
+                x_s[:, 0], x_s[:, 1], theta_m, y[:, labels.index("tip")], v_ps, vps_m,
                 tau, v, sigma, dist_torque]
         extra_labels, extra_rows = self._extra_outputs(hist, tau)
         outputs = np.vstack([np.vstack(rows), *([np.vstack(extra_rows)] if extra_rows else [])])
         return control.TimeResponseData(
-            t, outputs, x_p.T, np.vstack([tau + dist_torque, v]),
+            t, outputs, x_p.T, np.vstack([tau_app + dist_torque, v_app]),
             output_labels=list(BASE_OUTPUTS) + list(extra_labels),
             state_labels=sys.state_labels, input_labels=["tau_plant", "v_pa"],
             sysname=self.kind, plot_inputs=False, title=self.kind.replace("_", " "),
@@ -544,30 +692,45 @@ class SampledLoop:
     def _linear_scalars(self):
         """``n = N X + R r`` inside every boundary layer, ``r`` = :data:`EXTERNAL_INPUTS`;
         every coefficient is read from the law and observer objects."""
+        if self.slow_observer_kind != "linear":
+            raise ValueError(
+                "the linearisation (linearized_system, linearized_poles, certify_loop) does "
+                "not support the super-twisting slow observer (slow_observer="
+                "SuperTwistingObserver): its injection sign(e) has an infinite gain at e = 0, "
+                "so in its sliding regime a linearisation is not meaningful; linearise the "
+                "loop with the linear SlidingModeObserver, or simulate it")
         lay = self.step_layout
         theta, v_ps, theta_hat, theta_dot_hat, u_f, v_ps_hat, _ = lay.C
         c_e, c_edot, c_acc = self.slow_law.linear_coefficients()
         fc = self.fast_channel
         n = np.zeros((len(SCALARS), lay.n_states))
         r = np.zeros((len(SCALARS), len(EXTERNAL_INPUTS)))
+        so = self.slow_observer
+        slope_s = affine_coefficients(so.switching_value, 1, step=1e-6 * so.boundary)[0][0]
+        e_s = theta - theta_hat
+        n[5] = slope_s * e_s
+        e_f, r_e_f = v_ps - v_ps_hat, np.zeros(len(EXTERNAL_INPUTS))
+        r_e_f[4] = 1.0  # the sensor noise n_v is in the measured v_ps
+        slope_f = 1.0 / fc.boundary if math.isfinite(fc.boundary) else 0.0
+        n[6], r[6] = slope_f * e_f, slope_f * r_e_f
+        # the estimates the laws use (predictor: the observers' states; current: plus the
+        # measurement update of current_correction)
+        corr_s, corr_f = self.current_correction()
+        rate_used = theta_dot_hat + (corr_s[1, 0] + corr_s[1, 1] * slope_s) * e_s
+        u_f_used = u_f + (corr_f[0] + corr_f[1] * slope_f) * e_f \
+            + (corr_f[2] + corr_f[3] * slope_s) * e_s
+        r_u_f = (corr_f[0] + corr_f[1] * slope_f) * r_e_f
         # tau = c_e (theta - theta_d) + c_edot (theta_dot_hat - theta_d_dot) + c_acc theta_d''
-        n[0] = c_e * theta + c_edot * theta_dot_hat
+        n[0] = c_e * theta + c_edot * rate_used
         r[0] = [-c_e, -c_edot, c_acc, 0.0, 0.0]
         r[1, 3] = 1.0
         if self.pzt_on:
-            n[2] = u_f + fc.tau_gain * n[0] + fc.measurement_gain * v_ps
-            r[2] = fc.tau_gain * r[0]
+            n[2] = u_f_used + fc.tau_gain * n[0] + fc.measurement_gain * v_ps
+            r[2] = fc.tau_gain * r[0] + r_u_f
             r[2, 4] += fc.measurement_gain
         n[3] = theta
         n[4] = v_ps
         r[4, 4] = 1.0
-        so = self.slow_observer
-        slope_s = affine_coefficients(so.switching_value, 1, step=1e-6 * so.boundary)[0][0]
-        n[5] = slope_s * (theta - theta_hat)
-        if math.isfinite(fc.boundary):
-            slope_f = 1.0 / fc.boundary
-            n[6] = slope_f * (v_ps - v_ps_hat)
-            r[6, 4] = slope_f
         return n, r
 
     def linearized_system(self, *, name=None):
@@ -663,6 +826,7 @@ class SampledLoop:
         -------
         control.InterconnectedSystem
         """
+        self.require_default_options("interconnect")
         dt = self.dt
         sys = self._plant_sys
         phi, gamma = zoh(sys.A, sys.B, dt)

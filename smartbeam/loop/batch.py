@@ -29,6 +29,12 @@ Per-run metrics (:func:`run_metrics`, the per-run set of ``metrics.json``) are
 accumulated block by block, so memory stays small; the tip and hub-angle
 traces can be kept decimated. A run that diverges is flagged (its time of
 divergence recorded, its metrics NaN) instead of stopping the batch.
+
+The kernel runs the default loop options only: the linear slow observer
+(:class:`~smartbeam.loop.SlidingModeObserver`), ``computation_delay=0`` and
+``observer_form='predictor'``. A loop with another option is refused with a ValueError
+naming it (:meth:`~smartbeam.loop.SampledLoop.require_default_options`); run it with
+:meth:`~smartbeam.loop.SampledLoop.simulate`.
 """
 
 from __future__ import annotations
@@ -144,6 +150,8 @@ def _check_loops(loops):
         if not isinstance(lp, SampledLoop):
             raise ValueError(f"loops[{i}] must be a loop (a smartbeam SampledLoop: "
                              f"CompositeLoop, CompensatorLoop), got {type(lp).__name__}")
+        # the kernel runs the linear slow observer, no computation delay, predictor form
+        lp.require_default_options(f"simulate_batch (loops[{i}])")
     ref = loops[0]
     r_lay = ref.step_layout
     for i, lp in enumerate(loops[1:], start=1):
@@ -211,7 +219,7 @@ class _NoiseStreams:
             if g is not None:
                 g.standard_normal(out=noise[b])
         noise *= self.sensor[:, None]
-        torque = np.where(t_block[None, :] >= self.start[:, None], self.torque[:, None], 0.0)
+        torque = np.vstack([d.deterministic_torque(t_block) for d in self.dists])
         for b, g in enumerate(self.gen_torque):
             if g is not None:
                 torque[b] += self.torque_noise[b] * g.standard_normal(nb)

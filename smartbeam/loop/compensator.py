@@ -40,6 +40,11 @@ class CompensatorLoop(SampledLoop):
         Saturation of ``v_pa`` [V] (default the plant's ``voltage_limit``).
     sample_rate : float, optional
         Loop rate [Hz] (default 10 kHz).
+    computation_delay : {0, 1}, optional
+        Samples from a measurement to the command computed from it acting on the plant.
+    observer_form : {'predictor', 'current'}, optional
+        The slow law uses the slow observer's prediction or its current estimate (the
+        compensator reads ``v_ps_m`` at once through its D in either case).
 
     Examples
     --------
@@ -58,7 +63,7 @@ class CompensatorLoop(SampledLoop):
 
     def __init__(self, plant, model, slow: SlidingModeController,
                  slow_observer: SlidingModeObserver, compensator, *, voltage_limit=None,
-                 sample_rate=10_000.0):
+                 sample_rate=10_000.0, computation_delay=0, observer_form="predictor"):
         if not isinstance(compensator, control.StateSpace) or compensator.ninputs != 1 \
                 or compensator.noutputs != 1:
             raise ValueError("compensator must be a SISO control.StateSpace (v_ps -> v_pa)")
@@ -71,12 +76,14 @@ class CompensatorLoop(SampledLoop):
         self.slow = slow
         self.compensator = compensator
         self._voltage_limit = float(limit)
-        super().__init__(plant, model, slow, slow_observer, sample_rate=sample_rate)
+        super().__init__(plant, model, slow, slow_observer, sample_rate=sample_rate,
+                         computation_delay=computation_delay, observer_form=observer_form)
 
     def _init_args(self):
         return {"plant": self.plant, "model": self.model, "slow": self.slow,
                 "slow_observer": self.slow_observer, "compensator": self.compensator,
-                "voltage_limit": self._voltage_limit, "sample_rate": self.sample_rate}
+                "voltage_limit": self._voltage_limit, "sample_rate": self.sample_rate,
+                **self._timing_args()}
 
     def with_slow_law(self, law):
         """The same loop with another slow sliding-mode law."""

@@ -10,7 +10,7 @@ import numpy as np
 
 from .base import FastChannel, SampledLoop
 from .laws import CompositeController
-from .observers import SlidingModeObserver
+from .observers import SlidingModeObserver, SuperTwistingObserver
 
 __all__ = ["QUASI_STEADY_TORQUES", "CompositeLoop"]
 
@@ -20,7 +20,9 @@ __all__ = ["QUASI_STEADY_TORQUES", "CompositeLoop"]
 #: the paper case) that bends the beam; ``'estimated'`` the commanded torque plus the slow
 #: observer's low-passed estimate of the rest, which takes both to zero (-0.005 V) but
 #: also carries the flexible reaction torque during the maneuver, so the fast observer's
-#: estimate of z_f is poor while the arm moves (an option to compare, not yet the default).
+#: estimate of z_f is poor while the arm moves. Not the default: on the paper case it raises
+#: the peak PZT voltage by 12 % (25.2 -> 28.1 V) for a slightly lower residual vibration
+#: (theory page, fast law).
 QUASI_STEADY_TORQUES = ("estimated", "commanded")
 
 
@@ -35,8 +37,11 @@ class CompositeLoop(SampledLoop):
         Design model (``split`` of the design arm) the laws and observers use.
     controller : CompositeController
         Slow sliding-mode law and (optionally) the fast PZT feedback.
-    slow_observer : SlidingModeObserver
-        Estimates theta_dot from the encoder and the torque.
+    slow_observer : SlidingModeObserver or SuperTwistingObserver
+        Estimates theta_dot from the encoder and the torque: the linear injection with a
+        boundary-layer switching term (:func:`~smartbeam.loop.slow_observer`, the
+        default of :func:`~smartbeam.build_loop`) or the super-twisting observer
+        (:func:`~smartbeam.loop.super_twisting_observer`; single-run simulation only).
     fast_observer : SlidingModeObserver or None
         Estimates z and eps dz/dt from v_ps (None: no estimate, only possible
         with the PZT loop off).
@@ -44,6 +49,11 @@ class CompositeLoop(SampledLoop):
         Control and observer rate [Hz] (default 10 kHz).
     quasi_steady_torque : {'commanded', 'estimated'}, optional
         The torque ``z_s`` and the fast observer follow (:data:`QUASI_STEADY_TORQUES`).
+    computation_delay : {0, 1}, optional
+        Samples from a measurement to the command computed from it acting on the plant.
+    observer_form : {'predictor', 'current'}, optional
+        The laws use the observers' one-step prediction (default) or their current
+        estimate (see :class:`~smartbeam.loop.SampledLoop`).
 
     Notes
     -----
@@ -72,10 +82,16 @@ class CompositeLoop(SampledLoop):
     def __init__(self, plant, model, controller: CompositeController,
                  slow_observer: SlidingModeObserver,
                  fast_observer: SlidingModeObserver | None = None, *, sample_rate=10_000.0,
-                 quasi_steady_torque="commanded"):
+                 quasi_steady_torque="commanded", computation_delay=0,
+                 observer_form="predictor"):
         if quasi_steady_torque not in QUASI_STEADY_TORQUES:
             raise ValueError(f"quasi_steady_torque must be one of {QUASI_STEADY_TORQUES}, got "
                              f"{quasi_steady_torque!r}")
+        if quasi_steady_torque == "estimated" and isinstance(slow_observer,
+                                                             SuperTwistingObserver):
+            raise ValueError("quasi_steady_torque='estimated' needs the linear slow observer "
+                             "(a SlidingModeObserver: its innovation is the torque estimate); "
+                             "with slow_observer=SuperTwistingObserver use 'commanded'")
         self.quasi_steady_torque = quasi_steady_torque
         if not isinstance(controller, CompositeController):
             raise ValueError(f"controller must be a CompositeController, got "
@@ -87,12 +103,14 @@ class CompositeLoop(SampledLoop):
                              f"observer estimates {fast_observer.n_states // 2}")
         self.controller = controller
         self.fast_observer = fast_observer
-        super().__init__(plant, model, controller.slow, slow_observer, sample_rate=sample_rate)
+        super().__init__(plant, model, controller.slow, slow_observer, sample_rate=sample_rate,
+                         computation_delay=computation_delay, observer_form=observer_form)
 
     def _init_args(self):
         return {"plant": self.plant, "model": self.model, "controller": self.controller,
                 "slow_observer": self.slow_observer, "fast_observer": self.fast_observer,
-                "sample_rate": self.sample_rate, "quasi_steady_torque": self.quasi_steady_torque}
+                "sample_rate": self.sample_rate, "quasi_steady_torque": self.quasi_steady_torque,
+                **self._timing_args()}
 
     def with_slow_law(self, law):
         """The same loop with another slow sliding-mode law."""

@@ -24,6 +24,9 @@ class Disturbances:
         Constant disturbance torque on the hub from ``torque_start`` on [N m].
     torque_start : float, optional
         Time the constant disturbance starts [s].
+    torque_rate : float, optional
+        Slope of a ramp disturbance [N m/s]: from ``torque_start`` on the disturbance
+        torque is ``torque + torque_rate (t - torque_start)`` (a slowly varying load).
     torque_noise : float, optional
         RMS white torque noise, held over each sample [N m].
     seed : int, optional
@@ -44,6 +47,7 @@ class Disturbances:
     torque_start: float = 0.0
     torque_noise: float = 0.0
     seed: int = 0
+    torque_rate: float = 0.0
 
     def __post_init__(self):
         for name in ("sensor_noise", "encoder_resolution", "torque_noise", "torque_start"):
@@ -51,16 +55,25 @@ class Disturbances:
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"Disturbances.{name} must be a finite number >= 0, "
                                  f"got {value!r}")
-        if not (isinstance(self.torque, (int, float)) and math.isfinite(self.torque)):
-            raise ValueError(f"Disturbances.torque must be finite, got {self.torque!r}")
+        for name in ("torque", "torque_rate"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not (isinstance(value, (int, float))
+                                               and math.isfinite(value)):
+                raise ValueError(f"Disturbances.{name} must be a finite number, got {value!r}")
 
     def sample(self, t):
         """(sensor noise, disturbance torque) arrays on the sample grid ``t``."""
         rng = np.random.default_rng(self.seed)
         noise = self.sensor_noise * rng.standard_normal(t.size)
-        torque = np.where(t >= self.torque_start, self.torque, 0.0)
+        torque = self.deterministic_torque(t)
         torque = torque + self.torque_noise * rng.standard_normal(t.size)
         return noise, torque
+
+    def deterministic_torque(self, t):
+        """The disturbance torque without its noise [N m]: the step and the ramp."""
+        t = np.asarray(t, dtype=float)
+        return np.where(t >= self.torque_start,
+                        self.torque + self.torque_rate * (t - self.torque_start), 0.0)
 
     def quantise(self, theta):
         """Encoder reading of ``theta``."""

@@ -41,12 +41,41 @@ __all__ = [
     "SlidingModeController",
     "affine_coefficients",
     "sat",
+    "super_twisting_injection",
 ]
 
 
 def sat(x):
     """Unit saturation, the continuous boundary layer of eq. (13)."""
     return np.clip(x, -1.0, 1.0)
+
+
+def super_twisting_injection(error):
+    """The two switching values of the super-twisting observer for an output error.
+
+    ``(sqrt(|e|) sign(e), sign(e))`` with ``sign(0) = 0``: the first drives the estimate
+    of the measured state (gain ``k1``), the second the estimate of its rate (gain
+    ``k2``); see :class:`~smartbeam.loop.SuperTwistingObserver`. Vectorised.
+
+    Parameters
+    ----------
+    error : float or array_like
+        Output error ``y - C x_hat`` [output units].
+
+    Returns
+    -------
+    root, sign : ndarray
+        ``sqrt(|e|) sign(e)`` [sqrt(output units)] and ``sign(e)``.
+
+    Examples
+    --------
+    >>> root, sign = super_twisting_injection([-4.0, 0.0, 0.25])
+    >>> root.tolist(), sign.tolist()
+    ([-2.0, 0.0, 0.5], [-1.0, 0.0, 1.0])
+    """
+    e = np.asarray(error, dtype=float)
+    sign = np.sign(e)
+    return np.sqrt(np.abs(e)) * sign, sign
 
 
 def affine_coefficients(function, n_args, *, step):

@@ -27,6 +27,26 @@ linear one (``C rho = eta |C L| delta``).
   torque is exact in q, so its state is ``z = K_qq q`` itself and
   ``z_f = z - z_s`` follows from the quasi-steady map. Spillover of the plant's
   higher modes into ``v_ps`` is its unknown input.
+
+Two slow observers can be compared (the loop's ``slow_observer`` argument takes
+either): :class:`SlidingModeObserver` (:func:`slow_observer`, linear injection plus a
+boundary-layer switching term, the default) and :class:`SuperTwistingObserver`
+(:func:`super_twisting_observer`, the second-order sliding-mode observer of Davila,
+Fridman and Levant, exact in finite time under a bounded unknown acceleration).
+
+**No matched switching channel for the PZT sensor.** A switching term can reject an
+unknown input only if that input enters the error dynamics through a channel the output
+sees with relative degree one (the matching condition ``rank(C F) = rank(F)`` of
+Edwards and Spurgeon for the unknown-input matrix ``F``). The sensor voltage reads the
+modal positions only (``v_ps = C_z z``, no velocity term), while every force on the
+modes -- the hub torque and the quasi-steady torque, the actuator voltage and the
+reaction of the unmodelled modes (control spillover) -- enters the rate rows
+``eps dz/dt``: ``C F = 0`` for all of them (:func:`fast_matching_ranks` computes it),
+relative degree two. Observation spillover enters the measurement itself (relative
+degree zero), not the state. So no observer on this sensor has a switching term acting
+on a matched channel; the fast observer's switching term is a boundary-layer output
+injection that keeps the linear decay (the module notes above), not an unknown-input
+rejector.
 """
 
 from __future__ import annotations
@@ -38,9 +58,21 @@ import control
 import numpy as np
 import scipy.linalg
 
+from ..design.observer_gains import check_observer_time_scale
 from .discretize import zoh
+from .laws import super_twisting_injection
 
-__all__ = ["SlidingModeObserver", "fast_observer", "slow_observer", "switching_direction"]
+__all__ = [
+    "SlidingModeObserver",
+    "SuperTwistingObserver",
+    "acceleration_bound_of",
+    "fast_matching_ranks",
+    "fast_observer",
+    "slow_observer",
+    "super_twisting_gains",
+    "super_twisting_observer",
+    "switching_direction",
+]
 
 
 @dataclass(frozen=True)
@@ -281,15 +313,24 @@ def slow_observer(model, gain, *, boundary=1e-4, eta=1.0, switching=None):
     Returns
     -------
     SlidingModeObserver
+
+    Warns
+    -----
+    ObserverTimeScaleWarning
+        If its error poles, outside or inside the boundary layer, break the time-scale
+        rule (:func:`smartbeam.design.check_observer_time_scale`).
     """
     gain = np.asarray(gain, dtype=float).ravel()
     slow = model.slow
     rho = _default_switching(slow.A, slow.C[0], gain, boundary, eta) \
         if switching is None else switching
-    return SlidingModeObserver(
+    observer = SlidingModeObserver(
         A=slow.A, B=slow.B, C=slow.C[0], gain=gain, switching=rho, boundary=boundary,
         input_labels=["tau"], state_labels=["theta", "theta_dot"], output_label="theta",
     )
+    check_observer_time_scale(np.r_[observer.error_poles, observer.inner_error_poles], model,
+                              name="slow observer (inside its boundary layer)")
+    return observer
 
 
 def fast_observer(model, gain, *, boundary=0.05, eta=1.0, switching=None):
@@ -330,3 +371,254 @@ def fast_observer(model, gain, *, boundary=0.05, eta=1.0, switching=None):
         state_labels=[f"z{j + 1}" for j in range(n)] + [f"eps_dz{j + 1}" for j in range(n)],
         output_label="v_ps", D=np.asarray(fast.D, dtype=float)[row],
     )
+
+
+def super_twisting_gains(acceleration_bound):
+    """Levant's gains of the super-twisting observer for a bound on the unknown acceleration.
+
+    ``k1 = 1.5 sqrt(L)`` (on ``sqrt(|e|) sign(e)``) and ``k2 = 1.1 L`` (on ``sign(e)``):
+    the standard choice of Levant (A. Levant, "Robust exact differentiation via sliding
+    mode technique", Automatica 34(3), 1998, and "Higher-order sliding modes,
+    differentiation and output-feedback control", Int. J. Control 76(9/10), 2003) for the
+    first-order robust differentiator, whose error equations are those of this observer
+    (Davila, Fridman and Levant, "Second-order sliding-mode observer for mechanical
+    systems", IEEE Trans. Autom. Control 50(11), 2005). With ``|f(t)| <= L`` the error
+    converges to zero in finite time. ``k2 > L`` is necessary. The sufficient condition of
+    Davila et al., ``k1 > sqrt(2 / (k2 - L)) (k2 + L) (1 + p) / (1 - p)`` for some ``p``
+    in (0, 1), is conservative: it asks for ``k1 > 9.4 sqrt(L)`` with ``k2 = 1.1 L``, so
+    this choice rests on Levant's analysis, not on it (the Lyapunov conditions of Moreno
+    and Osorio, IEEE Trans. Autom. Control 57(4), 2012, are the other route; they are not
+    checked here). The tests check the sampled accuracy on the observer's model.
+
+    Parameters
+    ----------
+    acceleration_bound : float
+        L [rad/s^2], ``> 0``: bound on the unknown part of the hub acceleration.
+
+    Returns
+    -------
+    k1 : float
+        [rad^(1/2)/s].
+    k2 : float
+        [rad/s^2].
+
+    Examples
+    --------
+    >>> super_twisting_gains(4.0)
+    (3.0, 4.4)
+    """
+    if isinstance(acceleration_bound, bool) or not isinstance(
+            acceleration_bound, (int, float, np.integer, np.floating)) \
+            or not (math.isfinite(acceleration_bound) and acceleration_bound > 0):
+        raise ValueError(f"acceleration_bound must be a finite number > 0 [rad/s^2], got "
+                         f"{acceleration_bound!r}")
+    return 1.5 * math.sqrt(float(acceleration_bound)), 1.1 * float(acceleration_bound)
+
+
+@dataclass(frozen=True)
+class SuperTwistingObserver:
+    """Super-twisting (second-order sliding-mode) observer of the slow subsystem.
+
+    On the rigid model ``theta'' = tau / inertia + f(t)``, with ``f`` the unknown part of
+    the hub acceleration (flexible reaction, disturbance, inertia error) and
+    ``e = theta_m - theta_hat``::
+
+        theta_hat'     = theta_dot_hat + k1 sqrt(|e|) sign(e)
+        theta_dot_hat' = tau / inertia + k2 sign(e)
+
+    (Davila, Fridman and Levant 2005). With ``|f| <= L``, ``k2 > L`` and ``k1`` large
+    enough (:func:`super_twisting_gains`) the estimate of ``theta`` *and* of
+    ``theta_dot`` becomes exact in finite time: a second-order sliding mode on
+    ``e = e' = 0``, where the averaged ``k2 sign(e)`` equals ``f``. A linear observer
+    keeps an error proportional to ``f`` instead (``l1 f / l2`` on the rate for a
+    constant ``f``).
+
+    Sampled at the loop's rate, the switching values
+    (:func:`~smartbeam.loop.laws.super_twisting_injection`) are evaluated at each sample
+    and held over it (explicit discretisation; :meth:`discretize`): the sliding mode is
+    then real, not ideal, with Levant's accuracy ``|e| = O(L dt^2)`` and
+    ``|e'| = O(L dt)``, and the rate estimate chatters by about ``k2 dt`` per sample; on a
+    quantised encoder ``sign(e)`` switches on the quantisation noise.
+
+    The observer has no linear error dynamics: :attr:`error_poles` is empty, the loop's
+    linearisation, its python-control interconnection, the batched kernel and the
+    export refuse it (a linearisation of ``sign(e)`` at ``e = 0`` is an infinite gain: in
+    the sliding regime it is not meaningful).
+
+    Parameters
+    ----------
+    inertia : float
+        Model inertia M_tt [kg m^2].
+    k1 : float
+        Gain on ``sqrt(|e|) sign(e)`` [rad^(1/2)/s], ``> 0``.
+    k2 : float
+        Gain on ``sign(e)`` [rad/s^2], ``> 0``.
+    acceleration_bound : float, optional
+        L [rad/s^2] the gains were chosen for (NaN if unknown).
+    """
+
+    inertia: float
+    k1: float
+    k2: float
+    acceleration_bound: float = math.nan
+    input_labels: tuple = ("tau",)
+    state_labels: tuple = ("theta", "theta_dot")
+    output_label: str = "theta"
+
+    def __post_init__(self):
+        for name in ("inertia", "k1", "k2"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer,
+                                                                 np.floating)) \
+                    or not (math.isfinite(value) and value > 0):
+                raise ValueError(f"SuperTwistingObserver.{name} must be a finite number > 0, "
+                                 f"got {value!r}")
+        bound = self.acceleration_bound
+        if math.isfinite(bound) and not self.k2 > bound:
+            raise ValueError(f"SuperTwistingObserver.k2 must exceed the acceleration bound "
+                             f"L = {bound:g} rad/s^2 (finite-time convergence needs k2 > L), "
+                             f"got {self.k2!r}")
+
+    #: The observer's model (``theta'' = tau / inertia``), output row and feedthrough.
+    @property
+    def A(self):
+        """Model matrix ``[[0, 1], [0, 0]]``."""
+        return np.array([[0.0, 1.0], [0.0, 0.0]])
+
+    @property
+    def B(self):
+        """Input matrix ``[[0], [1 / inertia]]``."""
+        return np.array([[0.0], [1.0 / self.inertia]])
+
+    @property
+    def C(self):
+        """Measured-output row ``[1, 0]``."""
+        return np.array([1.0, 0.0])
+
+    @property
+    def D(self):
+        """No feedthrough."""
+        return np.zeros(1)
+
+    @property
+    def n_states(self) -> int:
+        """Number of estimated states (2)."""
+        return 2
+
+    @property
+    def error_poles(self):
+        """Empty: the error dynamics are not linear."""
+        return np.zeros(0, dtype=complex)
+
+    inner_error_poles = error_poles
+
+    def switching_values(self, error):
+        """``(sqrt(|e|) sign(e), sign(e))``: :func:`~smartbeam.loop.super_twisting_injection`."""
+        return super_twisting_injection(error)
+
+    def derivative(self, x_hat, u, y):
+        """Continuous-time right-hand side."""
+        root, sign = self.switching_values(y - x_hat[0])
+        return np.array([x_hat[1] + self.k1 * root,
+                         float(np.atleast_1d(u)[0]) / self.inertia + self.k2 * sign])
+
+    def discretize(self, dt):
+        """Explicit discretisation: the model exactly (ZOH of the torque), the two switching
+        values evaluated at the sample and held over it.
+
+        Returns
+        -------
+        Phi : ndarray, shape (2, 2)
+        Gamma : ndarray, shape (2, 4)
+            Columns for ``[tau, theta_m, s1, s2]`` (``s1 = sqrt(|e|) sign(e)``,
+            ``s2 = sign(e)``); the ``theta_m`` column is zero (no linear injection).
+        """
+        b_all = np.column_stack([self.B[:, 0], np.zeros(2), [self.k1, 0.0], [0.0, self.k2]])
+        return zoh(self.A, b_all, dt)
+
+
+def super_twisting_observer(model, acceleration_bound=None, *, sliding_mode=None):
+    """The super-twisting slow observer with Levant's gains for a design's bound.
+
+    Parameters
+    ----------
+    model : TwoTimeScaleModel
+        Supplies the model inertia (``model.slow_inertia``).
+    acceleration_bound : float, optional
+        L [rad/s^2]. Default: from the sliding-mode design's own bounds,
+        ``L = (D + delta tau_peak) / ((1 - delta) M)`` (disturbance bound ``D``, inertia
+        uncertainty ``delta``, peak-torque bound ``tau_peak``): the largest unknown
+        acceleration the slow model's uncertainty allows.
+    sliding_mode : SlidingModeController, optional
+        The design those bounds come from (needed without ``acceleration_bound``).
+
+    Returns
+    -------
+    SuperTwistingObserver
+    """
+    inertia = float(model.slow_inertia)
+    if acceleration_bound is None:
+        if sliding_mode is None:
+            raise ValueError("super_twisting_observer needs acceleration_bound [rad/s^2] or "
+                             "sliding_mode (a designed SlidingModeController with its bounds)")
+        acceleration_bound = acceleration_bound_of(sliding_mode)
+    k1, k2 = super_twisting_gains(acceleration_bound)
+    return SuperTwistingObserver(inertia=inertia, k1=k1, k2=k2,
+                                 acceleration_bound=float(acceleration_bound))
+
+
+def acceleration_bound_of(sliding_mode):
+    """``(D + delta tau_peak) / ((1 - delta) M)`` [rad/s^2] of a sliding-mode design."""
+    d = sliding_mode.disturbance_bound
+    delta = sliding_mode.inertia_uncertainty
+    peak = sliding_mode.peak_torque_bound
+    if not all(math.isfinite(x) for x in (d, delta, peak)) or not 0 <= delta < 1:
+        raise ValueError("sliding_mode must carry its design bounds (disturbance_bound, "
+                         "inertia_uncertainty in [0, 1), peak_torque_bound): use "
+                         "smartbeam.design_sliding_surface, or pass acceleration_bound")
+    bound = (d + delta * peak) / ((1.0 - delta) * sliding_mode.inertia)
+    if not bound > 0:
+        raise ValueError("the sliding-mode design bounds no unknown acceleration "
+                         "(disturbance_bound = inertia_uncertainty = 0): pass "
+                         "acceleration_bound [rad/s^2]")
+    return bound
+
+
+def fast_matching_ranks(model):
+    """Ranks of ``C F`` of the PZT sensor for the unknown inputs of the fast observer.
+
+    The matching condition for a switching term to reject an unknown input ``F w``:
+    ``rank(C F) = rank(F)`` (relative degree one from ``w`` to the output). Computed for
+    the fast model's own inputs (``tau``, ``v_pa``) and for a generalised force on each
+    design mode (``F = [0; I]`` in the rate rows: how the quasi-steady torque mismatch and
+    control spillover enter).
+
+    Parameters
+    ----------
+    model : TwoTimeScaleModel
+
+    Returns
+    -------
+    dict
+        ``{name: (rank(C F), rank(F))}`` for ``'tau'``, ``'v_pa'`` (if present) and
+        ``'modal_force'``; ``'C_rate_part'``: the largest ``|C|`` entry on the rate states
+        (zero: the sensor reads positions only).
+    """
+    fast = model.fast
+    row = fast.find_output("v_ps")
+    if row is None:
+        raise ValueError("the arm has no sensor: no v_ps output")
+    c = np.asarray(fast.C, dtype=float)[[row]]
+    b = np.asarray(fast.B, dtype=float)
+    n = model.n_modes
+    scale = max(1.0, float(np.max(np.abs(c))) * float(np.max(np.abs(b))))
+
+    def ranks(f):
+        cf = c @ f
+        return (int(np.linalg.matrix_rank(cf, tol=1e-10 * scale)),
+                int(np.linalg.matrix_rank(f)))
+
+    out = {name: ranks(b[:, [fast.find_input(name)]]) for name in fast.input_labels}
+    out["modal_force"] = ranks(np.vstack([np.zeros((n, n)), np.eye(n)]))
+    out["C_rate_part"] = float(np.max(np.abs(c[0, n:])))
+    return out

@@ -5,7 +5,8 @@ One concept per module: :mod:`~smartbeam.studies.scenario` (what a run varies an
 how it is drawn), :mod:`~smartbeam.studies.runner` (chunks, executors, the resumable
 study folder), :mod:`~smartbeam.studies.montecarlo` (:func:`monte_carlo`,
 :func:`sweep`, :class:`StudyResult`), :mod:`~smartbeam.studies.figures`,
-:mod:`~smartbeam.studies.sliding_claim`, :mod:`~smartbeam.studies.comparison` and
+:mod:`~smartbeam.studies.sliding_claim`, :mod:`~smartbeam.studies.comparison`,
+:mod:`~smartbeam.studies.observer_comparison` (the slow observers and timing options) and
 :mod:`~smartbeam.studies.robust` (:func:`robust_analysis`, with
 :mod:`~smartbeam.studies.robust_figures`).
 The user-facing names are re-exported here; the building blocks of the study machinery
@@ -18,6 +19,8 @@ from .figures import *  # noqa: F403
 from .figures import __all__ as _figures
 from .montecarlo import *  # noqa: F403
 from .montecarlo import __all__ as _montecarlo
+from .observer_comparison import *  # noqa: F403
+from .observer_comparison import __all__ as _observer_comparison
 from .robust import *  # noqa: F403
 from .robust import __all__ as _robust
 from .robust_figures import *  # noqa: F403
@@ -47,6 +50,7 @@ __all__ = [
     *_figures,
     *_sliding_claim,
     *_comparison,
+    *_observer_comparison,
     *_robust,
     *_robust_figures,
 ]

@@ -3,7 +3,8 @@
 :func:`plot_tip_envelope`, :func:`plot_histograms` and :func:`plot_metric_vs_parameter`
 draw a :class:`~smartbeam.studies.StudyResult` (Monte Carlo or sweep);
 :func:`write_study_figures` writes them as PNG files. :func:`plot_sliding_mode_study`
-draws a :class:`~smartbeam.studies.SlidingModeStudy`. Nothing here computes: the
+draws a :class:`~smartbeam.studies.SlidingModeStudy`, :func:`plot_observer_comparison`
+an :class:`~smartbeam.studies.ObserverComparison`. Nothing here computes: the
 numbers behind every figure are the result's.
 """
 
@@ -17,12 +18,14 @@ from matplotlib.figure import Figure
 
 from ..loop.metrics import METRIC_NAMES
 from .montecarlo import StudyResult
+from .observer_comparison import ObserverComparison
 from .scenario import PARAMETERS
 from .sliding_claim import SlidingModeStudy
 
 __all__ = [
     "plot_histograms",
     "plot_metric_vs_parameter",
+    "plot_observer_comparison",
     "plot_sliding_mode_study",
     "plot_tip_envelope",
     "write_study_figures",
@@ -204,6 +207,40 @@ def plot_sliding_mode_study(study: SlidingModeStudy):
         ax.set_xlabel(xlabels[name])
         ax.set_ylabel("tracking error [deg]")
         ax.legend(fontsize=6.5)
+    return fig
+
+
+def plot_observer_comparison(result: ObserverComparison, *, cases=None):
+    """Rate-estimation error, tip deflection and PZT voltage of each slow observer, one
+    column per case.
+
+    Parameters
+    ----------
+    result : ObserverComparison
+    cases : sequence of str, optional
+        Which cases to draw (default all of the result's).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    cases = list(result.traces) if cases is None else list(cases)
+    fig = _figure(2.6 * len(cases), 6.0)
+    axes = fig.subplots(3, len(cases), squeeze=False, sharex=True)
+    colors = {"linear": "#1b9e77", "super_twisting": "#d95f02"}
+    rows = (("rate_error", 1.0, "theta_dot error [rad/s]"), ("tip", 1e3, "tip [mm]"),
+            ("v_pa", 1.0, "v_pa [V]"))
+    for j, case in enumerate(cases):
+        for name, tr in result.traces[case].items():
+            for i, (key, scale, label) in enumerate(rows):
+                axes[i, j].plot(tr["time"], scale * np.asarray(tr[key]), linewidth=0.7,
+                                color=colors.get(name), label=name.replace("_", "-"))
+                axes[i, j].set_ylabel(label if j == 0 else "")
+        axes[0, j].set_title(case, fontsize=9)
+        axes[2, j].set_xlabel("t [s]")
+        for ax in axes[:, j]:
+            ax.axvline(result.t_f, color="#999999", linewidth=0.6)
+    axes[0, 0].legend(fontsize=7)
     return fig
 
 

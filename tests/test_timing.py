@@ -1,0 +1,267 @@
+"""Timing options of the sampled loop: computation delay and predictor/current observers,
+against a closed loop built by hand, the step loop against its linearisation, the export,
+and the refusals of the paths that do not support them. Also the ramp disturbance."""
+
+import control
+import numpy as np
+import pytest
+import scipy.linalg
+
+from smartbeam import Disturbances, simulate_batch
+from smartbeam.loop.export import export_controller, load_controller, reference_step
+from smartbeam.report.paper import paper_loop
+from smartbeam.trajectory import QuinticTrajectory
+
+RATE = 2000.0
+DIST = Disturbances(sensor_noise=0.02, encoder_resolution=2 * np.pi / 4096, torque=0.03,
+                    torque_start=1.0, seed=3)
+
+
+@pytest.fixture(scope="module")
+def loop():
+    return paper_loop(plant_modes=4, sample_rate=RATE)
+
+
+@pytest.fixture(scope="module")
+def motor_only():
+    return paper_loop(plant_modes=4, sample_rate=RATE, pzt=False)
+
+
+def _zoh(a, b, dt):
+    """Zero-order hold by the matrix exponential of the augmented matrix (no smartbeam)."""
+    n, m = b.shape
+    big = np.zeros((n + m, n + m))
+    big[:n, :n], big[:n, n:] = a, b
+    e = scipy.linalg.expm(big * dt)
+    return e[:n, :n], e[:n, n:]
+
+
+def _hand_built_slow_loop(lp, delay):
+    """The motor-only loop linearised inside its boundary layers, written out: plant ZOH,
+    the slow observer (continuous A - L C with the inputs [tau, theta, sat] held), the
+    sliding-mode law's linear form, and a pending-torque state if ``delay``."""
+    dt = lp.dt
+    sys = lp.plant.linear_system()
+    a_p, b_p = np.asarray(sys.A), np.asarray(sys.B)[:, [sys.find_input("tau")]]
+    c_th = np.asarray(sys.C)[sys.find_output("theta")]
+    assert np.all(np.asarray(sys.D)[sys.find_output("theta")] == 0)  # the encoder: no D
+    phi_p, gam_p = _zoh(a_p, b_p, dt)
+    so = lp.slow_observer
+    a_o = np.array([[0.0, 1.0], [0.0, 0.0]]) - np.outer(so.gain, [1.0, 0.0])
+    phi_o, gam_o = _zoh(a_o, np.column_stack([[0.0, 1.0 / lp.model.slow_inertia], so.gain,
+                                              so.switching]), dt)
+    g_u, g_y, g_s = gam_o[:, 0], gam_o[:, 1], gam_o[:, 2] / so.boundary
+    law = lp.slow_law
+    k_a = law.switching_gain / law.boundary_layer
+    c_e, c_edot = -k_a * law.slope, -(law.inertia * law.slope + k_a)  # the law, written out
+    n_p = phi_p.shape[0]
+    n = n_p + 2 + (1 if delay else 0)
+    a = np.zeros((n, n))
+    obs = slice(n_p, n_p + 2)
+    a[:n_p, :n_p] = phi_p
+    a[obs, :n_p] = np.outer(g_y + g_s, c_th)
+    a[obs, obs] = phi_o - np.outer(g_s, [1.0, 0.0])
+    tau_row = np.zeros(n)
+    tau_row[:n_p] = c_e * c_th
+    tau_row[n_p + 1] = c_edot
+    if delay:  # the torque computed at t_k acts from t_{k+1}
+        a[:n_p, -1] = gam_p[:, 0]
+        a[obs, -1] = g_u
+        a[-1] = tau_row
+    else:
+        a[:n_p] += np.outer(gam_p[:, 0], tau_row)
+        a[obs] += np.outer(g_u, tau_row)
+    return a
+
+
+@pytest.mark.parametrize("delay", [0, 1])
+def test_linearised_poles_match_a_loop_built_by_hand(motor_only, delay):
+    """Every eigenvalue of the hand-built loop is an eigenvalue of linearized_system (the
+    rest are the fast observer's, which the motor-only loop does not feed back, and the
+    held inputs'); the hand-built loop of the other delay does not match."""
+    lin = motor_only.replace(computation_delay=delay).linearized_system()
+    z_lin = np.linalg.eigvals(np.asarray(lin.A))
+    for d, should_match in ((delay, True), (1 - delay, False)):
+        z_hand = np.linalg.eigvals(_hand_built_slow_loop(motor_only, d))
+        gaps = np.array([np.min(np.abs(z_lin - z)) for z in z_hand])
+        assert bool(np.all(gaps < 1e-9)) is should_match, (d, gaps.max())
+
+
+@pytest.mark.parametrize(("delay", "form"), [(1, "predictor"), (0, "current"), (1, "current")])
+def test_step_loop_equals_its_linearisation(loop, delay, form):
+    """A 0.01-degree maneuver saturates nothing: the step loop and python-control's
+    forced_response of the linearised loop (delay states and current estimate included)
+    agree."""
+    lp = loop.replace(computation_delay=delay, observer_form=form)
+    traj = QuinticTrajectory.from_degrees(0.0, 0.01, 0.5)
+    sim = lp.simulate(traj, 0.8)
+    lin = lp.linearized_system()
+    t = sim.time
+    u = np.vstack([*traj.sample(t), np.zeros((2, t.size))])
+    ref = control.forced_response(lin, t, u, X0=np.zeros(lin.nstates))
+    for name in ("theta", "tip", "tau", "v_pa"):
+        r = ref.outputs[name]
+        assert np.max(np.abs(sim.outputs[name] - r)) <= 1e-9 * np.max(np.abs(r)), name
+    assert np.max(np.abs(sim.outputs["sigma"])) < lp.slow_law.boundary_layer
+
+
+def test_delay_applies_the_previous_command(loop):
+    """With computation_delay=1 the plant input recorded at t_k is the command of t_{k-1}."""
+    resp = loop.replace(computation_delay=1).simulate(QuinticTrajectory.paper(), 0.5,
+                                                      disturbances=DIST)
+    tau_plant = resp.inputs[0] - resp.outputs["disturbance"]
+    np.testing.assert_allclose(tau_plant[1:], resp.outputs["tau"][:-1], rtol=0, atol=1e-15)
+    assert tau_plant[0] == 0.0
+    np.testing.assert_allclose(resp.inputs[1][1:], resp.outputs["v_pa"][:-1], rtol=0,
+                               atol=1e-15)
+
+
+def test_current_estimate_reads_the_current_measurement(loop):
+    """Predictor: v_pa at t_k holds sensor samples up to t_{k-1} (no feedthrough from the
+    sensor noise n_v); current: it reads v_ps at t_k."""
+    for form, direct in (("predictor", False), ("current", True)):
+        lin = loop.replace(observer_form=form).linearized_system()
+        d = float(np.asarray(lin.D)[lin.find_output("v_pa"), lin.find_input("n_v")])
+        assert (abs(d) > 1e-6) is direct, (form, d)
+
+
+def test_timing_margins_of_the_four_combinations(loop):
+    """All four stable; the measured effect of one sample of delay is a slower slowest
+    pole (the fourth plant mode's, near 117 Hz on the 10-mode paper plant)."""
+    from smartbeam.studies import observer_timing_margins
+
+    margins = observer_timing_margins(loop)
+    assert set(margins) == {(0, "predictor"), (0, "current"), (1, "predictor"),
+                            (1, "current")}
+    assert all(m["slowest_decay"] > 0 for m in margins.values())
+    for form in ("predictor", "current"):
+        assert margins[(1, form)]["slowest_decay"] < margins[(0, form)]["slowest_decay"]
+
+
+@pytest.mark.parametrize(("delay", "form"), [(1, "predictor"), (0, "current"), (1, "current")])
+def test_export_records_the_timing_and_reproduces_the_loop(loop, tmp_path, delay, form):
+    lp = loop.replace(computation_delay=delay, observer_form=form)
+    traj = QuinticTrajectory.paper()
+    resp = lp.simulate(traj, 1.0, disturbances=DIST)
+    from smartbeam.loop.export import write_controller
+
+    data = load_controller(write_controller(lp, tmp_path / "c.json"))
+    assert data["format"]["version"] == 4
+    assert data["timing"] == {"computation_delay": delay, "observer_form": form}
+    state, tau, v = None, [], []
+    td, tdd, tddd = traj.sample(resp.time)
+    for k, (th, vp) in enumerate(zip(resp.outputs["theta_m"], resp.outputs["v_ps_m"],
+                                     strict=True)):
+        a, b, state = reference_step(data, state, th, vp, td[k], tdd[k], tddd[k])
+        tau.append(a)
+        v.append(b)
+    # the reference step outputs what acts on the plant: the simulated plant inputs
+    applied_tau = resp.inputs[0] - resp.outputs["disturbance"]
+    for ours, sim in ((tau, applied_tau), (v, resp.inputs[1])):
+        assert np.max(np.abs(np.array(ours) - sim)) <= 1e-9 * np.max(np.abs(sim))
+
+
+def test_loader_checks_the_timing_and_reads_version_3(loop, tmp_path):
+    import json
+
+    from smartbeam import FileFormatError
+    from smartbeam._json import encode
+
+    data = export_controller(loop)
+    bad = json.loads(json.dumps(data))
+    bad["timing"]["computation_delay"] = 2
+    (tmp_path / "bad.json").write_text(json.dumps(bad))
+    with pytest.raises(FileFormatError, match="computation_delay"):
+        load_controller(tmp_path / "bad.json")
+    old = json.loads(json.dumps(data))
+    old["format"]["version"] = 3
+    del old["timing"], old["slow_observer"]["current_gain"], old["fast_channel"]["current_gain"]
+    (tmp_path / "v3.json").write_text(json.dumps(encode(old)))
+    v3 = load_controller(tmp_path / "v3.json")
+    assert v3["timing"] == {"computation_delay": 0, "observer_form": "predictor"}
+    now = export_controller(loop)
+    args = (0.01, 0.0, 0.0, 0.0, 1.0)
+    assert reference_step(v3, None, *args)[:2] == reference_step(now, None, *args)[:2]
+
+
+def test_bad_timing_options_are_refused(loop):
+    with pytest.raises(ValueError, match=r"computation_delay must be one of \(0, 1\)"):
+        loop.replace(computation_delay=2)
+    with pytest.raises(ValueError, match="computation_delay"):
+        loop.replace(computation_delay=True)
+    with pytest.raises(ValueError, match="observer_form must be one of"):
+        loop.replace(observer_form="filter")
+
+
+def test_batch_and_interconnect_refuse_the_options_by_name(loop):
+    traj = QuinticTrajectory.paper()
+    for change, word in (({"computation_delay": 1}, "computation_delay=1"),
+                         ({"observer_form": "current"}, "observer_form='current'")):
+        lp = loop.replace(**change)
+        with pytest.raises(ValueError, match=word):
+            simulate_batch([loop, lp], traj, 0.1)
+        with pytest.raises(ValueError, match=word):
+            lp.interconnect()
+
+
+def _static_tip(plant, v):
+    """Tip deflection of the plant at rest under a constant PZT voltage, from the linear
+    system's steady state (hub acceleration and every rate zero; the hub torque that
+    holds it is solved for, and must vanish: the PZT moment is internal to the beam)."""
+    sys = plant.linear_system()
+    a, b = np.asarray(sys.A), np.asarray(sys.B)
+    n_q = plant.n_modes
+    pos = np.arange(1, 1 + n_q)  # q (theta is free: it does not enter the dynamics)
+    acc = np.arange(1 + n_q, 2 + 2 * n_q)  # the rows of theta'' and q''
+    i_tau, i_v = sys.find_input("tau"), sys.find_input("v_pa")
+    lhs = np.column_stack([a[np.ix_(acc, pos)], b[acc, i_tau]])
+    sol = np.linalg.solve(lhs, -b[acc, i_v] * v)
+    x = np.zeros(a.shape[0])
+    x[pos] = sol[:n_q]
+    row = sys.find_output("tip")
+    tip = np.asarray(sys.C)[row] @ x + np.asarray(sys.D)[row] @ [sol[n_q], v]
+    return float(tip), float(sol[n_q])
+
+
+@pytest.mark.parametrize("torque_model", ["estimated", "commanded"])
+def test_ramp_hub_disturbance_steady_state(loop, torque_model):
+    """Under a slowly growing hub torque d = r (t - t_0) the linear loop settles, for
+    'estimated', on the exact affine steady state of its linear system: the hub torque
+    cancels d at every sample (no hub acceleration), v_pa is constant (the slow
+    observer's low-pass lags the ramp by a constant) and the beam holds the static
+    deflection of that voltage. 'commanded' follows tau = -d with its quasi-steady term,
+    so v_pa grows with the ramp instead."""
+    rate, t0, t_end = 0.01, 2.5, 14.0
+    lp = loop.replace(quasi_steady_torque=torque_model)
+    resp = lp.simulate(QuinticTrajectory.paper(), t_end,
+                       disturbances=Disturbances(torque_rate=rate, torque_start=t0))
+    out, t = resp.outputs, resp.time
+    d = np.asarray(out["disturbance"])
+    assert d[-1] == pytest.approx(rate * (t_end - t0))
+    assert abs(out["tau"][-1] + d[-1]) < 1e-6 * d[-1]  # no torque left to accelerate
+    v_late, v_end = out["v_pa"][t <= t_end - 2.0][-1], out["v_pa"][-1]
+    if torque_model == "commanded":
+        assert abs(v_end) > abs(v_late) + 5.0  # still growing (about 5 V/s)
+        return
+    # the exact steady state of the discrete linear loop: x[k] = a + k b under d = rho k
+    lin = lp.linearized_system()
+    a_m, b_m = np.asarray(lin.A), np.asarray(lin.B)
+    eye = np.eye(a_m.shape[0])
+    rho = rate * lp.dt
+    k_end = round((t_end - t0) / lp.dt)
+    b = np.linalg.solve(eye - a_m, b_m[:, 3] * rho)
+    a = np.linalg.solve(eye - a_m, -b)
+    u = np.zeros(5)
+    u[0] = QuinticTrajectory.paper().theta_f
+    x_ref = np.linalg.solve(eye - a_m, b_m @ u)  # the constant target
+    u[3] = rho * k_end
+    y = np.asarray(lin.C) @ (a + k_end * b + x_ref) + np.asarray(lin.D) @ u
+    expected = dict(zip(lin.output_labels, y, strict=True))
+    assert v_end == pytest.approx(expected["v_pa"], rel=1e-6)
+    assert out["tip"][-1] == pytest.approx(expected["tip"], rel=1e-6)
+    assert abs(v_end - v_late) < 1e-2 * abs(v_end)  # settled, not growing
+    # a constant lag, against the growing quasi-steady voltage K_p g d of 'commanded'
+    assert abs(v_end) < 0.2 * abs(lp.fast_channel.tau_gain * d[-1])
+    tip_static, tau_static = _static_tip(lp.plant, v_end)
+    assert out["tip"][-1] == pytest.approx(tip_static, rel=1e-3)
+    assert abs(tau_static) < 1e-9
