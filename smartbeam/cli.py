@@ -365,6 +365,13 @@ def _cmd_design(args):
           f"alpha = {smc.boundary_layer:.4g} rad/s")
     slow_gain = np.array2string(np.ravel(designs.slow_observer.gain), precision=4)
     print(f"  slow observer L = {slow_gain}")
+    ratio = designs.metadata.get("slow_observer_time_scale_ratio")
+    if ratio is not None:
+        from .design.observer_gains import OBSERVER_TIME_SCALE_RATIO as rule
+
+        print(f"  slow observer's fastest error pole: {ratio:.3g} x the first flexible "
+              f"frequency ({'within' if ratio <= rule else 'above'} the {rule:g} time-scale "
+              "rule; see the theory page, observers)")
     print(f"  fast observer error poles: decay >= "
           f"{np.min(-np.real(designs.fast_observer.error_poles)):.4g} 1/s")
     report = check_maneuver(designs, trajectory, warn=False)  # the design's own maneuver

@@ -10,14 +10,6 @@ from smartbeam import ArmParameters, DesignSet, FlexibleArm, split
 from smartbeam.cli import main
 
 
-def _other_stderr(err):
-    """stderr without the time-scale warning of the slow observer: the paper's design
-    breaks that rule on purpose (theory page, observers), so every command that designs
-    or builds its loop prints it once; the tests below look at the rest."""
-    lines = [line for line in err.strip().splitlines() if "time-scale rule" not in line]
-    return "\n".join(lines)
-
-
 def test_help_lists_commands(capsys):
     with pytest.raises(SystemExit):
         main(["--help"])
@@ -89,7 +81,7 @@ def test_design_writes_json(tmp_path, capsys):
     args = [arg for new, (_, value) in DESIGN_FLAGS.items() for arg in (new, value)]
     assert main(["design", "--modes", "3", *args, "--out", str(out)]) == 0
     printed = capsys.readouterr()
-    assert "closed-loop fast poles" in printed.out and _other_stderr(printed.err) == ""
+    assert "closed-loop fast poles" in printed.out and printed.err.strip() == ""
     data = json.loads(out.read_text())
     assert data["format"] == {"name": "smartbeam-design", "version": 2}
     assert {"fast_feedback", "slow_observer", "fast_observer", "sliding_mode"} <= set(data)
@@ -112,7 +104,7 @@ def test_design_old_flags_warn_once_each_and_give_the_same_gains(tmp_path, capsy
     assert main(["design", "--modes", "2", *new_args, "--out", str(new_out)]) == 0
     capsys.readouterr()
     assert main(["design", "--modes", "2", *old_args, "--out", str(old_out)]) == 0
-    lines = _other_stderr(capsys.readouterr().err).splitlines()
+    lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == len(DESIGN_FLAGS)
     for (new, (old, _)), line in zip(DESIGN_FLAGS.items(), lines, strict=True):
         assert f"{old} is deprecated, use {new}" in line
@@ -190,7 +182,7 @@ def test_compare_prints_table(tmp_path, capsys):
 
 # ----------------------------------------------------------- arm files, gains, certificates
 def _one_error_line(err, command):
-    lines = _other_stderr(err).splitlines()
+    lines = err.strip().splitlines()
     assert len(lines) == 1, err
     assert lines[0].startswith(f"smartbeam {command}: error: ") and "Traceback" not in err
     return lines[0]
@@ -252,7 +244,7 @@ def test_paper_refuses_an_unstable_loop(tmp_path, capsys):
 def test_paper_warns_on_a_maneuver_beyond_its_design(tmp_path, capsys):
     assert main(["paper", "--theta-f-deg", "90", "--t-f", "1", "--plant-modes", "4", "--rate",
                  "2000", "--out", str(tmp_path)]) == 0
-    err = _other_stderr(capsys.readouterr().err).splitlines()
+    err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("smartbeam paper: warning: maneuver 90 deg")
     # 6 x the design's peak acceleration: the 90-degree move within it takes sqrt(6 * 90/60) s
     assert f"t_f >= {2 * math.sqrt(90 / 60):.4g} s" in err[0]
@@ -268,7 +260,7 @@ def test_paper_reads_the_gains_of_design(tmp_path, capsys):
                  "--out", str(tmp_path / "p")]) == 0
     printed = capsys.readouterr()
     assert "30 deg in 2 s, design model 2 modes" in printed.out \
-        and _other_stderr(printed.err) == ""
+        and printed.err.strip() == ""
     assert main(["paper", "--gains", str(gains), "--modes", "3", "--out", str(tmp_path)]) == 2
     assert "contradicts the gains file" in capsys.readouterr().err
     assert main(["paper", "--gains", str(gains), "--hub-inertia", "0.2", "--out",

@@ -22,14 +22,6 @@ from smartbeam.studies import StudyResult, Uniform, monte_carlo, sweep
 from smartbeam.studies.executors import LOCAL_CLUSTER_OPTIONS, check_executor, open_executor
 from smartbeam.studies.runner import batch_runs
 
-
-def _other_stderr(err):
-    """stderr without the slow observer's time-scale warning, which every command that
-    designs or builds a loop with the default observer decay prints (theory page,
-    observers)."""
-    return "\n".join(line for line in err.strip().splitlines()
-                     if "time-scale rule" not in line)
-
 FAST = dict(plant_modes=4, sample_rate=2000.0, t_end=2.6)
 DISTS = {"hub_inertia": Uniform(0.08, 0.12), "tip_mass": Uniform(0.0, 0.05),
          "sensor_noise": Uniform(0.0, 0.01), "disturbance_torque": Uniform(-0.05, 0.05)}
@@ -143,7 +135,7 @@ def test_dask_without_the_extra_is_a_clear_error(monkeypatch, capsys, tmp_path):
         monte_carlo(2, executor="dask", **FAST)
     code = main(["montecarlo", "--runs", "2", "--executor", "dask", "--out", str(tmp_path),
                  "--no-progress"])
-    err = _other_stderr(capsys.readouterr().err).splitlines()
+    err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "smartbeam[distributed]" in err[0]
 
 

@@ -41,14 +41,6 @@ from smartbeam import (
 from smartbeam.cli import main
 from smartbeam.loop.export import load_controller, write_controller
 
-
-def _other_stderr(err):
-    """stderr without the slow observer's time-scale warning, which every command that
-    designs or builds a loop with the default observer decay prints (theory page,
-    observers)."""
-    return "\n".join(line for line in err.strip().splitlines()
-                     if "time-scale rule" not in line)
-
 _PAPER = ArmParameters.paper()
 _PATCH = dataclasses.replace(_PAPER.actuator, start=0.1, length=0.2, width=0.03,
                              thickness=0.5e-3)
@@ -166,7 +158,7 @@ def test_cli_flow_with_an_arm_file(name, tmp_path, capsys):
                  f"{math.degrees(move.theta_f)}", "--t-f", f"{move.t_f}", *flags,
                  "--plant-modes", str(PLANT), "--rate", str(RATE), "--out", str(gains)]) == 0
     printed = capsys.readouterr()
-    assert "loop stable" in printed.out and _other_stderr(printed.err) == ""
+    assert "loop stable" in printed.out and printed.err.strip() == ""
     from_cli = DesignSet.from_file(gains)
     api = default_design(split(FlexibleArm(params, n)), trajectory=move, **req)
     np.testing.assert_allclose(from_cli.fast_feedback.gain, api.fast_feedback.gain, rtol=1e-6,
@@ -181,7 +173,7 @@ def test_cli_flow_with_an_arm_file(name, tmp_path, capsys):
                  "--encoder-bits", "16", "--out", str(res)]) == 0
     printed = capsys.readouterr()
     # no over-maneuver warning: the design's own maneuver
-    assert _other_stderr(printed.err) == ""
+    assert printed.err.strip() == ""
     metrics = json.loads((res / "metrics.json").read_text())
     assert metrics["settings"]["theta_f_deg"] == pytest.approx(math.degrees(move.theta_f))
     assert metrics["settings"]["t_f"] == pytest.approx(move.t_f)

@@ -10,6 +10,7 @@ import control
 import numpy as np
 import pytest
 
+import smartbeam
 from smartbeam import (
     ArmParameters,
     FlexibleArm,
@@ -234,3 +235,16 @@ def test_observer_comparison_numbers(loop):
     assert total_variation([1.0, -1.0, 2.0]) == 5.0
     with pytest.raises(ValueError, match="cases may only name"):
         compare_observers(loop, cases=("windy",))
+
+
+def test_design_all_records_the_time_scale_ratio_without_warning():
+    model = split(FlexibleArm(ArmParameters.paper(), 3))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ObserverTimeScaleWarning)
+        design = smartbeam.default_design(model)
+    c_theta = model.slow.C[[model.slow.find_output("theta")]]  # the encoder row
+    poles = np.linalg.eigvals(model.slow.A - design.slow_observer.gain @ c_theta)
+    expected = np.max(np.abs(poles)) / model.slowest_fast_frequency  # numpy, not the code's
+    assert design.metadata["slow_observer_time_scale_ratio"] == pytest.approx(expected,
+                                                                               rel=1e-9)
+    assert expected > 1.0  # the paper's observer breaks the 0.2 rule (documented)

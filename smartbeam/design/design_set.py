@@ -11,16 +11,22 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 
 from .. import _json
 from .._compat import renamed_keywords
 from .._json import FileFormatError
-from ..exceptions import DesignInfeasibleError
+from ..exceptions import DesignInfeasibleError, ObserverTimeScaleWarning
 from ..trajectory import QuinticTrajectory
 from .documents import FORMAT_NAME, FORMAT_VERSION, READABLE_VERSIONS, upgrade_v1
 from .fast_feedback import FastFeedbackDesign, design_fast_feedback
 from .inputs import damping_ratio, maneuver_acceleration, positive
-from .observer_gains import ObserverDesign, design_fast_observer, design_slow_observer
+from .observer_gains import (
+    ObserverDesign,
+    check_observer_time_scale,
+    design_fast_observer,
+    design_slow_observer,
+)
 from .robust import robust_polytope
 from .robust_models import rigid_inertia_range
 from .sliding_surface import SlidingModeDesign, design_sliding_surface
@@ -321,6 +327,11 @@ def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth
     Returns
     -------
     DesignSet
+        ``metadata`` records the requirements, the maneuver, the arm and
+        ``slow_observer_time_scale_ratio``: the slow observer's fastest error pole over
+        the first flexible frequency (:func:`check_observer_time_scale`; the rule is
+        0.2, which a design only warns about when the slow observer is designed on
+        its own with :func:`design_slow_observer`).
 
     Raises
     ------
@@ -404,8 +415,13 @@ def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth
                                      if robust_smc else None)
     except DesignInfeasibleError as err:
         raise _maneuver_relaxation(err, trajectory, None, None, model) from None
-    slow_obs = design_slow_observer(model, decay_rate=slow_observer_decay_rate, min_damping=0.7,
-                                    solver=solver)
+    with warnings.catch_warnings():
+        # recorded in the metadata (and reported by `smartbeam design`), not warned on
+        # every design: the paper's own observer breaks the rule (see the theory page)
+        warnings.simplefilter("ignore", ObserverTimeScaleWarning)
+        slow_obs = design_slow_observer(model, decay_rate=slow_observer_decay_rate,
+                                        min_damping=0.7, solver=solver)
+        slow_ratio = check_observer_time_scale(slow_obs.error_poles, model)
     fast_obs = design_fast_observer(model, decay_rate=fast_observer_decay_rate,
                                     min_damping=min_damping, solver=solver,
                                     uncertainty=box_for("fast_observer"))
@@ -418,6 +434,7 @@ def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth
         "inertia_uncertainty": inertia_uncertainty,
         "slow_observer_decay_rate": slow_observer_decay_rate,
         "fast_observer_decay_rate": fast_observer_decay_rate,
+        "slow_observer_time_scale_ratio": slow_ratio,
         "maneuver": _maneuver_record(trajectory, acceleration),
     }
     params = getattr(getattr(model, "arm", None), "params", None)

@@ -58,7 +58,6 @@ import control
 import numpy as np
 import scipy.linalg
 
-from ..design.observer_gains import check_observer_time_scale
 from .discretize import zoh
 from .laws import super_twisting_injection
 
@@ -314,11 +313,11 @@ def slow_observer(model, gain, *, boundary=1e-4, eta=1.0, switching=None):
     -------
     SlidingModeObserver
 
-    Warns
+    Notes
     -----
-    ObserverTimeScaleWarning
-        If its error poles, outside or inside the boundary layer, break the time-scale
-        rule (:func:`smartbeam.design.check_observer_time_scale`).
+    The time-scale rule for its error poles is checked (and warned about) where its
+    gain is designed, :func:`smartbeam.design.design_slow_observer`; building the
+    observer from given gains does not warn again.
     """
     gain = np.asarray(gain, dtype=float).ravel()
     slow = model.slow
@@ -328,8 +327,6 @@ def slow_observer(model, gain, *, boundary=1e-4, eta=1.0, switching=None):
         A=slow.A, B=slow.B, C=slow.C[0], gain=gain, switching=rho, boundary=boundary,
         input_labels=["tau"], state_labels=["theta", "theta_dot"], output_label="theta",
     )
-    check_observer_time_scale(np.r_[observer.error_poles, observer.inner_error_poles], model,
-                              name="slow observer (inside its boundary layer)")
     return observer
 
 
