@@ -290,11 +290,15 @@ def design_slow_observer(model, *, decay_rate, min_damping=None, max_frequency=N
     Parameters
     ----------
     model : TwoTimeScaleModel
-        The result of :func:`smartbeam.split`.
-    decay_rate, min_damping, max_frequency
-        Error-pole region, see :func:`design_observer_gains`.
+        The result of :func:`smartbeam.split` (only its rigid model and its first
+        flexible frequency, for the time-scale rule, are used).
+    decay_rate : float
+        Decay rate of the estimation error [1/s]; :func:`design_all` uses twice the
+        sliding slope.
+    min_damping, max_frequency : float, optional
+        The rest of the error-pole region (see :func:`design_observer_gains`).
     **kwargs
-        ``max_gain``, ``objective``, ``solver`` of :func:`design_observer_gains`.
+        ``max_gain``, ``objective`` or ``solver``, passed on.
 
     Returns
     -------
@@ -308,13 +312,14 @@ def design_slow_observer(model, *, decay_rate, min_damping=None, max_frequency=N
 
     See Also
     --------
-    design_observer_gains
+    design_observer_gains : the LMIs.
+    smartbeam.loop.super_twisting_observer : a second-order sliding-mode alternative.
 
     Examples
     --------
     >>> import smartbeam
     >>> model = smartbeam.split(smartbeam.FlexibleArm(smartbeam.ArmParameters.paper(), 2))
-    >>> design_slow_observer(model, decay_rate=10.0, min_damping=0.7).gain.shape
+    >>> design_slow_observer(model, decay_rate=5.0, min_damping=0.7).gain.shape  # |s| < 0.2 w_1
     (2, 1)
     """
     result = design_observer_gains(model, decay_rate=decay_rate, min_damping=min_damping,
@@ -329,16 +334,22 @@ def design_fast_observer(model, *, decay_rate, min_damping=None, max_frequency=N
     Parameters
     ----------
     model : TwoTimeScaleModel
-        The result of :func:`smartbeam.split`.
-    decay_rate, min_damping, max_frequency
-        Error-pole region in real time, see :func:`design_observer_gains`.
+        The result of :func:`smartbeam.split`: its fast subsystem (eq. 10, states
+        ``z_f`` and ``eps dz_f/dt``) and sensor row.
+    decay_rate : float
+        Decay rate of the estimation error in real time [1/s] (not in the fast time
+        scale ``t / eps``); :func:`design_all` uses three times the fast loop's.
+    min_damping, max_frequency : float, optional
+        Minimum damping ratio and largest |s| of the error poles.
     **kwargs
-        ``max_gain``, ``objective``, ``solver`` of :func:`design_observer_gains`.
+        ``uncertainty`` (one gain for a box of arms, as in
+        :func:`design_fast_feedback`) and ``max_gain``, ``objective``, ``solver``
+        (see :func:`design_observer_gains`).
 
     Returns
     -------
     ObserverDesign
-        ``gain`` has shape (2 n_modes, 1).
+        ``gain`` has shape (2 n_modes, 1), in the order of ``model.fast``'s states.
 
     See Also
     --------
