@@ -29,9 +29,11 @@ from .design import (
 )
 from .exceptions import (
     DesignInfeasibleError,
+    InputTypeError,
     ManeuverWarning,
     MarginalLoopWarning,
     ParameterWarning,
+    ResourceLimitError,
     SeparationWarning,
     SimulationDivergedError,
     SmartbeamError,
@@ -90,6 +92,7 @@ __all__ = [
     "FastFeedbackProblem",
     "FileFormatError",
     "FlexibleArm",
+    "InputTypeError",
     "LoopCertificate",
     "ManeuverWarning",
     "MarginalLoopWarning",
@@ -98,6 +101,7 @@ __all__ = [
     "ParameterWarning",
     "PiezoPatch",
     "QuinticTrajectory",
+    "ResourceLimitError",
     "RobustReport",
     "SeparationReport",
     "SeparationWarning",

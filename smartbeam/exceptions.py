@@ -5,9 +5,11 @@ Every numerical failure has a named exception whose message says what to change.
 
 __all__ = [
     "DesignInfeasibleError",
+    "InputTypeError",
     "ManeuverWarning",
     "MarginalLoopWarning",
     "ParameterWarning",
+    "ResourceLimitError",
     "SeparationWarning",
     "SimulationDivergedError",
     "SmartbeamError",
@@ -24,6 +26,50 @@ class SmartbeamError(RuntimeError):
     >>> issubclass(SimulationDivergedError, SmartbeamError)
     True
     """
+
+
+class InputTypeError(TypeError, ValueError):
+    """An argument has the wrong type: a string, a bool or a ``Decimal`` where a real
+    number is wanted, a float where an integer is wanted, an object of another class.
+
+    It is a ``TypeError`` and, so that ``except ValueError`` catches every bad input, a
+    ``ValueError``. The message names the argument and the type it must have.
+
+    Examples
+    --------
+    >>> import smartbeam
+    >>> try:
+    ...     smartbeam.ArmParameters.paper().replace(hub_inertia="0.1")
+    ... except smartbeam.InputTypeError as err:
+    ...     print(err)
+    ArmParameters.hub_inertia must be a real number (int, float or numpy scalar), got str '0.1'
+    """
+
+
+class ResourceLimitError(SmartbeamError, ValueError):
+    """A computation would need more memory (or steps) than its settings should ask for:
+    a simulation history of tens of GiB from ``sample_rate=1e9`` or ``t_end=1e7``.
+
+    Raised before anything is allocated; the message gives the steps, the memory needed
+    and the option to change (``t_end``, ``sample_rate``, ``output_rate``).
+
+    Attributes
+    ----------
+    needed : float
+        Bytes (or steps) the computation would need.
+    limit : float
+        The limit it exceeds.
+
+    Examples
+    --------
+    >>> issubclass(ResourceLimitError, ValueError)
+    True
+    """
+
+    def __init__(self, message, needed=None, limit=None):
+        super().__init__(message)
+        self.needed = needed
+        self.limit = limit
 
 
 class SplitError(SmartbeamError, ValueError):

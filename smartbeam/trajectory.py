@@ -7,7 +7,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["QuinticTrajectory"]
+from . import _validate
+
+__all__ = ["MAX_PEAK_ACCELERATION", "QuinticTrajectory"]
+
+#: Largest peak reference acceleration a :class:`QuinticTrajectory` may have [rad/s^2]:
+#: 1e5 rad/s^2 (a full turn in 30 ms); anything faster is a unit slip. Whether a given
+#: arm's torque limit can follow a maneuver is :func:`smartbeam.loop.check_maneuver`'s
+#: question.
+MAX_PEAK_ACCELERATION = 1e5
 
 
 @dataclass(frozen=True)
@@ -40,10 +48,23 @@ class QuinticTrajectory:
     def __post_init__(self):
         for name in ("theta_0", "theta_f", "t_f"):
             value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ValueError(f"QuinticTrajectory.{name} must be a finite number, got {value!r}")
+            try:
+                value = _validate.real(f"QuinticTrajectory.{name}", value)
+            except ValueError as err:
+                if isinstance(err, TypeError):
+                    raise
+                raise ValueError(f"QuinticTrajectory.{name} must be a finite number, got "
+                                 f"{value!r}") from None
+            object.__setattr__(self, name, value)
         if self.t_f <= 0:
             raise ValueError(f"QuinticTrajectory.t_f must be > 0 [s], got {self.t_f!r}")
+        if self.peak_acceleration > MAX_PEAK_ACCELERATION:
+            raise ValueError(
+                f"QuinticTrajectory: {math.degrees(abs(self.theta_f - self.theta_0)):.4g} "
+                f"degrees in t_f = {self.t_f:g} s is a peak acceleration of "
+                f"{self.peak_acceleration:.4g} rad/s^2, above {MAX_PEAK_ACCELERATION:g} "
+                "rad/s^2, which no flexible arm flies (were degrees given for radians, or "
+                "milliseconds for seconds?)")
 
     @classmethod
     def from_degrees(cls, theta_0_deg: float, theta_f_deg: float, t_f: float):
@@ -94,4 +115,4 @@ class QuinticTrajectory:
     @property
     def peak_acceleration(self) -> float:
         """``max|theta_d''| = 10 sqrt(3) / 3 |theta_f - theta_0| / t_f^2``."""
-        return 10 * math.sqrt(3) / 3 * abs(self.theta_f - self.theta_0) / self.t_f**2
+        return 10 * math.sqrt(3) / 3 * abs(self.theta_f - self.theta_0) / self.t_f / self.t_f

@@ -1,8 +1,10 @@
 """Design inputs: checked numbers, and the parts of a split model the designs read.
 
-Every design function checks its arguments with these helpers, so a bad value fails
-early with a message naming the argument (``ValueError``). They are public within
-:mod:`smartbeam.design` (the design modules share them) but not part of the flat API.
+Every design function checks its arguments with these helpers (the package's one
+validator, :mod:`smartbeam._validate`), so a bad value fails early with a message naming
+the argument (``ValueError``; a string or a bool: ``InputTypeError``, also a
+ValueError). They are public within :mod:`smartbeam.design` (the design modules share
+them) but not part of the flat API.
 """
 
 from __future__ import annotations
@@ -11,6 +13,8 @@ import math
 
 import control
 import numpy as np
+
+from .. import _validate
 
 __all__ = [
     "arm_limit",
@@ -29,50 +33,11 @@ _QUINTIC_PEAK = 10.0 / math.sqrt(3.0)
 
 
 # ---------------------------------------------------------------------- validation
-def positive(name, value, *, allow_none=True, allow_inf=False):
-    """``value`` as a float > 0 (or None if ``allow_none``; ``inf`` if ``allow_inf``).
-
-    Raises
-    ------
-    ValueError
-        Naming ``name``, if ``value`` is not such a number.
-    """
-    if value is None:
-        if allow_none:
-            return None
-        raise ValueError(f"{name} is required: a number > 0")
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number > 0, got {value!r}") from None
-    if math.isnan(value) or value <= 0 or (math.isinf(value) and not allow_inf):
-        allowed = "> 0 (np.inf for no limit)" if allow_inf else "> 0 and finite"
-        raise ValueError(f"{name} must be {allowed}, got {value!r}")
-    return value
-
-
-def nonnegative(name, value):
-    """``value`` as a finite float >= 0; ``ValueError`` naming ``name`` otherwise."""
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number >= 0, got {value!r}") from None
-    if not math.isfinite(value) or value < 0:
-        raise ValueError(f"{name} must be >= 0 and finite, got {value!r}")
-    return value
-
-
-def damping_ratio(name, value):
-    """``value`` as a damping ratio 0 < zeta < 1 (None passes); ``ValueError`` otherwise."""
-    if value is None:
-        return None
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number with 0 < {name} < 1, got {value!r}") from None
-    if not 0.0 < value < 1.0:
-        raise ValueError(f"{name} must satisfy 0 < {name} < 1, got {value!r}")
-    return value
+# The checks are the package's one validator (smartbeam._validate); these names stay here
+# for the design modules that import them.
+positive = _validate.positive
+nonnegative = _validate.nonnegative
+damping_ratio = _validate.damping_ratio
 
 
 # ------------------------------------------------------------------ model access

@@ -41,13 +41,27 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
-from ..exceptions import SimulationDivergedError
+from .._validate import real
+from ..exceptions import InputTypeError, ResourceLimitError, SimulationDivergedError
 from ..trajectory import QuinticTrajectory
 from .discretize import zoh
 from .disturbances import Disturbances
 from .laws import affine_coefficients
 
-__all__ = ["FastChannel", "SampledLoop", "StepLayout"]
+__all__ = ["HISTORY_LIMIT_BYTES", "FastChannel", "SampledLoop", "StepLayout", "check_history"]
+
+#: Largest memory a simulation may allocate for its history [bytes] (2 GiB): a run that
+#: would need more is refused before anything is allocated
+#: (:class:`~smartbeam.exceptions.ResourceLimitError`), naming the steps, the memory and
+#: the option to change.
+HISTORY_LIMIT_BYTES = 2 * 1024**3
+
+#: Steps of reference and noise generated at a time by a decimated run (``output_rate``).
+_BLOCK_STEPS = 65536
+
+#: Bytes per step a run needs besides its kept history: the reference and noise samples
+#: (arrays and the Python lists of the inlined step) and the output rows built from them.
+_BYTES_PER_STEP = 8 * 6 + 32 * 5
 
 #: Names of the nonlinear scalars of one sample, in the order of :attr:`StepLayout.B`.
 SCALARS = ("tau", "d", "v_pa", "theta_m", "v_ps_m", "sw_s", "sw_f")
@@ -204,6 +218,58 @@ class StepLayout:
         """``[[A, B], [C A, C B]]``: the next state and its signals from ``[X, n]``."""
         return np.vstack([np.hstack([self.A, self.B]),
                           np.hstack([self.C @ self.A, self.C @ self.B])])
+
+
+def check_history(n_steps, width, *, every=1, what="simulate", n_runs=1,
+                  limit=HISTORY_LIMIT_BYTES,
+                  hint="lower t_end or sample_rate, or keep fewer samples with output_rate="):
+    """Refuse a simulation whose history would not fit :data:`HISTORY_LIMIT_BYTES`.
+
+    Parameters
+    ----------
+    n_steps : int
+        Time steps of the run (``t_end * sample_rate``).
+    width : int
+        Values kept per kept sample (states and signals).
+    every : int, optional
+        Keep every ``every``-th sample (``output_rate``).
+    what : str, optional
+        The function, for the message.
+    n_runs : int, optional
+        Runs held at once (a batch).
+    limit : float, optional
+        The limit [bytes].
+    hint : str, optional
+        What to change, for the message.
+
+    Returns
+    -------
+    float
+        The bytes the run needs.
+
+    Raises
+    ------
+    smartbeam.exceptions.ResourceLimitError
+        Naming the steps, the memory needed and what to change.
+
+    Examples
+    --------
+    >>> check_history(50_000, 30) < 100e6
+    True
+    >>> check_history(10**10, 30)
+    Traceback (most recent call last):
+    ...
+    smartbeam.exceptions.ResourceLimitError: simulate: 10000000001 steps (t_end * sample_rate) would need 6.4e+03 GiB of memory, above the limit of 2 GiB (smartbeam.loop.base.HISTORY_LIMIT_BYTES); lower t_end or sample_rate, or keep fewer samples with output_rate=
+    """  # noqa: E501
+    n = int(n_steps) + 1
+    kept = n_runs * (n // max(int(every), 1) + 1) * width * 8.0 * 2  # the history, the outputs
+    needed = kept + (n * _BYTES_PER_STEP if every == 1 else _BLOCK_STEPS * _BYTES_PER_STEP)
+    if needed > limit:
+        raise ResourceLimitError(
+            f"{what}: {n} steps (t_end * sample_rate) would need {needed / 1024**3:.2g} GiB "
+            f"of memory, above the limit of {limit / 1024**3:g} GiB "
+            f"(smartbeam.loop.base.HISTORY_LIMIT_BYTES); {hint}", needed=needed, limit=limit)
+    return needed
 
 
 def _check_rate_value(sample_rate):
@@ -380,27 +446,33 @@ class SampledLoop:
         return StepLayout(A=a, B=bn, C=c, n_plant=n_p, n_held=n_h)
 
     # ------------------------------------------------------------ simulation
-    def _setup(self, trajectory, t_end, disturbances, initial_state):
+    def _setup(self, trajectory, t_end, disturbances, initial_state, output_rate=None):
         if not isinstance(trajectory, QuinticTrajectory):
-            raise ValueError(f"trajectory must be a QuinticTrajectory, got "
-                             f"{type(trajectory).__name__}")
+            raise InputTypeError(f"trajectory must be a QuinticTrajectory, got "
+                                 f"{type(trajectory).__name__}")
         if t_end is None:
             t_end = trajectory.t_f + 3.0
-        if isinstance(t_end, bool) or not isinstance(t_end, (int, float, np.integer,
-                                                              np.floating)) \
-                or not (math.isfinite(t_end) and t_end > 0):
-            raise ValueError(f"t_end must be a finite number > 0 [s], got {t_end!r}")
+        t_end = real("t_end", t_end, low=0.0, low_open=True, unit="[s]")
         dist = Disturbances() if disturbances is None else disturbances
         if not isinstance(dist, Disturbances):
-            raise ValueError(f"disturbances must be a Disturbances, got {type(dist).__name__}")
-        n_steps = round(float(t_end) * self.sample_rate)
-        t = np.arange(n_steps + 1) * self.dt
+            raise InputTypeError(f"disturbances must be a Disturbances, got "
+                                 f"{type(dist).__name__}")
+        every = 1
+        if output_rate is not None:
+            output_rate = real("output_rate", output_rate, low=0.0, low_open=True,
+                               high=self.sample_rate, unit="[Hz] (at most sample_rate)")
+            every = max(1, round(self.sample_rate / output_rate))
         lay = self.step_layout
-        history = np.zeros((n_steps + 1, lay.n_states + len(SCALARS)))
+        n_steps = round(t_end * self.sample_rate)
+        width = lay.n_states + len(SCALARS)
+        check_history(n_steps, width, every=every, what="simulate")
+        n_out = n_steps // every + 1
+        history = np.zeros((n_out, width))
         if initial_state is None:
             history[0, 0] = trajectory.theta_0
         else:
-            x0 = np.asarray(initial_state, dtype=float)
+            x0 = np.asarray(initial_state, dtype=float) \
+                if not isinstance(initial_state, str) else np.zeros(0)
             if x0.shape != (lay.n_plant,) or not np.all(np.isfinite(x0)):
                 raise ValueError(f"initial_state must hold the plant's {lay.n_plant} states "
                                  f"(finite numbers), got shape {x0.shape}")
@@ -408,10 +480,10 @@ class SampledLoop:
         # the slow observer starts at rest at the first encoder reading (all a controller
         # knows; the exported controller does the same)
         history[0, lay.n_plant] = dist.quantise(history[0, 0])
-        return t, n_steps, dist, history
+        return n_steps, every, dist, history
 
     def simulate(self, trajectory: QuinticTrajectory, t_end=None, *, disturbances=None,
-                 initial_state=None, divergence_angle=100.0):
+                 initial_state=None, divergence_angle=100.0, output_rate=None):
         """Simulate the maneuver.
 
         Parameters
@@ -426,6 +498,10 @@ class SampledLoop:
             Plant state at t = 0 (default: at rest at ``theta_0``).
         divergence_angle : float, optional
             |theta| [rad] beyond which the run counts as diverged.
+        output_rate : float, optional
+            Rate of the returned samples [Hz] (default: every sample, ``sample_rate``):
+            every ``round(sample_rate / output_rate)``-th sample is kept, so a long run
+            needs less memory (see :func:`check_history`); the run itself is the same.
 
         Returns
         -------
@@ -438,18 +514,24 @@ class SampledLoop:
         SimulationDivergedError
             If the state becomes non-finite, |theta| exceeds ``divergence_angle`` or
             the tip deflection exceeds the beam length (far outside the linear model).
+        smartbeam.exceptions.ResourceLimitError
+            If the run's history would exceed :data:`HISTORY_LIMIT_BYTES` (checked before
+            anything is allocated: lower ``t_end`` or ``sample_rate``, or pass
+            ``output_rate``).
 
         See Also
         --------
         smartbeam.loop.check_maneuver : whether the maneuver is within the one the design
             was sized for (run_paper_case and the command line call it).
         """
-        t, n_steps, dist, hist = self._setup(trajectory, t_end, disturbances, initial_state)
-        theta_d, theta_d_dot, theta_d_ddot = trajectory.sample(t)
-        noise, torque_dist = dist.sample(t)
+        n_steps, every, dist, hist = self._setup(trajectory, t_end, disturbances,
+                                                 initial_state, output_rate)
+        limit = real("divergence_angle", divergence_angle, low=0.0, low_open=True,
+                     unit="[rad]")
+        t = np.arange(n_steps + 1) * self.dt if every == 1 else None
         lay = self.step_layout
         n_x, n_p = lay.n_states, lay.n_plant
-        sigma_hist = np.empty(n_steps + 1)
+        sigma_hist = np.empty(hist.shape[0])
         law, fc = self.slow_law, self.fast_channel
         lam, k_sw, alpha, m_hat = law.slope, law.switching_gain, law.boundary_layer, law.inertia
         tau_max, v_max = self.torque_limit, fc.voltage_limit
@@ -458,44 +540,61 @@ class SampledLoop:
         res = dist.encoder_resolution
         step = lay.step_matrix
         top, bottom = step[:n_x], step[n_x:]
-        td, tdd, tddd = theta_d.tolist(), theta_d_dot.tolist(), theta_d_ddot.tolist()
-        noise_l, dist_l = noise.tolist(), torque_dist.tolist()
         th, vps, th_hat, om_hat, uf, vps_hat, tip = (lay.C @ hist[0, :n_x]).tolist()
-        limit = divergence_angle
         tip_limit = self.plant.params.beam.length
+        work = np.zeros((2, hist.shape[1]))
+        work[0] = hist[0]
+        t_all = np.arange(n_steps + 1) * self.dt if t is None else t
+        block = _BLOCK_STEPS if every > 1 else n_steps + 1
+        noise_blocks = dist.sample_blocks(t_all, block)
         # The step is inlined scalar code (a function call per step would cost more than
         # the step). It is the arithmetic of SlidingModeController.torque, the fast
         # channel's voltage and SlidingModeObserver.switching_value; tests check the
         # recorded tau, v_pa and switching values against those methods.
-        for k in range(n_steps + 1):
-            theta_m = round(th / res) * res if res else th
-            vps_m = vps + noise_l[k]
-            e = theta_m - td[k]
-            e_dot = om_hat - tdd[k]
-            sigma = lam * e + e_dot
-            s = sigma / alpha
-            s = 1.0 if s > 1.0 else (-1.0 if s < -1.0 else s)
-            tau = m_hat * (tddd[k] - lam * e_dot) - k_sw * s
-            tau = tau_max if tau > tau_max else (-tau_max if tau < -tau_max else tau)
-            sw_s = (theta_m - th_hat) / delta_s
-            sw_s = 1.0 if sw_s > 1.0 else (-1.0 if sw_s < -1.0 else sw_s)
-            v = uf + kpg * tau + dv * vps_m
-            v = v_max if v > v_max else (-v_max if v < -v_max else v)
-            sw_f = (vps_m - vps_hat) / delta_f
-            sw_f = 1.0 if sw_f > 1.0 else (-1.0 if sw_f < -1.0 else sw_f)
-            row = hist[k]
-            row[n_x:] = (tau, dist_l[k], v, theta_m, vps_m, sw_s, sw_f)
-            sigma_hist[k] = sigma
-            if k == n_steps:
-                break
-            np.dot(top, row, out=hist[k + 1, :n_x])
-            th, vps, th_hat, om_hat, uf, vps_hat, tip = (bottom @ row).tolist()
-            if not (-limit < th < limit and -tip_limit < tip < tip_limit):  # catches NaN too
-                self._diverged(t[k + 1], hist[k + 1, :n_p], th, tip, limit)
+        for start in range(0, n_steps + 1, block):
+            t_block = t_all[start:start + block]
+            theta_d_b, theta_d_dot_b, theta_d_ddot_b = trajectory.sample(t_block)
+            noise_b, torque_b = next(noise_blocks)
+            td, tdd, tddd = theta_d_b.tolist(), theta_d_dot_b.tolist(), theta_d_ddot_b.tolist()
+            noise_l, dist_l = noise_b.tolist(), torque_b.tolist()
+            for j in range(t_block.size):
+                k = start + j
+                theta_m = round(th / res) * res if res else th
+                vps_m = vps + noise_l[j]
+                e = theta_m - td[j]
+                e_dot = om_hat - tdd[j]
+                sigma = lam * e + e_dot
+                s = sigma / alpha
+                s = 1.0 if s > 1.0 else (-1.0 if s < -1.0 else s)
+                tau = m_hat * (tddd[j] - lam * e_dot) - k_sw * s
+                tau = tau_max if tau > tau_max else (-tau_max if tau < -tau_max else tau)
+                sw_s = (theta_m - th_hat) / delta_s
+                sw_s = 1.0 if sw_s > 1.0 else (-1.0 if sw_s < -1.0 else sw_s)
+                v = uf + kpg * tau + dv * vps_m
+                v = v_max if v > v_max else (-v_max if v < -v_max else v)
+                sw_f = (vps_m - vps_hat) / delta_f
+                sw_f = 1.0 if sw_f > 1.0 else (-1.0 if sw_f < -1.0 else sw_f)
+                if every == 1:
+                    row, nxt = hist[k], hist[k + 1] if k < n_steps else None
+                else:
+                    row, nxt = work[k & 1], work[(k + 1) & 1]
+                row[n_x:] = (tau, dist_l[j], v, theta_m, vps_m, sw_s, sw_f)
+                if k % every == 0:
+                    if every > 1:
+                        hist[k // every] = row
+                    sigma_hist[k // every] = sigma
+                if k == n_steps:
+                    break
+                np.dot(top, row, out=nxt[:n_x])
+                th, vps, th_hat, om_hat, uf, vps_hat, tip = (bottom @ row).tolist()
+                if not (-limit < th < limit and -tip_limit < tip < tip_limit):  # NaN too
+                    self._diverged((k + 1) * self.dt, nxt[:n_p], th, tip, limit)
         if not np.all(np.isfinite(hist)):
             bad = int(np.argmax(~np.all(np.isfinite(hist), axis=1)))
-            self._diverged(t[bad], hist[bad, :n_p], math.nan, math.nan, limit)
-        return self._response(t, hist, sigma_hist, theta_d, theta_d_dot)
+            self._diverged(bad * every * self.dt, hist[bad, :n_p], math.nan, math.nan, limit)
+        t_out = t_all[::every]
+        theta_d, theta_d_dot, _ = trajectory.sample(t_out)
+        return self._response(t_out, hist, sigma_hist, theta_d, theta_d_dot)
 
     def _diverged(self, time, state, theta, tip, limit):
         raise SimulationDivergedError(

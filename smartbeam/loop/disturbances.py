@@ -7,7 +7,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Disturbances"]
+from .._validate import real
+from .._validate import seed as seed_value
+
+__all__ = ["MAX_ENCODER_RESOLUTION", "Disturbances"]
+
+#: Coarsest encoder step :class:`Disturbances` accepts [rad]: a quarter turn (2 bits per
+#: turn); a coarser "encoder" cannot measure the hub angle at all.
+MAX_ENCODER_RESOLUTION = math.pi / 2
 
 
 @dataclass(frozen=True)
@@ -27,7 +34,10 @@ class Disturbances:
     torque_noise : float, optional
         RMS white torque noise, held over each sample [N m].
     seed : int, optional
-        Seed of the random generator (numpy ``default_rng``).
+        Seed of the random generator (numpy ``default_rng``), an integer >= 0.
+
+    Numbers may be Python or numpy scalars (stored as Python floats); a string, a bool
+    or a non-finite value raises naming the field.
 
     Examples
     --------
@@ -47,12 +57,16 @@ class Disturbances:
 
     def __post_init__(self):
         for name in ("sensor_noise", "encoder_resolution", "torque_noise", "torque_start"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise ValueError(f"Disturbances.{name} must be a finite number >= 0, "
-                                 f"got {value!r}")
-        if not (isinstance(self.torque, (int, float)) and math.isfinite(self.torque)):
-            raise ValueError(f"Disturbances.torque must be finite, got {self.torque!r}")
+            value = real(f"Disturbances.{name}", getattr(self, name), low=0.0)
+            object.__setattr__(self, name, value)
+        if self.encoder_resolution > MAX_ENCODER_RESOLUTION:
+            raise ValueError(
+                f"Disturbances.encoder_resolution must be <= {MAX_ENCODER_RESOLUTION:.4g} rad "
+                f"(a quarter turn: an encoder of at least 2 bits per turn), got "
+                f"{self.encoder_resolution!r}; an encoder of N bits per turn has the "
+                "resolution 2 pi / 2**N rad")
+        object.__setattr__(self, "torque", real("Disturbances.torque", self.torque))
+        object.__setattr__(self, "seed", seed_value("Disturbances.seed", self.seed))
 
     def sample(self, t):
         """(sensor noise, disturbance torque) arrays on the sample grid ``t``."""
@@ -61,6 +75,40 @@ class Disturbances:
         torque = np.where(t >= self.torque_start, self.torque, 0.0)
         torque = torque + self.torque_noise * rng.standard_normal(t.size)
         return noise, torque
+
+    def sample_blocks(self, t, block):
+        """(sensor noise, disturbance torque) on the grid ``t``, ``block`` samples at a time:
+        the same numbers as :meth:`sample` (the same random streams), in pieces, so a long
+        run never holds them all.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> dist = Disturbances(sensor_noise=0.1, torque_noise=0.2, seed=4)
+        >>> t = np.linspace(0.0, 1.0, 11)
+        >>> pieces = list(dist.sample_blocks(t, 4))
+        >>> whole = dist.sample(t)
+        >>> all(np.array_equal(np.concatenate([p[i] for p in pieces]), whole[i])
+        ...     for i in (0, 1))
+        True
+        """
+        n = t.size
+        sensor = np.random.default_rng(self.seed)
+        torque_rng = None
+        if self.torque_noise > 0:  # its draws follow all the sensor draws of the same stream
+            torque_rng = np.random.default_rng(self.seed)
+            left = n
+            while left > 0:
+                take = min(left, 65536)
+                torque_rng.standard_normal(take)
+                left -= take
+        for start in range(0, n, block):
+            tb = t[start:start + block]
+            noise = self.sensor_noise * sensor.standard_normal(tb.size)
+            torque = np.where(tb >= self.torque_start, self.torque, 0.0)
+            if torque_rng is not None:
+                torque = torque + self.torque_noise * torque_rng.standard_normal(tb.size)
+            yield noise, torque
 
     def quantise(self, theta):
         """Encoder reading of ``theta``."""

@@ -33,7 +33,8 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
-from ..model.parameters import _check_positive
+from .._validate import check_positive as _check_positive
+from .._validate import real
 
 __all__ = [
     "CompositeController",
@@ -165,10 +166,8 @@ class SlidingModeController:
                         allow_zero=True)
         _check_positive("SlidingModeController", "boundary_layer", self.boundary_layer)
         _check_positive("SlidingModeController", "inertia", self.inertia)
-        if not self.torque_limit > 0:
-            raise ValueError(
-                f"SlidingModeController.torque_limit must be > 0, got {self.torque_limit!r}"
-            )
+        real("SlidingModeController.torque_limit", self.torque_limit, low=0, low_open=True,
+             allow_inf=True)
 
     @property
     def tracking_error_bound(self) -> float:

@@ -27,7 +27,9 @@ from functools import cached_property
 import control
 import numpy as np
 import scipy.linalg
+import scipy.sparse.linalg
 
+from ..exceptions import InputTypeError, SmartbeamError
 from .parameters import ArmParameters
 from .shapes import MAX_MODES, ClampedShapes, clamped_shapes, sections
 
@@ -135,11 +137,14 @@ class FlexibleArm:
     def __init__(self, params: ArmParameters, n_modes: int, correction: str = "static", *,
                  normalization: str = "mass", correction_bandwidth: float | None = None):
         if not isinstance(params, ArmParameters):
-            raise ValueError(
+            raise InputTypeError(
                 f"params must be an ArmParameters, got {type(params).__name__}"
             )
-        if isinstance(n_modes, bool) or not isinstance(n_modes, (int, np.integer)) \
-                or not 1 <= n_modes <= MAX_MODES:
+        if isinstance(n_modes, bool) or not isinstance(n_modes, (int, np.integer)):
+            raise InputTypeError(
+                f"n_modes must be an integer from 1 to {MAX_MODES}, got "
+                f"{type(n_modes).__name__} {n_modes!r}")
+        if not 1 <= n_modes <= MAX_MODES:
             raise ValueError(
                 f"n_modes must be an integer from 1 to {MAX_MODES}, got {n_modes!r}"
             )
@@ -161,9 +166,16 @@ class FlexibleArm:
         self.n_modes = int(n_modes)
         self.normalization = normalization
         self.correction = correction
-        self._shapes = clamped_shapes(params, self.n_modes)
-        self._build()
-        self._build_static_gains()
+        try:
+            self._shapes = clamped_shapes(params, self.n_modes)
+            self._build()
+            self._build_static_gains()
+        except (np.linalg.LinAlgError, ArithmeticError, scipy.sparse.linalg.ArpackError) as err:
+            raise SmartbeamError(
+                f"FlexibleArm: the assumed-modes matrices of this arm cannot be built with "
+                f"n_modes={self.n_modes} ({type(err).__name__}: {err}); the arm's stiffness "
+                "and mass are too far apart for double precision: check the units of the "
+                "beam and patch fields, or use fewer modes") from err
         self.correction_bandwidth = None
         if correction == "static":
             self.D_residual = self._static_residual(hub_row=False)

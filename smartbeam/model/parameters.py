@@ -24,8 +24,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import warnings
 from dataclasses import dataclass
+
+from .._validate import check_positive, real
+from ..exceptions import InputTypeError
 
 __all__ = ["SANITY_LIMITS", "ArmParameters", "Beam", "PiezoPatch"]
 
@@ -55,6 +59,10 @@ SANITY_LIMITS = {
     "first_frequency": (0.01, 10e3),
 }
 
+#: Largest patch thickness / beam thickness the bonded-patch model accepts (a thicker
+#: "patch" is the beam, not a layer on it; :meth:`ArmParameters.check` warns above 1).
+_PATCH_BEAM_RATIO = 10.0
+
 #: Clamped-free first eigenvalue beta_1 L of a uniform beam.
 _BETA1_L = 1.875104068711961
 
@@ -70,22 +78,16 @@ def _check_range(qualified, value, unit, key, hint):
 
 
 def _check_positive(owner, name, value, *, allow_zero=False, upper=None):
-    """Raise ValueError unless value is a finite real number in the allowed range."""
-    qualified = f"{owner}.{name}"
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        try:
-            value = float(value)
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"{qualified} must be a real number, got {value!r}"
-            ) from None
-    bound = ">= 0" if allow_zero else "> 0"
-    if upper is not None:
-        bound += f" and <= {upper:g}"
-    if not math.isfinite(value):
-        raise ValueError(f"{qualified} must be finite and {bound}, got {value!r}")
-    if value < 0 or (value == 0 and not allow_zero) or (upper is not None and value > upper):
-        raise ValueError(f"{qualified} must be {bound}, got {value!r}")
+    """Raise unless value is a finite real number in the allowed range (see
+    :func:`smartbeam._validate.check_positive`); returns it as a float."""
+    return check_positive(owner, name, value, allow_zero=allow_zero, upper=upper)
+
+
+def _store(obj, owner, names, **kwargs):
+    """Check the fields ``names`` of a frozen dataclass and store them as floats (a numpy
+    scalar or an int never stays in a field)."""
+    for name in names:
+        object.__setattr__(obj, name, check_positive(owner, name, getattr(obj, name), **kwargs))
 
 
 @dataclass(frozen=True)
@@ -120,8 +122,7 @@ class Beam:
     density: float
 
     def __post_init__(self):
-        for name in ("length", "width", "thickness", "youngs_modulus", "density"):
-            _check_positive("Beam", name, getattr(self, name))
+        _store(self, "Beam", ("length", "width", "thickness", "youngs_modulus", "density"))
         slender = SANITY_LIMITS["slenderness"]
         if self.thickness > slender * self.length:
             raise ValueError(
@@ -231,19 +232,23 @@ class PiezoPatch:
     polarity: int = 1
 
     def __post_init__(self):
-        _check_positive("PiezoPatch", "start", self.start, allow_zero=True)
-        for name in ("length", "width", "thickness", "youngs_modulus", "density",
-                     "permittivity"):
-            _check_positive("PiezoPatch", name, getattr(self, name))
-        if isinstance(self.d31, bool) or not isinstance(self.d31, (int, float)) \
-                or not math.isfinite(self.d31) or self.d31 == 0:
+        _store(self, "PiezoPatch", ("start",), allow_zero=True)
+        _store(self, "PiezoPatch", ("length", "width", "thickness", "youngs_modulus",
+                                    "density", "permittivity"))
+        d31 = real("PiezoPatch.d31", self.d31, unit="[m/V]")
+        if d31 == 0:
             raise ValueError(
                 f"PiezoPatch.d31 must be a finite non-zero number [m/V], got {self.d31!r}"
             )
-        if self.face not in ("top", "bottom"):
+        object.__setattr__(self, "d31", d31)
+        if not isinstance(self.face, str) or self.face not in ("top", "bottom"):
             raise ValueError(f"PiezoPatch.face must be 'top' or 'bottom', got {self.face!r}")
-        if self.polarity not in (1, -1) or isinstance(self.polarity, bool):
+        if isinstance(self.polarity, bool) or not isinstance(self.polarity, numbers.Integral):
+            raise InputTypeError(f"PiezoPatch.polarity must be the integer +1 or -1, got "
+                                 f"{type(self.polarity).__name__} {self.polarity!r}")
+        if self.polarity not in (1, -1):
             raise ValueError(f"PiezoPatch.polarity must be +1 or -1, got {self.polarity!r}")
+        object.__setattr__(self, "polarity", int(self.polarity))
         aspect = SANITY_LIMITS["patch_aspect"]
         if self.thickness > aspect * self.length:
             raise ValueError(
@@ -344,21 +349,18 @@ class ArmParameters:
 
     def __post_init__(self):
         if not isinstance(self.beam, Beam):
-            raise ValueError(f"ArmParameters.beam must be a Beam, got {type(self.beam).__name__}")
-        _check_positive("ArmParameters", "hub_inertia", self.hub_inertia)
-        _check_positive("ArmParameters", "tip_mass", self.tip_mass, allow_zero=True)
-        _check_positive("ArmParameters", "tip_inertia", self.tip_inertia, allow_zero=True)
-        _check_positive("ArmParameters", "modal_damping", self.modal_damping, allow_zero=True,
-                        upper=0.999)
-        _check_positive("ArmParameters", "torque_limit", self.torque_limit)
-        _check_positive("ArmParameters", "voltage_limit", self.voltage_limit)
+            raise InputTypeError(
+                f"ArmParameters.beam must be a Beam, got {type(self.beam).__name__}")
+        _store(self, "ArmParameters", ("hub_inertia", "torque_limit", "voltage_limit"))
+        _store(self, "ArmParameters", ("tip_mass", "tip_inertia"), allow_zero=True)
+        _store(self, "ArmParameters", ("modal_damping",), allow_zero=True, upper=0.999)
         length = self.beam.length
         for name in _PATCH_NAMES:
             patch = getattr(self, name)
             if patch is None:
                 continue
             if not isinstance(patch, PiezoPatch):
-                raise ValueError(
+                raise InputTypeError(
                     f"ArmParameters.{name} must be a PiezoPatch or None, "
                     f"got {type(patch).__name__}"
                 )
@@ -367,6 +369,12 @@ class ArmParameters:
                     f"ArmParameters.{name} runs past the tip: start + length = "
                     f"{patch.end!r} m, allowed range [0, beam.length = {length!r} m]"
                 )
+            if patch.thickness > _PATCH_BEAM_RATIO * self.beam.thickness:
+                raise ValueError(
+                    f"ArmParameters.{name}.thickness = {patch.thickness!r} m is more than "
+                    f"{_PATCH_BEAM_RATIO:g} times Beam.thickness = {self.beam.thickness!r} m: "
+                    "the bonded-patch (laminate) model of smartbeam needs a patch thinner "
+                    "than that; check the units (0.5 mm is 0.0005 m)")
             if patch.width > self.beam.width * (1 + 1e-12):
                 raise ValueError(
                     f"ArmParameters.{name}.width must be <= beam.width = "

@@ -30,7 +30,7 @@ import control
 import numpy as np
 import scipy.linalg
 
-from ..exceptions import SeparationWarning, SplitError
+from ..exceptions import InputTypeError, SeparationWarning, SplitError
 from ..trajectory import QuinticTrajectory
 
 __all__ = [
@@ -577,4 +577,9 @@ def split(arm) -> TwoTimeScaleModel:
     >>> model.slow.poles()
     array([0.+0.j, 0.+0.j])
     """
+    from .arm import FlexibleArm
+
+    if not isinstance(arm, FlexibleArm):
+        raise InputTypeError(f"arm must be a FlexibleArm (smartbeam.FlexibleArm(params, "
+                             f"n_modes)), got {type(arm).__name__}")
     return TwoTimeScaleModel(arm)
