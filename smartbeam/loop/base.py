@@ -222,7 +222,8 @@ class StepLayout:
 
 def check_history(n_steps, width, *, every=1, what="simulate", n_runs=1,
                   limit=HISTORY_LIMIT_BYTES,
-                  hint="lower t_end or sample_rate, or keep fewer samples with output_rate="):
+                  hint="lower t_end or sample_rate, or keep fewer samples with output_rate=",
+                  per_step=None):
     """Refuse a simulation whose history would not fit :data:`HISTORY_LIMIT_BYTES`.
 
     Parameters
@@ -241,6 +242,9 @@ def check_history(n_steps, width, *, every=1, what="simulate", n_runs=1,
         The limit [bytes].
     hint : str, optional
         What to change, for the message.
+    per_step : float, optional
+        Bytes per step held besides the kept samples (default: the reference and noise
+        of :meth:`SampledLoop.simulate`, generated whole, or block-wise if ``every > 1``).
 
     Returns
     -------
@@ -263,7 +267,10 @@ def check_history(n_steps, width, *, every=1, what="simulate", n_runs=1,
     """  # noqa: E501
     n = int(n_steps) + 1
     kept = n_runs * (n // max(int(every), 1) + 1) * width * 8.0 * 2  # the history, the outputs
-    needed = kept + (n * _BYTES_PER_STEP if every == 1 else _BLOCK_STEPS * _BYTES_PER_STEP)
+    if per_step is not None:
+        needed = kept + n * float(per_step)
+    else:
+        needed = kept + (n * _BYTES_PER_STEP if every == 1 else _BLOCK_STEPS * _BYTES_PER_STEP)
     if needed > limit:
         raise ResourceLimitError(
             f"{what}: {n} steps (t_end * sample_rate) would need {needed / 1024**3:.2g} GiB "

@@ -33,13 +33,13 @@ divergence recorded, its metrics NaN) instead of stopping the batch.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._validate import real
 from ..trajectory import QuinticTrajectory
-from .base import SampledLoop
+from .base import SampledLoop, check_history
 from .batch_metrics import MetricAccumulator
 from .batch_plant import DensePlant, ModalPlant, modal_data
 from .disturbances import Disturbances
@@ -309,8 +309,9 @@ def simulate_batch(loops, trajectory: QuinticTrajectory, t_end=None, disturbance
         raise ValueError(f"trajectory must be a QuinticTrajectory, got {type(trajectory).__name__}")
     if t_end is None:
         t_end = trajectory.t_f + 3.0
-    if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
-        raise ValueError(f"t_end must be a finite number > 0 [s], got {t_end!r}")
+    t_end = real("t_end", t_end, low=0.0, low_open=True, unit="[s]")
+    divergence_angle = real("divergence_angle", divergence_angle, low=0.0, low_open=True,
+                            unit="[rad]")
     if method not in _METHODS:
         raise ValueError(f"method must be one of {_METHODS}, got {method!r}")
     if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) \
@@ -327,6 +328,10 @@ def simulate_batch(loops, trajectory: QuinticTrajectory, t_end=None, disturbance
     for name in traces:
         if name not in _TRACE_NAMES:
             raise ValueError(f"traces may only name {_TRACE_NAMES}, got {name!r}")
+    # the reference (4 arrays over the run) and the kept traces, before any allocation
+    check_history(round(t_end * loops[0].sample_rate), len(traces), every=int(decimate),
+                  n_runs=n_b, what="simulate_batch", per_step=8 * 4,
+                  hint="lower t_end or the sample rate, keep fewer traces or raise decimate")
     dists = _disturbance_list(disturbances, n_b)
     n_p = loops[0].step_layout.n_plant
     if initial_states is not None:

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import _validate
 from ..loop.export import export_controller
 from ..loop.metrics import METRIC_NAMES
 from .executors import open_executor
@@ -43,6 +44,7 @@ from .runner import (
     STUDY_FORMAT,
     check_chunking,
     check_executor,
+    check_out_folder,
     design_digest,
     make_spec,
     params_digest,
@@ -197,8 +199,15 @@ def summarize(result: StudyResult, percentiles=(5, 25, 50, 75, 95)):
 
 # ------------------------------------------------------------------------- driver
 def _check_seed(seed):
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+    _validate.seed("seed", seed)
+
+
+def _check_overlap(fixed, varied, what):
+    """Refuse a ``fixed`` entry that would silently override a varied one."""
+    both = sorted(set(fixed) & set(varied))
+    if both:
+        raise ValueError(f"fixed and {what} both name {both}: a parameter is either held "
+                         f"(fixed) or varied ({what}); drop it from one of them")
 
 
 def _info(kind, seed, n_runs, spec, entries, fixed):
@@ -244,7 +253,9 @@ def monte_carlo(n_runs, *, distributions=None, fixed=None, seed=0, executor=None
         :class:`~smartbeam.studies.Uniform` or :class:`~smartbeam.studies.Normal`
         (default :func:`~smartbeam.studies.default_distributions` of ``params``).
     fixed : dict, optional
-        Parameter name -> value held for every run (e.g. ``{"sensor_noise": 0.005}``).
+        Parameter name -> value held for every run (e.g. ``{"sensor_noise": 0.005}``); it
+        replaces a default distribution of the same name, but may not name one of
+        explicit ``distributions`` (an error: a parameter is held or varied).
     seed : int, optional
         Seed of the study (see the module notes on reproducibility).
     executor : None, 'process', 'dask', dask.distributed.Client or concurrent.futures.Executor
@@ -317,10 +328,13 @@ def monte_carlo(n_runs, *, distributions=None, fixed=None, seed=0, executor=None
     """
     check_chunking(n_runs, chunk_size, batch_size)
     check_executor(executor, jobs, scheduler)
+    check_out_folder(out)
     dists = default_distributions(params) if distributions is None else dict(distributions)
     fixed = dict(fixed or {})
     check_parameter_names(dists, "distributions")
     check_parameter_names(fixed, "fixed")
+    if distributions is not None:  # fixed values hold names of the default ones (documented)
+        _check_overlap(fixed, dists, "distributions")
     _check_seed(seed)
     # workers start (and import) while the nominal design is computed here
     with open_executor(executor, jobs, scheduler, warm_up=True) as pool:
@@ -371,11 +385,13 @@ def sweep(grid, *, fixed=None, seed=0, executor=None, jobs=None, chunk_size=100,
     [0.0, 0.1]
     """
     check_executor(executor, jobs, scheduler)
+    check_out_folder(out)
     if not isinstance(grid, dict) or not grid:
         raise ValueError("grid must be a non-empty dict: parameter name -> list of values")
     check_parameter_names(grid, "grid")
     fixed = dict(fixed or {})
     check_parameter_names(fixed, "fixed")
+    _check_overlap(fixed, grid, "grid")
     axes = []
     for name, values in grid.items():
         values = [float(v) for v in np.atleast_1d(np.asarray(values, dtype=float))]

@@ -48,14 +48,15 @@ import hashlib
 import json
 import math
 import os
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .. import _json
+from .. import _json, _validate
 from ..design import default_design
-from ..loop.base import SampledLoop
+from ..loop.base import SampledLoop, check_history
 from ..loop.batch import simulate_batch
 from ..loop.factory import build_loop
 from ..loop.metrics import METRIC_NAMES
@@ -73,6 +74,7 @@ __all__ = [
     "batch_runs",
     "check_chunking",
     "check_executor",
+    "check_out_folder",
     "design_digest",
     "make_spec",
     "params_digest",
@@ -191,12 +193,30 @@ def make_spec(params, design, *, design_modes=3, plant_modes=10, sample_rate=10_
     params = ArmParameters.paper() if params is None else params
     if not isinstance(params, ArmParameters):
         raise ValueError(f"params must be an ArmParameters, got {type(params).__name__}")
+    design_modes = _validate.integer("design_modes", design_modes, low=1)
+    plant_modes = _validate.integer("plant_modes", plant_modes, low=1)
+    sample_rate = _validate.real("sample_rate", sample_rate, low=0.0, low_open=True,
+                                 unit="[Hz]")
+    theta_f_deg = _validate.real("theta_f_deg", theta_f_deg)
+    t_f = _validate.real("t_f", t_f, low=0.0, low_open=True, unit="[s]")
+    torque_start = _validate.real("torque_start", torque_start, low=0.0, unit="[s]")
     if t_end is None:
         t_end = t_f + 3.0
-    if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > t_f):
-        raise ValueError(f"t_end must be a finite number > t_f = {t_f!r} [s], got {t_end!r}")
-    if not (trace_rate > 0):
-        raise ValueError(f"trace_rate must be > 0 [Hz], got {trace_rate!r}")
+    try:
+        t_end = _validate.real("t_end", t_end, low=t_f, low_open=True)
+    except ValueError as err:
+        if isinstance(err, TypeError):
+            raise
+        raise ValueError(f"t_end must be a finite number > t_f = {t_f!r} [s], got "
+                         f"{t_end!r}") from None
+    trace_rate = _validate.real("trace_rate", trace_rate, low=0.0, low_open=True,
+                                unit="[Hz]")
+    QuinticTrajectory.from_degrees(0.0, theta_f_deg, t_f)  # a maneuver any arm can fly
+    n_steps = round(t_end * sample_rate)
+    check_history(n_steps, 1 if traces else 0, n_runs=DEFAULT_BATCH_SIZE, per_step=32,
+                  every=max(1, round(sample_rate / trace_rate)) if traces else n_steps + 1,
+                  what="a study's batch",
+                  hint="lower t_end or sample_rate, or the trace_rate of the kept traces")
     if design is None and loop is None:
         design = default_design(split(FlexibleArm(params, design_modes)))
     decimate = max(1, round(sample_rate / trace_rate)) if traces else None
@@ -413,20 +433,43 @@ def _read_info(path):
     return raw
 
 
+class _CorruptChunk(_json.FileFormatError):
+    """A chunk file that is damaged (truncated, not JSON lines, runs missing): its runs
+    can be recomputed, unlike a file of another format."""
+
+
+_RERUN = "re-run the same study call into this folder to recompute its runs"
+
+
 def _read_chunk(path):
     """Records of one chunk file (decoded), after checking its header line."""
-    lines = [line for line in path.read_text().splitlines() if line.strip()]
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as err:
+        raise _CorruptChunk(f"cannot read {path}: {err}; {_RERUN}") from err
+    lines = [line for line in text.splitlines() if line.strip()]
     docs = []
     for number, line in enumerate(lines, start=1):
         try:
             docs.append(json.loads(line))
         except json.JSONDecodeError as err:
-            raise _json.FileFormatError(f"{path} is not valid JSON lines (line {number}: "
-                                        f"{err.msg})") from err
+            raise _CorruptChunk(f"{path} is not valid JSON lines (line {number}: "
+                                f"{err.msg}); {_RERUN}") from err
     if not docs:
-        raise _json.FileFormatError(f"{path} is empty (no format header)")
+        raise _CorruptChunk(f"{path} is empty (no format header); {_RERUN}")
     _check_document(docs[0], path)
-    return [_json.decode(doc) for doc in docs[1:]]
+    records = [_json.decode(doc) for doc in docs[1:]]
+    span = docs[0].get("runs")
+    try:
+        first, last = (int(x) for x in span)
+        indices = [int(rec["index"]) for rec in records]
+    except (TypeError, ValueError, KeyError) as err:
+        raise _CorruptChunk(f"{path}: a run record or the header's 'runs' is malformed "
+                            f"({type(err).__name__}: {err}); {_RERUN}") from None
+    if indices != list(range(first, last + 1)):
+        raise _CorruptChunk(f"{path} holds runs {indices[:3]}... but its header says "
+                            f"{first}-{last} (truncated?); {_RERUN}")
+    return records
 
 
 def _write_chunk(out, records, traces, trace_time):
@@ -443,12 +486,42 @@ def _write_chunk(out, records, traces, trace_time):
     os.replace(tmp, stem.with_suffix(".jsonl"))  # the .jsonl marks the chunk as done
 
 
-def _done_indices(out):
-    return {int(rec["index"]) for path in out.glob("runs-*.jsonl") for rec in _read_chunk(path)}
+def _set_aside(path, reason):
+    """Rename a damaged chunk file (and its traces) to ``*.damaged`` and warn: its runs
+    are recomputed (nothing is deleted)."""
+    moved = []
+    for part in (path, path.with_suffix(".npz")):
+        if part.exists():
+            target = part.with_name(part.name + ".damaged")
+            n = 1
+            while target.exists():
+                target = part.with_name(f"{part.name}.damaged{n}")
+                n += 1
+            os.replace(part, target)
+            moved.append(target.name)
+    warnings.warn(f"{reason}; its runs are recomputed (the file is kept as "
+                  f"{', '.join(moved)})", UserWarning, stacklevel=4)
+
+
+def _done_indices(out, traces=False):
+    """Runs already on disk; a damaged chunk (or one missing its traces) is set aside and
+    its runs recomputed."""
+    done = set()
+    for path in sorted(out.glob("runs-*.jsonl")):
+        try:
+            records = _read_chunk(path)
+        except _CorruptChunk as err:
+            _set_aside(path, str(err).split("; " + _RERUN)[0])
+            continue
+        if traces and not path.with_suffix(".npz").exists():
+            _set_aside(path, f"{path} has no traces file {path.with_suffix('.npz').name}")
+            continue
+        done.update(int(rec["index"]) for rec in records)
+    return done
 
 
 def _prepare_out(out, info):
-    out = Path(out)
+    out = check_out_folder(out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "study.json"
     if not path.exists() and any(out.glob("runs-*.jsonl")):
@@ -464,8 +537,58 @@ def _prepare_out(out, info):
             raise ValueError(
                 f"out={str(out)!r} holds a different study (differs in {diff}); use a new "
                 "folder or the same settings to resume")
+        held, asked = old.get("n_runs"), new.get("n_runs")
+        if isinstance(held, int) and isinstance(asked, int) and asked < held:
+            raise ValueError(
+                f"out={str(out)!r} holds a study of {held} runs and this call asks for "
+                f"{asked}: its outputs (study.json, summary.json, figures) would describe "
+                f"fewer runs than the folder holds; ask for n_runs >= {held} (the same seed "
+                "resumes or extends it), read it with StudyResult.load, or use a new folder")
     _json.write(path, info)
     return out
+
+
+def check_out_folder(out, what="out"):
+    """Refuse an output folder that cannot be one, before any computation: a path that is
+    a file, or under a file, or in a folder that cannot be written.
+
+    Returns the path (``None`` passes: no folder).
+
+    Raises
+    ------
+    ValueError
+        Naming ``what`` and the path.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     afile = pathlib.Path(tmp) / "afile.txt"
+    ...     _ = afile.write_text("x")
+    ...     try:
+    ...         check_out_folder(afile)
+    ...     except ValueError as err:
+    ...         print(str(err).endswith("is a file, not a folder"))
+    True
+    """
+    if out is None:
+        return None
+    if not isinstance(out, (str, os.PathLike)):
+        raise ValueError(f"{what} must be a folder path (str or Path), got "
+                         f"{type(out).__name__}")
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"{what}={str(path)!r} is a file, not a folder")
+    parent = path
+    while not parent.exists():  # the nearest existing ancestor will hold the new folders
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ValueError(f"{what}={str(path)!r} is under {str(parent)!r}, which is a file, "
+                         "not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ValueError(f"{what}={str(path)!r}: cannot write into {str(parent)!r} "
+                         "(permission denied)")
+    return path
 
 
 def read_study(out):
@@ -503,10 +626,15 @@ def read_study(out):
         raise ValueError(f"out={str(out)!r} holds no study (no study.json)")
     info = _json.decode(_read_info(info_path))
     records, traces, t_tr = [], {}, None
+    want_traces = bool((info.get("settings") or {}).get("trace_decimate"))
     for path in sorted(out.glob("runs-*.jsonl")):
         chunk = _read_chunk(path)
         records.extend(chunk)
         npz = path.with_suffix(".npz")
+        if want_traces and not npz.exists():
+            raise _json.FileFormatError(
+                f"{npz} is missing: the study keeps traces and the runs of {path.name} have "
+                f"none; {_RERUN}")
         if npz.exists():
             with np.load(npz) as data:
                 t_tr = data["time"]
@@ -572,7 +700,7 @@ def run_study(spec, info, run_list, *, executor=None, jobs=None, chunk_size=100,
     done = set()
     if out is not None:
         out = _prepare_out(out, info)
-        done = _done_indices(out) & set(range(n_runs))
+        done = _done_indices(out, traces=bool(spec.trace_decimate)) & set(range(n_runs))
     tasks = _batches(n_runs, done, chunk_size, batch_runs(n_runs, chunk_size, batch_size))
     collected = {}  # in memory when out is None
     finished = len(done)
