@@ -172,7 +172,26 @@ def _loop_gains(args, maneuver=True):
                 "options give: drop them (the gains file records its arm) or redesign with "
                 "`smartbeam design` for this arm")
     trajectory = _trajectory_from(args, design) if maneuver else None
+    if trajectory is not None:
+        _check_torque(design.sliding_mode.inertia, params, trajectory)
     return params, design, trajectory
+
+
+def _check_torque(inertia, params, trajectory):
+    """Refuse a maneuver whose rigid-body feed-forward torque alone (``inertia`` times the
+    peak acceleration) exceeds the torque limit: the hub cannot follow it (the run would
+    end far from the target)."""
+    inertia = float(inertia)
+    need = inertia * trajectory.peak_acceleration
+    if need > params.torque_limit:
+        angle = math.degrees(abs(trajectory.theta_f - trajectory.theta_0))
+        t_min = trajectory.t_f * math.sqrt(need / params.torque_limit)
+        raise ValueError(
+            f"the maneuver {angle:.4g} deg in {trajectory.t_f:.4g} s needs a peak "
+            f"acceleration of {trajectory.peak_acceleration:.4g} rad/s^2, a rigid-body torque "
+            f"of {need:.4g} N m (inertia {inertia:.4g} kg m^2), above the torque limit "
+            f"{params.torque_limit:g} N m: the hub cannot follow it; fly it in --t-f >= "
+            f"{t_min:.4g} s or raise the arm's torque_limit")
 
 
 def _maneuver_check(design, trajectory):
@@ -337,6 +356,7 @@ def _cmd_design(args):
     theta = 60.0 if args.theta_f_deg is None else args.theta_f_deg
     t_f = 2.0 if args.t_f is None else args.t_f
     trajectory = QuinticTrajectory.from_degrees(0.0, theta, t_f)
+    _check_torque(FlexibleArm(params, 1).rigid_inertia, params, trajectory)
     requirements = {key: getattr(args, key) for key in DEFAULT_REQUIREMENTS}
     n_modes = 3 if args.modes is None else args.modes
     if args.recommend_modes:
@@ -522,7 +542,8 @@ def _cmd_compare(args):
 
 
 _EPILOG = ("exit status: 0 done; 1 the loop is not certified (unstable on its validation "
-           "plant); 2 a user error (one line on stderr)")
+           "plant); 2 a user error (one line on stderr); 3 an internal error; 130 "
+           "interrupted")
 
 
 def _cmd_robust(args):
@@ -786,6 +807,136 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: The number options of every command and their ranges, checked before any computation:
+#: dest -> (kind, low, high, low excluded, high excluded), kind 'int' or 'real'; None values
+#: are defaults.
+_NUMBER_OPTIONS = {
+    "modes": ("int", 1, MAX_MODES, False, False),
+    "plant_modes": ("int", 1, MAX_MODES, False, False),
+    "max_modes": ("int", 1, MAX_MODES, False, False),
+    "spillover_modes": ("int", 1, MAX_MODES, False, False),
+    "runs": ("int", 1, None, False, False),
+    "jobs": ("int", 1, None, False, False),
+    "chunk_size": ("int", 1, None, False, False),
+    "budget": ("int", 1, None, False, False),
+    "seed": ("int", 0, None, False, False),
+    "encoder_bits": ("int", 0, 48, False, False),
+    "rate": ("real", 0.0, None, True, False),
+    "t_end": ("real", 0.0, None, True, False),
+    "t_f": ("real", 0.0, None, True, False),
+    "theta_f_deg": ("real", None, None, False, False),
+    "sensor_noise": ("real", 0.0, None, False, False),
+    "disturbance": ("real", None, None, False, False),
+    "hub_inertia": ("real", 0.0, None, True, False),
+    "tip_mass": ("real", 0.0, None, False, False),
+    "modal_damping": ("real", 0.0, 0.999, False, False),
+    "decay_rate": ("real", 0.0, None, True, False),
+    "min_damping": ("real", 0.0, 1.0, True, True),
+    "v_max": ("real", 0.0, None, True, False),
+    "bandwidth": ("real", 0.0, None, True, False),
+    "disturbance_bound": ("real", 0.0, None, False, False),
+    "inertia_uncertainty": ("real", 0.0, None, False, False),
+    "slow_observer_decay_rate": ("real", 0.0, None, True, False),
+    "fast_observer_decay_rate": ("real", 0.0, None, True, False),
+    "modulus_factors": ("real", 0.0, None, True, False),
+}
+
+#: The path options: (command, dest) -> 'file' or 'folder' (written by the command).
+_OUT_PATHS = {"analyze": "folder", "paper": "folder", "montecarlo": "folder",
+              "compare": "folder", "robust": "folder", "design": "file", "export": "file",
+              "init-arm": "file"}
+
+
+def _option(dest):
+    return "--" + dest.replace("_", "-")
+
+
+def _check_numbers(args):
+    """Every number option in its range (one message naming the option)."""
+    from . import _validate
+
+    for dest, (kind, low, high, low_open, high_open) in _NUMBER_OPTIONS.items():
+        value = getattr(args, dest, None)
+        if value is None:
+            continue
+        for item in (value if isinstance(value, list) else [value]):
+            if kind == "int":
+                _validate.integer(_option(dest), item, low=low, high=high)
+            else:
+                _validate.real(_option(dest), item, low=low, high=high, low_open=low_open,
+                               high_open=high_open)
+    if getattr(args, "encoder_bits", 0) == 1:
+        raise ValueError("--encoder-bits must be 0 (ideal) or from 2 to 48 bits per turn, "
+                         "got 1")
+
+
+def _check_out_path(path, kind, option="--out"):
+    """A path the command will write: refused before any computation if it cannot be."""
+    import os
+    from pathlib import Path
+
+    from .studies.runner import check_out_folder, probe_writable
+
+    if kind == "folder":
+        return check_out_folder(path, what=option)
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{option} {str(path)!r} is a folder; give a file name")
+    parent = path.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ValueError(f"{option} {str(path)!r} is under {str(parent)!r}, which is a file, "
+                         "not a folder")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise ValueError(f"{option} {str(path)!r}: the file cannot be written (permission "
+                         "denied)")
+    probe_writable(parent, f"{option} {str(path)!r}")
+    return path
+
+
+def _check_history(args):
+    """The simulated time at the sample rate, against the memory limit, before the design
+    (the simulation checks it again with its exact size)."""
+    from .loop.base import check_history
+
+    rate = getattr(args, "rate", None)
+    if rate is None or not hasattr(args, "t_end"):
+        return
+    t_end = args.t_end if args.t_end is not None else (args.t_f or 2.0) + 3.0
+    check_history(round(t_end * rate), 2 * getattr(args, "plant_modes", 10) + 20,
+                  what="the simulation", hint="lower --t-end or --rate")
+
+
+def _check_study_folder(args):
+    """montecarlo --out: a folder holding a larger study is refused before the design."""
+    from pathlib import Path
+
+    info = Path(args.out) / "study.json"
+    if not info.exists():
+        return
+    held = _json.read(info).get("n_runs")
+    if isinstance(held, int) and args.runs < held:
+        raise ValueError(
+            f"--out {args.out!r} holds a study of {held} runs and --runs is {args.runs}: the "
+            f"summary and figures would describe fewer runs than the folder holds; pass "
+            f"--runs {held} or more (the same --seed resumes or extends it) or another --out")
+
+
+def _check_args(args):
+    """The command's options, checked before anything is computed."""
+    _check_numbers(args)
+    kind = _OUT_PATHS.get(args.command)
+    if kind is not None:
+        dest = "file" if args.command == "init-arm" else "out"
+        value = getattr(args, dest, None)
+        if value is not None:
+            _check_out_path(value, kind, "FILE" if dest == "file" else "--out")
+    _check_history(args)
+    if args.command == "montecarlo":
+        _check_study_folder(args)
+
+
 def _warning_printer(command):
     """``warnings.showwarning`` of the command line: one line per distinct warning."""
     seen = set()
@@ -815,6 +966,7 @@ def main(argv=None) -> int:
         warnings.simplefilter("always", UserWarning)
         warnings.showwarning = _warning_printer(args.command)
         try:
+            _check_args(args)
             return args.func(args)
         except UnstableLoopError as err:
             cert = getattr(err, "certificate", None)
@@ -835,6 +987,26 @@ def main(argv=None) -> int:
             print(f"smartbeam {args.command}: error: cannot access{where}: "
                   f"{err.strerror or err}", file=sys.stderr)
             return 2
+        except OverflowError as err:
+            print(f"smartbeam {args.command}: error: a number is too large ({_one_line(err)}); "
+                  "check the options' values", file=sys.stderr)
+            return 2
+        except MemoryError:
+            print(f"smartbeam {args.command}: error: out of memory: lower --t-end, --rate, "
+                  "--runs or --plant-modes", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            print(f"smartbeam {args.command}: interrupted", file=sys.stderr)
+            return 130
+        except Exception as err:  # a bug: one line, not a traceback (SMARTBEAM_TRACEBACK=1)
+            import os
+
+            if os.environ.get("SMARTBEAM_TRACEBACK"):
+                raise
+            print(f"smartbeam {args.command}: internal error: {type(err).__name__}: "
+                  f"{_one_line(err)} (please report it; SMARTBEAM_TRACEBACK=1 shows the "
+                  "traceback)", file=sys.stderr)
+            return 3
 
 
 if __name__ == "__main__":  # pragma: no cover

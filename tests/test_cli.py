@@ -47,9 +47,9 @@ def test_modal_damping_flag_and_its_old_name(capsys):
 
 def test_model_bad_input(capsys):
     assert main(["model", "--modes", "0"]) == 2
-    assert "n_modes must be an integer from 1 to 40" in capsys.readouterr().err
+    assert "--modes must be an integer >= 1 and <= 40" in capsys.readouterr().err
     assert main(["model", "--tip-mass", "-1"]) == 2
-    assert "ArmParameters.tip_mass" in capsys.readouterr().err
+    assert "--tip-mass must be >= 0" in capsys.readouterr().err
 
 
 def test_analyze_writes_figures(tmp_path, capsys):
@@ -184,12 +184,12 @@ def _user_error_cases(tmp):
          "gentler maneuver"),
         (["paper", "--gains", str(tmp / "missing.json"), "--out", str(tmp / "p")],
          "cannot read"),
-        (["paper", "--t-f", "0", "--out", str(tmp / "p")], "--t-f > 0"),
+        (["paper", "--t-f", "0", "--out", str(tmp / "p")], "--t-f must be > 0"),
         (["paper", "--arm", str(arm), "--tip-mass", "-1", "--out", str(tmp / "p")],
-         "ArmParameters.tip_mass"),
+         "--tip-mass must be >= 0"),
         (["montecarlo", "--arm", str(slip), "--out", str(tmp / "mc")], "Beam.thickness"),
         (["compare", "--modulus-factors", "-1", "--plant-modes", "4", "--rate", "2000",
-          "--out", str(tmp / "c")], "modulus_factors"),
+          "--out", str(tmp / "c")], "--modulus-factors must be > 0"),
         (["export", "--rate", "300", "--plant-modes", "3", "--out", str(tmp / "c.json")],
          "sampling check"),
         (["init-arm", str(arm)], "--force"),

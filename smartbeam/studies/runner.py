@@ -78,6 +78,7 @@ __all__ = [
     "design_digest",
     "make_spec",
     "params_digest",
+    "probe_writable",
     "read_study",
     "run_study",
     "write_summary",
@@ -585,10 +586,22 @@ def check_out_folder(out, what="out"):
     if not parent.is_dir():
         raise ValueError(f"{what}={str(path)!r} is under {str(parent)!r}, which is a file, "
                          "not a folder")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise ValueError(f"{what}={str(path)!r}: cannot write into {str(parent)!r} "
-                         "(permission denied)")
+    probe_writable(parent, f"{what}={str(path)!r}")
     return path
+
+
+def probe_writable(folder, what):
+    """Raise ValueError naming ``what`` unless a file can be created in ``folder`` (an
+    existing folder): a temporary file is created and removed, which also catches
+    read-only file systems and the folders that even root cannot write."""
+    import tempfile
+
+    try:
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as err:
+        raise ValueError(f"{what}: cannot write into {str(folder)!r} "
+                         f"({err.strerror or err})") from None
 
 
 def read_study(out):
