@@ -19,7 +19,7 @@ from ..exceptions import DesignInfeasibleError
 from ..trajectory import QuinticTrajectory
 from .documents import FORMAT_NAME, FORMAT_VERSION, READABLE_VERSIONS, upgrade_v1
 from .fast_feedback import FastFeedbackDesign, design_fast_feedback
-from .inputs import damping_ratio, maneuver_acceleration, positive
+from .inputs import damping_ratio, fast_system, maneuver_acceleration, positive
 from .observer_gains import ObserverDesign, design_fast_observer, design_slow_observer
 from .robust import robust_polytope
 from .robust_models import rigid_inertia_range
@@ -354,6 +354,7 @@ def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth
     >>> fast.maneuver == move
     True
     """
+    fast_system(model)  # a split model, or an error naming the argument
     decay_rate = positive("decay_rate", decay_rate, allow_none=False)
     min_damping = damping_ratio("min_damping", min_damping)
     bandwidth = positive("bandwidth", bandwidth, allow_none=False)
@@ -509,5 +510,6 @@ def default_design(model, *, v_max=None, trajectory=None, **requirements):
         raise ValueError(f"unknown design requirement(s) {sorted(unknown)}; allowed: "
                          f"{sorted(DEFAULT_REQUIREMENTS)}")
     d = {**DEFAULT_REQUIREMENTS, **requirements}
+    fast_system(model)  # a split model, or an error naming the argument
     return design_all(model, v_max=model.arm.params.voltage_limit if v_max is None else v_max,
                       trajectory=trajectory, **d)

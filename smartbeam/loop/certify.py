@@ -22,7 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..exceptions import MarginalLoopWarning, UnstableLoopError
+from .. import _validate
+from ..exceptions import InputTypeError, MarginalLoopWarning, UnstableLoopError
+from ..model.shapes import MAX_MODES
 
 __all__ = [
     "CERTIFICATE_SCOPES",
@@ -127,6 +129,14 @@ def _advice(verdict, mode, design_modes):
             "layer) and the slow observer's decay rate")
 
 
+def _check_is_loop(loop, what="loop"):
+    from .base import SampledLoop
+
+    if not isinstance(loop, SampledLoop):
+        raise InputTypeError(f"{what} must be a smartbeam loop (CompositeLoop, "
+                             f"CompensatorLoop: build_loop), got {type(loop).__name__}")
+
+
 def certify_loop(loop, *, threshold=MIN_DECAY_RATE):
     """Certify a loop: the stability of its linearised sampled-data form.
 
@@ -152,6 +162,7 @@ def certify_loop(loop, *, threshold=MIN_DECAY_RATE):
     if not (isinstance(threshold, (int, float)) and math.isfinite(threshold)
             and threshold >= 0):
         raise ValueError(f"threshold must be a finite number >= 0 [1/s], got {threshold!r}")
+    _check_is_loop(loop)
     poles = loop.linearized_poles()
     worst = complex(poles[int(np.argmax(poles.real))])
     frequencies = np.asarray(loop.plant.natural_frequencies(), dtype=float)
@@ -281,6 +292,13 @@ def recommend_design_modes(params=None, *, candidates=(1, 2, 3, 4, 5, 6), plant_
     from .factory import build_loop
 
     params = ArmParameters.paper() if params is None else params
+    if isinstance(candidates, (str, bytes)) or not hasattr(candidates, "__iter__"):
+        raise InputTypeError(f"candidates must be a sequence of mode counts, got "
+                             f"{type(candidates).__name__}")
+    candidates = [_validate.integer("candidates[]", n, low=1, high=MAX_MODES)
+                  for n in candidates]
+    if not candidates:
+        raise ValueError("candidates must hold at least one mode count")
     rows = []
     for n in candidates:
         row = {"design_modes": int(n), "verdict": None, "decay_rate_per_s": math.nan,
@@ -410,6 +428,10 @@ def check_certificates(loop, response, trajectory):
     >>> report.check("loop_stability").holds
     True
     """
+    _check_is_loop(loop)
+    if not hasattr(response, "outputs") or not hasattr(response, "output_labels"):
+        raise InputTypeError(f"response must be the control.TimeResponseData of "
+                             f"loop.simulate, got {type(response).__name__}")
     out = response.outputs
     checks = []
     cert = certify_loop(loop)

@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 
+from ..exceptions import InputTypeError
 from ..model.arm import FlexibleArm
 from ..model.parameters import ArmParameters
 from ..model.timescale import split
@@ -114,7 +115,14 @@ def build_loop(design, params=None, *, plant_modes=10, plant_params=None,
     >>> loop.model.n_modes, loop.plant.n_modes
     (2, 6)
     """
+    from ..design import DesignSet
+
+    if not isinstance(design, DesignSet):
+        raise InputTypeError(f"design must be a DesignSet (smartbeam.design_all or "
+                             f"DesignSet.from_file), got {type(design).__name__}")
     params = ArmParameters.paper() if params is None else params
+    if not isinstance(params, ArmParameters):
+        raise InputTypeError(f"params must be an ArmParameters, got {type(params).__name__}")
     model = design_model(design, params)
     if isinstance(plant_modes, bool) or not isinstance(plant_modes, (int, np.integer)) \
             or plant_modes < model.n_modes:

@@ -85,6 +85,12 @@ class ManeuverReport:
     advice: str
 
     @property
+    def beyond_torque_limit(self) -> bool:
+        """True if the rigid-body feed-forward torque alone exceeds the torque limit: the
+        hub cannot follow the maneuver at all (the run ends far from the target)."""
+        return self.peak_torque > self.torque_limit
+
+    @property
     def ratio(self) -> float:
         """Peak acceleration of the maneuver / the design's."""
         return self.peak_acceleration / self.design_acceleration
@@ -105,6 +111,9 @@ class ManeuverReport:
                      f"{self.design_voltage_bound:.4g}, limit {self.voltage_limit:.4g})")
         if self.within:
             return head + ": within the design"
+        if self.beyond_torque_limit:
+            head += (f"; the feed-forward torque alone exceeds the torque limit "
+                     f"{self.torque_limit:.4g} N m: the hub cannot follow this maneuver")
         return (head + f"; the switching gain covers an inertia error of "
                 f"{self.covered_uncertainty:.0%} (designed {self.design_uncertainty:.0%}). "
                 + self.advice)

@@ -13,6 +13,8 @@ import math
 
 import numpy as np
 
+from ..exceptions import InputTypeError
+
 __all__ = [
     "METRIC_NAMES",
     "RELATIVE_BANDS",
@@ -103,7 +105,15 @@ def relative_settling_times(time, tip, t_f):
 
 
 def _signals(response):
-    return dict(zip(response.output_labels, response.outputs, strict=True))
+    labels = getattr(response, "output_labels", None)
+    if labels is None or not hasattr(response, "outputs") or not hasattr(response, "time"):
+        raise InputTypeError(f"response must be the control.TimeResponseData of a loop's "
+                             f"simulate, got {type(response).__name__}")
+    missing = [name for name in ("theta", "theta_d", "tip") if name not in labels]
+    if missing:
+        raise ValueError(f"response lacks the outputs {missing} of a loop's simulate "
+                         f"(it has {list(labels)})")
+    return dict(zip(labels, response.outputs, strict=True))
 
 
 def _rms(x):

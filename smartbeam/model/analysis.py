@@ -478,7 +478,11 @@ def default_channels(model):
 
 
 def _check_omega(omega):
-    omega = np.asarray(omega, dtype=float)
+    try:
+        omega = np.asarray(omega, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"omega must be a 1-D array of finite frequencies > 0 [rad/s], got "
+                         f"{type(omega).__name__} {omega!r}") from None
     if omega.ndim != 1 or omega.size < 1 or not np.all(np.isfinite(omega)) \
             or np.any(omega <= 0):
         raise ValueError(

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import _validate
 from ..design.uncertainty import UNCERTAIN_PARAMETERS, apply_plant_values, plant_values
 from ..loop.disturbances import Disturbances
 from ..model.parameters import ArmParameters
@@ -77,6 +78,8 @@ class Uniform:
     high: float
 
     def __post_init__(self):
+        for name in ("low", "high"):
+            object.__setattr__(self, name, _validate.real(f"Uniform.{name}", getattr(self, name)))
         if not (math.isfinite(self.low) and math.isfinite(self.high) and self.low <= self.high):
             raise ValueError(f"Uniform needs finite low <= high, got low={self.low!r}, "
                              f"high={self.high!r}")
@@ -109,6 +112,11 @@ class Normal:
     high: float = math.inf
 
     def __post_init__(self):
+        for name in ("mean", "std"):
+            object.__setattr__(self, name, _validate.real(f"Normal.{name}", getattr(self, name)))
+        for name in ("low", "high"):
+            object.__setattr__(self, name, _validate.real(f"Normal.{name}", getattr(self, name),
+                                                          allow_inf=True))
         if not (math.isfinite(self.mean) and math.isfinite(self.std) and self.std >= 0):
             raise ValueError(f"Normal needs a finite mean and a finite std >= 0, got "
                              f"mean={self.mean!r}, std={self.std!r}")
