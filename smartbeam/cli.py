@@ -904,7 +904,7 @@ def _check_history(args):
     if rate is None or not hasattr(args, "t_end"):
         return
     t_end = args.t_end if args.t_end is not None else (args.t_f or 2.0) + 3.0
-    check_history(round(t_end * rate), 2 * getattr(args, "plant_modes", 10) + 20,
+    check_history(t_end * rate, 2 * getattr(args, "plant_modes", 10) + 20,
                   what="the simulation", hint="lower --t-end or --rate")
 
 

@@ -265,15 +265,15 @@ def check_history(n_steps, width, *, every=1, what="simulate", n_runs=1,
     ...
     smartbeam.exceptions.ResourceLimitError: simulate: 10000000001 steps (t_end * sample_rate) would need 6.4e+03 GiB of memory, above the limit of 2 GiB (smartbeam.loop.base.HISTORY_LIMIT_BYTES); lower t_end or sample_rate, or keep fewer samples with output_rate=
     """  # noqa: E501
-    n = int(n_steps) + 1
-    kept = n_runs * (n // max(int(every), 1) + 1) * width * 8.0 * 2  # the history, the outputs
+    n = float(n_steps) + 1  # a float: t_end * sample_rate may be beyond any integer
+    kept = n_runs * (n / max(float(every), 1.0) + 1) * width * 8.0 * 2  # history, outputs
     if per_step is not None:
         needed = kept + n * float(per_step)
     else:
         needed = kept + (n * _BYTES_PER_STEP if every == 1 else _BLOCK_STEPS * _BYTES_PER_STEP)
     if needed > limit:
         raise ResourceLimitError(
-            f"{what}: {n} steps (t_end * sample_rate) would need {needed / 1024**3:.2g} GiB "
+            f"{what}: {n:.0f} steps (t_end * sample_rate) would need {needed / 1024**3:.2g} GiB "
             f"of memory, above the limit of {limit / 1024**3:g} GiB "
             f"(smartbeam.loop.base.HISTORY_LIMIT_BYTES); {hint}", needed=needed, limit=limit)
     return needed
@@ -470,9 +470,9 @@ class SampledLoop:
                                high=self.sample_rate, unit="[Hz] (at most sample_rate)")
             every = max(1, round(self.sample_rate / output_rate))
         lay = self.step_layout
-        n_steps = round(t_end * self.sample_rate)
         width = lay.n_states + len(SCALARS)
-        check_history(n_steps, width, every=every, what="simulate")
+        check_history(t_end * self.sample_rate, width, every=every, what="simulate")
+        n_steps = round(t_end * self.sample_rate)
         n_out = n_steps // every + 1
         history = np.zeros((n_out, width))
         if initial_state is None:

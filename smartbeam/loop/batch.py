@@ -329,7 +329,7 @@ def simulate_batch(loops, trajectory: QuinticTrajectory, t_end=None, disturbance
         if name not in _TRACE_NAMES:
             raise ValueError(f"traces may only name {_TRACE_NAMES}, got {name!r}")
     # the reference (4 arrays over the run) and the kept traces, before any allocation
-    check_history(round(t_end * loops[0].sample_rate), len(traces), every=int(decimate),
+    check_history(t_end * loops[0].sample_rate, len(traces), every=int(decimate),
                   n_runs=n_b, what="simulate_batch", per_step=8 * 4,
                   hint="lower t_end or the sample rate, keep fewer traces or raise decimate")
     dists = _disturbance_list(disturbances, n_b)

@@ -211,9 +211,9 @@ def make_spec(params, design, *, design_modes=3, plant_modes=10, sample_rate=10_
         raise ValueError(f"t_end must be a finite number > t_f = {t_f!r} [s], got "
                          f"{t_end!r}") from None
     trace_rate = _validate.real("trace_rate", trace_rate, low=0.0, low_open=True,
-                                unit="[Hz]")
+                                high=sample_rate, unit="[Hz] (at most sample_rate)")
     QuinticTrajectory.from_degrees(0.0, theta_f_deg, t_f)  # a maneuver any arm can fly
-    n_steps = round(t_end * sample_rate)
+    n_steps = t_end * sample_rate
     check_history(n_steps, 1 if traces else 0, n_runs=DEFAULT_BATCH_SIZE, per_step=32,
                   every=max(1, round(sample_rate / trace_rate)) if traces else n_steps + 1,
                   what="a study's batch",

@@ -1,0 +1,378 @@
+"""Property-based tests (Hypothesis): every call with generated input either returns a
+result that passes a physical sanity check or raises a named error.
+
+The sanity checks are independent of the code under test: finite values, frequencies
+positive and increasing, the Rayleigh-Ritz bound (an assumed-modes model with n modes
+over-estimates every frequency of the model with n + 1 modes, whose basis contains its
+own), closed-loop poles recomputed from the fast model and the gain, a decimated run equal
+to every k-th sample of the full run. The errors must be ``ValueError``/``TypeError`` (or
+a ``SmartbeamError``) whose message names the argument.
+
+The default profile keeps the module under a minute (few examples, no deadline); the
+``slow``-marked tests run the same properties with many more examples (``pytest -m slow``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import decimal
+import fractions
+import math
+
+import numpy as np
+import pytest
+
+hypothesis = pytest.importorskip("hypothesis")
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+import smartbeam  # noqa: E402
+from smartbeam import (  # noqa: E402
+    ArmParameters,
+    Disturbances,
+    FlexibleArm,
+    QuinticTrajectory,
+    SmartbeamError,
+    design_fast_feedback,
+    split,
+)
+from smartbeam._validate import integer, real  # noqa: E402
+
+settings.register_profile("smartbeam-default", max_examples=12, deadline=None,
+                          suppress_health_check=[HealthCheck.too_slow])
+settings.register_profile("smartbeam-slow", max_examples=300, deadline=None,
+                          suppress_health_check=[HealthCheck.too_slow])
+DEFAULT = settings.get_profile("smartbeam-default")
+SLOW = settings.get_profile("smartbeam-slow")
+
+PAPER = ArmParameters.paper()
+NAMED = (ValueError, TypeError, SmartbeamError)
+
+# ------------------------------------------------------------------ strategies
+#: Anything a user might pass where a number is wanted.
+any_value = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(min_value=-10**6, max_value=10**6),
+    st.booleans(),
+    st.text(max_size=5),
+    st.none(),
+    st.just(decimal.Decimal("0.1")),
+    st.just(fractions.Fraction(1, 10)),
+    st.floats(-1e6, 1e6).map(np.float32),
+    st.integers(-1000, 1000).map(np.int64),
+    st.lists(st.floats(0, 1), max_size=2),
+    st.just(1 + 1j),
+)
+
+
+def _is_real(value):
+    """The definition the validator promises, written independently."""
+    if isinstance(value, (bool, np.bool_)):
+        return False
+    if isinstance(value, (int, float, fractions.Fraction, np.integer, np.floating)):
+        return math.isfinite(float(value))
+    return False
+
+
+def _named(err, name):
+    assert isinstance(err, NAMED), repr(err)
+    assert name in str(err), (name, str(err))
+
+
+# ----------------------------------------------------------- the one validator
+def _check_real_property(value, low, high):
+    try:
+        x = real("arg", value, low=low, high=high)
+    except NAMED as err:
+        _named(err, "arg")
+        assert not _is_real(value) or not (low <= float(value) <= high)
+        if not _is_real(value) and not isinstance(value, float):
+            assert isinstance(err, TypeError)  # a wrong type is a TypeError (and ValueError)
+        return
+    assert _is_real(value) and type(x) is float and low <= x <= high
+    assert x == float(value)
+
+
+@DEFAULT
+@given(any_value, st.floats(-10, 0), st.floats(0, 10))
+def test_real_accepts_real_numbers_only(value, low, high):
+    _check_real_property(value, low, high)
+
+
+@pytest.mark.slow
+@SLOW
+@given(any_value, st.floats(-10, 0), st.floats(0, 10))
+def test_real_accepts_real_numbers_only_long(value, low, high):
+    _check_real_property(value, low, high)
+
+
+@DEFAULT
+@given(any_value)
+def test_integer_accepts_integers_only(value):
+    try:
+        n = integer("count", value, low=0)
+    except NAMED as err:
+        _named(err, "count")
+        ok = isinstance(value, (int, np.integer)) and not isinstance(value, bool) and value >= 0
+        assert not ok
+        return
+    assert type(n) is int and n >= 0 and n == value and not isinstance(value, (bool, float))
+
+
+# ----------------------------------------------------------------- parameters
+BEAM_FIELDS = ("length", "width", "thickness", "youngs_modulus", "density")
+ARM_FIELDS = ("hub_inertia", "tip_mass", "tip_inertia", "modal_damping", "torque_limit",
+              "voltage_limit")
+PATCH_FIELDS = ("start", "length", "width", "thickness", "youngs_modulus", "density", "d31",
+                "permittivity", "polarity")
+
+
+def _check_field(make, owner, name, value):
+    try:
+        obj = make(value)
+    except NAMED as err:
+        _named(err, f"{owner}.{name}" if owner != "ArmParameters." else name)
+        return None
+    stored = getattr(obj, name) if owner != "ArmParameters." else obj
+    if name != "polarity" and owner != "ArmParameters.":
+        assert type(stored) is float and math.isfinite(stored) and stored == float(value)
+    return obj
+
+
+@DEFAULT
+@given(st.sampled_from(BEAM_FIELDS), any_value)
+def test_beam_fields_are_real_numbers_or_named_errors(name, value):
+    _check_field(lambda v: dataclasses.replace(PAPER.beam, **{name: v}), "Beam", name, value)
+
+
+@DEFAULT
+@given(st.sampled_from(ARM_FIELDS), any_value)
+def test_arm_fields_are_real_numbers_or_named_errors(name, value):
+    _check_field(lambda v: PAPER.replace(**{name: v}), "ArmParameters", name, value)
+
+
+@DEFAULT
+@given(st.sampled_from(PATCH_FIELDS), any_value)
+def test_patch_fields_are_real_numbers_or_named_errors(name, value):
+    obj = _check_field(lambda v: dataclasses.replace(PAPER.actuator, **{name: v}),
+                       "PiezoPatch", name, value)
+    if obj is not None and name == "polarity":
+        assert type(obj.polarity) is int and obj.polarity in (1, -1)
+
+
+#: Physically valid arms: a beam of 0.3-2 m, 1-6 mm thick, aluminium to steel; the
+#: paper's patches scaled to fit; a hub of 0.01-10 kg m^2; a payload up to 0.5 kg.
+valid_arms = st.builds(
+    lambda length, thick, modulus, density, hub, tip, start: PAPER.replace(
+        beam=dataclasses.replace(PAPER.beam, length=length, thickness=thick,
+                                 youngs_modulus=modulus, density=density),
+        hub_inertia=hub, tip_mass=tip,
+        actuator=dataclasses.replace(PAPER.actuator, start=start * (length - 0.2)),
+        sensor=dataclasses.replace(PAPER.sensor, start=start * (length - 0.2))),
+    st.floats(0.3, 2.0), st.floats(1e-3, 6e-3), st.floats(50e9, 210e9),
+    st.floats(2000.0, 8000.0), st.floats(0.01, 10.0), st.floats(0.0, 0.5),
+    st.floats(0.0, 1.0))
+
+
+def _check_frequencies(params, n):
+    try:
+        small = FlexibleArm(params, n)
+        large = FlexibleArm(params, n + 1)
+    except NAMED as err:  # a valid arm must build; a named error is still a failure here
+        pytest.fail(f"a physically valid arm failed to build: {err!r}")
+    for arm in (small, large):
+        f = np.asarray(arm.natural_frequencies())
+        c = np.asarray(arm.clamped_frequencies())
+        for freq in (f, c):
+            assert freq.shape == (arm.n_modes,)
+            assert np.all(np.isfinite(freq)) and np.all(freq > 0)
+            assert np.all(np.diff(freq) > 0)
+    # Rayleigh-Ritz: the n-mode model's frequencies bound the (n+1)-mode ones from above
+    f_n, f_n1 = small.natural_frequencies(), large.natural_frequencies()
+    assert np.all(f_n >= f_n1[:n] * (1 - 1e-9)), (f_n, f_n1)
+
+
+@DEFAULT
+@given(valid_arms, st.integers(1, 6))
+def test_valid_arms_have_sane_frequencies_and_the_rayleigh_ritz_bound(params, n):
+    _check_frequencies(params, n)
+
+
+@pytest.mark.slow
+@SLOW
+@given(valid_arms, st.integers(1, 12))
+def test_valid_arms_have_sane_frequencies_and_the_rayleigh_ritz_bound_long(params, n):
+    _check_frequencies(params, n)
+
+
+@DEFAULT
+@given(st.sampled_from(BEAM_FIELDS), st.floats(1e-12, 1e12), st.integers(1, 8))
+def test_scaled_beams_build_or_raise_a_named_error(name, factor, n):
+    """Any positive scale of a beam field: refused naming the field (a unit slip), or an
+    arm whose frequencies are sane -- never a dependency's error."""
+    value = getattr(PAPER.beam, name) * factor
+    try:
+        params = PAPER.replace(beam=dataclasses.replace(PAPER.beam, **{name: value}))
+        arm = FlexibleArm(params, n)
+        f = arm.natural_frequencies()
+    except NAMED as err:
+        assert "Beam" in str(err) or "FlexibleArm" in str(err) or "ArmParameters" in str(err)
+        return
+    assert np.all(np.isfinite(f)) and np.all(f > 0) and np.all(np.diff(f) > 0)
+
+
+@DEFAULT
+@given(any_value)
+def test_n_modes_is_an_integer_in_range_or_a_named_error(n):
+    try:
+        arm = FlexibleArm(PAPER, n)
+    except NAMED as err:
+        _named(err, "n_modes")
+        return
+    assert arm.n_modes == n and 1 <= n <= smartbeam.model.shapes.MAX_MODES
+
+
+# --------------------------------------------------------- settings of a run
+@DEFAULT
+@given(st.sampled_from(("sensor_noise", "encoder_resolution", "torque", "torque_start",
+                        "torque_noise", "seed")), any_value)
+def test_disturbances_fields(name, value):
+    try:
+        dist = Disturbances(**{name: value})
+    except NAMED as err:
+        _named(err, f"Disturbances.{name}")
+        return
+    stored = getattr(dist, name)
+    assert type(stored) is (int if name == "seed" else float)
+    assert stored == (int(value) if name == "seed" else float(value))
+    noise, torque = dist.sample(np.linspace(0.0, 1.0, 5))  # numpy takes what was accepted
+    assert np.all(np.isfinite(noise)) and np.all(np.isfinite(torque))
+
+
+@DEFAULT
+@given(st.sampled_from(("theta_0", "theta_f", "t_f")), any_value)
+def test_trajectory_fields(name, value):
+    fields = {"theta_0": 0.0, "theta_f": 1.0, "t_f": 2.0, name: value}
+    try:
+        traj = QuinticTrajectory(**fields)
+    except NAMED as err:
+        _named(err, "QuinticTrajectory")
+        return
+    t = np.linspace(0.0, traj.t_f, 11)
+    pos, vel, acc = traj.sample(t)
+    assert np.all(np.isfinite(pos)) and pos[0] == pytest.approx(traj.theta_0)
+    assert pos[-1] == pytest.approx(traj.theta_f) and abs(vel[0]) < 1e-12
+    assert np.max(np.abs(acc)) <= traj.peak_acceleration * (1 + 1e-9)
+
+
+# ------------------------------------------------------------------ gain design
+@pytest.fixture(scope="module")
+def model2():
+    return split(FlexibleArm(PAPER, 2))
+
+
+def _check_design(model, decay, zeta, v_max):
+    try:
+        design = design_fast_feedback(model, decay_rate=decay, min_damping=zeta, v_max=v_max)
+    except smartbeam.DesignInfeasibleError as err:
+        assert err.requirement is None or err.requirement in ("decay_rate", "min_damping",
+                                                              "v_max", "max_frequency")
+        return
+    except NAMED as err:
+        assert any(k in str(err) for k in ("decay_rate", "min_damping", "v_max")), str(err)
+        return
+    # independent: the closed-loop poles of the fast model with this gain (u = -K x)
+    fast = model.fast
+    b = np.asarray(fast.B)[:, [fast.input_labels.index("v_pa")]]
+    poles = np.linalg.eigvals(np.asarray(fast.A) - b @ np.atleast_2d(design.gain))
+    assert np.all(np.isfinite(poles)) and np.max(poles.real) < 0
+    if decay is not None:
+        assert np.max(poles.real) <= -float(decay) * (1 - 1e-3)
+    if zeta is not None:
+        damping = -poles.real / np.abs(poles)
+        assert np.min(damping) >= float(zeta) * (1 - 1e-3)
+
+
+@settings(DEFAULT, max_examples=6)
+@given(st.one_of(st.floats(0.1, 20.0), any_value), st.one_of(st.none(), st.floats(0.01, 0.5)),
+       st.one_of(st.none(), st.floats(5.0, 500.0)))
+def test_fast_feedback_meets_its_spec_or_says_why(model2, decay, zeta, v_max):
+    _check_design(model2, decay, zeta, v_max)
+
+
+# ---------------------------------------------------------------- simulation
+@pytest.fixture(scope="module")
+def small_loop():
+    return smartbeam.paper_loop(plant_modes=4, sample_rate=2000.0)
+
+
+@settings(DEFAULT, max_examples=6)
+@given(st.floats(0.05, 3.0), st.one_of(st.none(), st.floats(10.0, 2000.0)))
+def test_decimated_runs_are_every_kth_sample_of_the_full_run(small_loop, t_end, rate):
+    traj = QuinticTrajectory.paper()
+    full = small_loop.simulate(traj, t_end)
+    out = small_loop.simulate(traj, t_end, output_rate=rate)
+    every = 1 if rate is None else max(1, round(2000.0 / rate))
+    assert np.all(np.isfinite(out.outputs))
+    np.testing.assert_array_equal(out.time, full.time[::every])
+    np.testing.assert_allclose(out.outputs, full.outputs[:, ::every], rtol=0, atol=0)
+
+
+@DEFAULT
+@given(st.one_of(any_value, st.floats(1e3, 1e12)), st.one_of(any_value, st.none()))
+def test_simulation_settings_run_or_raise_a_named_error(small_loop, t_end, rate):
+    traj = QuinticTrajectory.paper()
+    rate_ok = rate is None or (_is_real(rate) and 0 < float(rate) <= 2000.0)
+    if rate_ok and _is_real(t_end) and float(t_end) > 0 and (rate is not None
+                                                             or float(t_end) < 1e4):
+        t_end = 0.01  # a valid (possibly long, decimated) run: cut it short
+    try:
+        out = small_loop.simulate(traj, t_end, output_rate=rate)
+    except NAMED as err:
+        assert any(k in str(err) for k in ("t_end", "output_rate", "steps")), str(err)
+        if rate_ok and _is_real(t_end) and float(t_end) >= 1e4:
+            assert isinstance(err, smartbeam.ResourceLimitError)
+        return
+    assert np.all(np.isfinite(out.outputs)) and out.time[0] == 0.0
+
+
+def _valid_int(value, low):
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool) and value >= low
+
+
+@DEFAULT
+@given(st.sampled_from(("seed", "chunk_size", "jobs")), any_value)
+def test_study_driver_settings_are_checked_before_any_run(name, value):
+    """An invalid driver setting raises naming it; with a valid one the call stops at the
+    invalid t_end given with it -- never a run."""
+    try:
+        smartbeam.monte_carlo(1, t_end="stop", **{name: value})
+    except NAMED as err:
+        valid = (value is None and name == "jobs") or _valid_int(value, 0 if name == "seed"
+                                                                   else 1)
+        assert (name if not valid else "t_end") in str(err), str(err)
+    else:
+        pytest.fail("monte_carlo ran with t_end='stop'")
+
+
+@pytest.fixture(scope="module")
+def design3():
+    return smartbeam.default_design(split(FlexibleArm(PAPER, 3)))
+
+
+@DEFAULT
+@given(st.sampled_from(("t_end", "sample_rate", "trace_rate", "theta_f_deg", "t_f",
+                        "plant_modes", "design_modes", "torque_start")), any_value)
+def test_study_spec_settings_are_checked(design3, name, value):
+    from smartbeam.studies.runner import make_spec
+
+    try:
+        spec = make_spec(None, design3, traces=True, **{name: value})
+    except NAMED as err:
+        assert name in str(err) or "QuinticTrajectory" in str(err) or "steps" in str(err), \
+            str(err)
+        return
+    settings = spec.settings()
+    key = "sample_rate_Hz" if name == "sample_rate" else name
+    if key in settings and value is not None:
+        assert settings[key] == value and type(settings[key]) in (int, float)
