@@ -162,6 +162,9 @@ def _loop_gains(args, maneuver=True):
     design = _design_from(args)
     params = _params_from(args, design)
     if design is None:
+        if maneuver:  # the maneuver's torque against the limit, before designing
+            _check_torque(FlexibleArm(params, 1).rigid_inertia, params,
+                          _trajectory_from(args, None))
         design = _default_gains(params, _design_modes(args, None))
     else:
         _design_modes(args, design)
