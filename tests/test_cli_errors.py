@@ -150,7 +150,7 @@ def _path_cases(tmp):
 
 
 def test_bad_paths_exit_2_before_computing_and_touch_nothing(tmp_path, capsys, no_computation):
-    cases, afile, adir = _path_cases(tmp_path)
+    cases, _, _ = _path_cases(tmp_path)
     before = {p: p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()}
     for argv, needle in cases:
         assert cli.main(argv) == 2, argv

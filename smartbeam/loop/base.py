@@ -549,23 +549,28 @@ class SampledLoop:
         top, bottom = step[:n_x], step[n_x:]
         th, vps, th_hat, om_hat, uf, vps_hat, tip = (lay.C @ hist[0, :n_x]).tolist()
         tip_limit = self.plant.params.beam.length
-        work = np.zeros((2, hist.shape[1]))
-        work[0] = hist[0]
         t_all = np.arange(n_steps + 1) * self.dt if t is None else t
+        # the whole run in one block into the history; decimated, blocks of _BLOCK_STEPS
+        # into a work buffer whose every k-th row is kept
         block = _BLOCK_STEPS if every > 1 else n_steps + 1
+        if every > 1:
+            buf, sig = np.zeros((block + 1, hist.shape[1])), np.empty(block)
+            buf[0] = hist[0]
+        else:
+            buf, sig = hist, sigma_hist
         noise_blocks = dist.sample_blocks(t_all, block)
-        # The step is inlined scalar code (a function call per step would cost more than
-        # the step). It is the arithmetic of SlidingModeController.torque, the fast
-        # channel's voltage and SlidingModeObserver.switching_value; tests check the
-        # recorded tau, v_pa and switching values against those methods.
         for start in range(0, n_steps + 1, block):
             t_block = t_all[start:start + block]
             theta_d_b, theta_d_dot_b, theta_d_ddot_b = trajectory.sample(t_block)
             noise_b, torque_b = next(noise_blocks)
             td, tdd, tddd = theta_d_b.tolist(), theta_d_dot_b.tolist(), theta_d_ddot_b.tolist()
             noise_l, dist_l = noise_b.tolist(), torque_b.tolist()
+            last = n_steps - start  # the run's final step, if in this block
+            # The step is inlined scalar code (a function call per step would cost more
+            # than the step). It is the arithmetic of SlidingModeController.torque, the
+            # fast channel's voltage and SlidingModeObserver.switching_value; tests check
+            # the recorded tau, v_pa and switching values against those methods.
             for j in range(t_block.size):
-                k = start + j
                 theta_m = round(th / res) * res if res else th
                 vps_m = vps + noise_l[j]
                 e = theta_m - td[j]
@@ -581,21 +586,23 @@ class SampledLoop:
                 v = v_max if v > v_max else (-v_max if v < -v_max else v)
                 sw_f = (vps_m - vps_hat) / delta_f
                 sw_f = 1.0 if sw_f > 1.0 else (-1.0 if sw_f < -1.0 else sw_f)
-                if every == 1:
-                    row, nxt = hist[k], hist[k + 1] if k < n_steps else None
-                else:
-                    row, nxt = work[k & 1], work[(k + 1) & 1]
+                row = buf[j]
                 row[n_x:] = (tau, dist_l[j], v, theta_m, vps_m, sw_s, sw_f)
-                if k % every == 0:
-                    if every > 1:
-                        hist[k // every] = row
-                    sigma_hist[k // every] = sigma
-                if k == n_steps:
+                sig[j] = sigma
+                if j == last:
                     break
-                np.dot(top, row, out=nxt[:n_x])
+                np.dot(top, row, out=buf[j + 1, :n_x])
                 th, vps, th_hat, om_hat, uf, vps_hat, tip = (bottom @ row).tolist()
                 if not (-limit < th < limit and -tip_limit < tip < tip_limit):  # NaN too
-                    self._diverged((k + 1) * self.dt, nxt[:n_p], th, tip, limit)
+                    self._diverged((start + j + 1) * self.dt, buf[j + 1, :n_p], th, tip,
+                                   limit)
+            if every > 1:  # keep every k-th sample; the next block starts at the next state
+                m = t_block.size
+                first = -start % every
+                hist[(start + first) // every:(start + m - 1) // every + 1] = buf[first:m:every]
+                sigma_hist[(start + first) // every:(start + m - 1) // every + 1] = \
+                    sig[first:m:every]
+                buf[0, :n_x] = buf[m, :n_x]
         if not np.all(np.isfinite(hist)):
             bad = int(np.argmax(~np.all(np.isfinite(hist), axis=1)))
             self._diverged(bad * every * self.dt, hist[bad, :n_p], math.nan, math.nan, limit)
