@@ -173,3 +173,28 @@ def test_an_output_path_that_is_a_file_is_refused_before_the_design(tmp_path, mo
     with pytest.raises(ValueError, match="is a file, not a folder"):
         monte_carlo(2, out=afile, plant_modes=4, sample_rate=2000.0, t_end=2.6)
     assert afile.read_text() == "keep\n"
+
+
+def test_an_exported_controller_file_missing_its_numbers_is_named(tmp_path):
+    import json
+
+    from smartbeam import paper_loop
+    from smartbeam.loop.export import export_controller, load_controller
+
+    doc = _json.encode(export_controller(paper_loop(plant_modes=4, sample_rate=2000.0)))
+    path = tmp_path / "controller.json"
+    cases = {"header only": ({"format": doc["format"]}, "block"),
+             "no sample rate": ({k: v for k, v in doc.items() if k != "sample_rate"},
+                                "'sample_rate' must be a number"),
+             "no switching gain": ({**doc, "slow_law": {k: v for k, v in doc["slow_law"].items()
+                                                       if k != "switching_gain"}},
+                                   "'slow_law.switching_gain' must be a number"),
+             "version 999": ({**doc, "format": {**doc["format"], "version": 999}},
+                             "format version 999")}
+    for name, (data, needle) in cases.items():
+        path.write_text(json.dumps(data))
+        with pytest.raises(_json.FileFormatError) as info:
+            load_controller(path)
+        assert str(path) in str(info.value) and needle in str(info.value), name
+    path.write_text(json.dumps(doc))
+    assert load_controller(path)["sample_rate"] == 2000.0

@@ -184,6 +184,20 @@ def load_controller(path):
             data[block][key] = np.asarray(data[block][key], dtype=float)
     if not isinstance(data.get("slow_law"), dict):
         raise _json.FileFormatError(f"{path} has no 'slow_law' block")
+    numbers = {None: ("sample_rate", "sample_time"),
+               "slow_law": ("slope", "switching_gain", "boundary_layer", "inertia",
+                            "torque_limit"),
+               "slow_observer": ("boundary",),
+               "fast_channel": ("tau_gain", "measurement_gain", "voltage_limit", "boundary")}
+    for block, keys in numbers.items():
+        where = data if block is None else data[block]
+        for key in keys:
+            value = where.get(key)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                    or math.isnan(value):
+                name = key if block is None else f"{block}.{key}"
+                raise _json.FileFormatError(f"{path}: {name!r} must be a number, got "
+                                            f"{value!r}")
     return data
 
 
