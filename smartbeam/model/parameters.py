@@ -77,12 +77,6 @@ def _check_range(qualified, value, unit, key, hint):
         )
 
 
-def _check_positive(owner, name, value, *, allow_zero=False, upper=None):
-    """Raise unless value is a finite real number in the allowed range (see
-    :func:`smartbeam._validate.check_positive`); returns it as a float."""
-    return check_positive(owner, name, value, allow_zero=allow_zero, upper=upper)
-
-
 def _store(obj, owner, names, **kwargs):
     """Check the fields ``names`` of a frozen dataclass and store them as floats (a numpy
     scalar or an int never stays in a field)."""

@@ -577,9 +577,8 @@ def split(arm) -> TwoTimeScaleModel:
     >>> model.slow.poles()
     array([0.+0.j, 0.+0.j])
     """
-    from .arm import FlexibleArm
-
-    if not isinstance(arm, FlexibleArm):
+    missing = [name for name in ("M", "K", "D", "n_modes") if not hasattr(arm, name)]
+    if missing:  # the model's matrices are what the split reads (duck-typed)
         raise InputTypeError(f"arm must be a FlexibleArm (smartbeam.FlexibleArm(params, "
-                             f"n_modes)), got {type(arm).__name__}")
+                             f"n_modes)), got {type(arm).__name__} (no {missing[0]!r})")
     return TwoTimeScaleModel(arm)
