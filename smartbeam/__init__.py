@@ -29,10 +29,12 @@ from .design import (
 )
 from .exceptions import (
     DesignInfeasibleError,
+    InputTypeError,
     ManeuverWarning,
     MarginalLoopWarning,
     ObserverTimeScaleWarning,
     ParameterWarning,
+    ResourceLimitError,
     SeparationWarning,
     SimulationDivergedError,
     SmartbeamError,
@@ -91,6 +93,7 @@ __all__ = [
     "FastFeedbackProblem",
     "FileFormatError",
     "FlexibleArm",
+    "InputTypeError",
     "LoopCertificate",
     "ManeuverWarning",
     "MarginalLoopWarning",
@@ -100,6 +103,7 @@ __all__ = [
     "ParameterWarning",
     "PiezoPatch",
     "QuinticTrajectory",
+    "ResourceLimitError",
     "RobustReport",
     "SeparationReport",
     "SeparationWarning",

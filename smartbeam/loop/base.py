@@ -57,13 +57,28 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
-from ..exceptions import SimulationDivergedError
+from .._validate import real
+from ..exceptions import InputTypeError, ResourceLimitError, SimulationDivergedError
 from ..trajectory import QuinticTrajectory
 from .discretize import zoh
 from .disturbances import Disturbances
 from .laws import affine_coefficients
 
-__all__ = ["COMPUTATION_DELAYS", "OBSERVER_FORMS", "FastChannel", "SampledLoop", "StepLayout"]
+__all__ = ["COMPUTATION_DELAYS", "HISTORY_LIMIT_BYTES", "OBSERVER_FORMS", "FastChannel",
+           "SampledLoop", "StepLayout", "check_history"]
+
+#: Largest memory a simulation may allocate for its history [bytes] (2 GiB): a run that
+#: would need more is refused before anything is allocated
+#: (:class:`~smartbeam.exceptions.ResourceLimitError`), naming the steps, the memory and
+#: the option to change.
+HISTORY_LIMIT_BYTES = 2 * 1024**3
+
+#: Steps of reference and noise generated at a time by a decimated run (``output_rate``).
+_BLOCK_STEPS = 65536
+
+#: Bytes per step a run needs besides its kept history: the reference and noise samples
+#: (arrays and the Python lists of the inlined step) and the output rows built from them.
+_BYTES_PER_STEP = 8 * 6 + 32 * 5
 
 #: Names of the nonlinear scalars of one sample, in the order of :attr:`StepLayout.B`
 #: (``sw_s2``: the super-twisting observer's second switching value, zero otherwise).
@@ -235,6 +250,65 @@ class StepLayout:
         """``[[A, B], [C A, C B]]``: the next state and its signals from ``[X, n]``."""
         return np.vstack([np.hstack([self.A, self.B]),
                           np.hstack([self.C @ self.A, self.C @ self.B])])
+
+
+def check_history(n_steps, width, *, every=1, what="simulate", n_runs=1,
+                  limit=HISTORY_LIMIT_BYTES,
+                  hint="lower t_end or sample_rate, or keep fewer samples with output_rate=",
+                  per_step=None):
+    """Refuse a simulation whose history would not fit :data:`HISTORY_LIMIT_BYTES`.
+
+    Parameters
+    ----------
+    n_steps : int
+        Time steps of the run (``t_end * sample_rate``).
+    width : int
+        Values kept per kept sample (states and signals).
+    every : int, optional
+        Keep every ``every``-th sample (``output_rate``).
+    what : str, optional
+        The function, for the message.
+    n_runs : int, optional
+        Runs held at once (a batch).
+    limit : float, optional
+        The limit [bytes].
+    hint : str, optional
+        What to change, for the message.
+    per_step : float, optional
+        Bytes per step held besides the kept samples (default: the reference and noise
+        of :meth:`SampledLoop.simulate`, generated whole, or block-wise if ``every > 1``).
+
+    Returns
+    -------
+    float
+        The bytes the run needs.
+
+    Raises
+    ------
+    smartbeam.exceptions.ResourceLimitError
+        Naming the steps, the memory needed and what to change.
+
+    Examples
+    --------
+    >>> check_history(50_000, 30) < 100e6
+    True
+    >>> check_history(10**10, 30)
+    Traceback (most recent call last):
+    ...
+    smartbeam.exceptions.ResourceLimitError: simulate: 10000000001 steps (t_end * sample_rate) would need 6.4e+03 GiB of memory, above the limit of 2 GiB (smartbeam.loop.base.HISTORY_LIMIT_BYTES); lower t_end or sample_rate, or keep fewer samples with output_rate=
+    """  # noqa: E501
+    n = float(n_steps) + 1  # a float: t_end * sample_rate may be beyond any integer
+    kept = n_runs * (n / max(float(every), 1.0) + 1) * width * 8.0 * 2  # history, outputs
+    if per_step is not None:
+        needed = kept + n * float(per_step)
+    else:
+        needed = kept + (n * _BYTES_PER_STEP if every == 1 else _BLOCK_STEPS * _BYTES_PER_STEP)
+    if needed > limit:
+        raise ResourceLimitError(
+            f"{what}: {n:.0f} steps (t_end * sample_rate) would need {needed / 1024**3:.2g} GiB "
+            f"of memory, above the limit of {limit / 1024**3:g} GiB "
+            f"(smartbeam.loop.base.HISTORY_LIMIT_BYTES); {hint}", needed=needed, limit=limit)
+    return needed
 
 
 def _check_rate_value(sample_rate):
@@ -503,27 +577,33 @@ class SampledLoop:
         return slow, fast
 
     # ------------------------------------------------------------ simulation
-    def _setup(self, trajectory, t_end, disturbances, initial_state):
+    def _setup(self, trajectory, t_end, disturbances, initial_state, output_rate=None):
         if not isinstance(trajectory, QuinticTrajectory):
-            raise ValueError(f"trajectory must be a QuinticTrajectory, got "
-                             f"{type(trajectory).__name__}")
+            raise InputTypeError(f"trajectory must be a QuinticTrajectory, got "
+                                 f"{type(trajectory).__name__}")
         if t_end is None:
             t_end = trajectory.t_f + 3.0
-        if isinstance(t_end, bool) or not isinstance(t_end, (int, float, np.integer,
-                                                              np.floating)) \
-                or not (math.isfinite(t_end) and t_end > 0):
-            raise ValueError(f"t_end must be a finite number > 0 [s], got {t_end!r}")
+        t_end = real("t_end", t_end, low=0.0, low_open=True, unit="[s]")
         dist = Disturbances() if disturbances is None else disturbances
         if not isinstance(dist, Disturbances):
-            raise ValueError(f"disturbances must be a Disturbances, got {type(dist).__name__}")
-        n_steps = round(float(t_end) * self.sample_rate)
-        t = np.arange(n_steps + 1) * self.dt
+            raise InputTypeError(f"disturbances must be a Disturbances, got "
+                                 f"{type(dist).__name__}")
+        every = 1
+        if output_rate is not None:
+            output_rate = real("output_rate", output_rate, low=0.0, low_open=True,
+                               high=self.sample_rate, unit="[Hz] (at most sample_rate)")
+            every = max(1, round(self.sample_rate / output_rate))
         lay = self.step_layout
-        history = np.zeros((n_steps + 1, lay.n_states + len(SCALARS)))
+        width = lay.n_states + len(SCALARS)
+        check_history(t_end * self.sample_rate, width, every=every, what="simulate")
+        n_steps = round(t_end * self.sample_rate)
+        n_out = n_steps // every + 1
+        history = np.zeros((n_out, width))
         if initial_state is None:
             history[0, 0] = trajectory.theta_0
         else:
-            x0 = np.asarray(initial_state, dtype=float)
+            x0 = np.asarray(initial_state, dtype=float) \
+                if not isinstance(initial_state, str) else np.zeros(0)
             if x0.shape != (lay.n_plant,) or not np.all(np.isfinite(x0)):
                 raise ValueError(f"initial_state must hold the plant's {lay.n_plant} states "
                                  f"(finite numbers), got shape {x0.shape}")
@@ -531,10 +611,10 @@ class SampledLoop:
         # the slow observer starts at rest at the first encoder reading (all a controller
         # knows; the exported controller does the same)
         history[0, lay.n_plant] = dist.quantise(history[0, 0])
-        return t, n_steps, dist, history
+        return n_steps, every, dist, history
 
     def simulate(self, trajectory: QuinticTrajectory, t_end=None, *, disturbances=None,
-                 initial_state=None, divergence_angle=100.0):
+                 initial_state=None, divergence_angle=100.0, output_rate=None):
         """Simulate the maneuver.
 
         Parameters
@@ -549,6 +629,10 @@ class SampledLoop:
             Plant state at t = 0 (default: at rest at ``theta_0``).
         divergence_angle : float, optional
             |theta| [rad] beyond which the run counts as diverged.
+        output_rate : float, optional
+            Rate of the returned samples [Hz] (default: every sample, ``sample_rate``):
+            every ``round(sample_rate / output_rate)``-th sample is kept, so a long run
+            needs less memory (see :func:`check_history`); the run itself is the same.
 
         Returns
         -------
@@ -561,18 +645,24 @@ class SampledLoop:
         SimulationDivergedError
             If the state becomes non-finite, |theta| exceeds ``divergence_angle`` or
             the tip deflection exceeds the beam length (far outside the linear model).
+        smartbeam.exceptions.ResourceLimitError
+            If the run's history would exceed :data:`HISTORY_LIMIT_BYTES` (checked before
+            anything is allocated: lower ``t_end`` or ``sample_rate``, or pass
+            ``output_rate``).
 
         See Also
         --------
         smartbeam.loop.check_maneuver : whether the maneuver is within the one the design
             was sized for (run_paper_case and the command line call it).
         """
-        t, n_steps, dist, hist = self._setup(trajectory, t_end, disturbances, initial_state)
-        theta_d, theta_d_dot, theta_d_ddot = trajectory.sample(t)
-        noise, torque_dist = dist.sample(t)
+        n_steps, every, dist, hist = self._setup(trajectory, t_end, disturbances,
+                                                 initial_state, output_rate)
+        limit = real("divergence_angle", divergence_angle, low=0.0, low_open=True,
+                     unit="[rad]")
+        t = np.arange(n_steps + 1) * self.dt if every == 1 else None
         lay = self.step_layout
         n_x, n_p = lay.n_states, lay.n_plant
-        sigma_hist = np.empty(n_steps + 1)
+        sigma_hist = np.empty(hist.shape[0])
         law, fc = self.slow_law, self.fast_channel
         lam, k_sw, alpha, m_hat = law.slope, law.switching_gain, law.boundary_layer, law.inertia
         tau_max, v_max = self.torque_limit, fc.voltage_limit
@@ -586,57 +676,81 @@ class SampledLoop:
         res = dist.encoder_resolution
         step = lay.step_matrix
         top, bottom = step[:n_x], step[n_x:]
-        td, tdd, tddd = theta_d.tolist(), theta_d_dot.tolist(), theta_d_ddot.tolist()
-        noise_l, dist_l = noise.tolist(), torque_dist.tolist()
         th, vps, th_hat, om_hat, uf, vps_hat, tip = (lay.C @ hist[0, :n_x]).tolist()
-        limit = divergence_angle
         tip_limit = self.plant.params.beam.length
-        # The step is inlined scalar code (a function call per step would cost more than
-        # the step). It is the arithmetic of SlidingModeController.torque, the fast
-        # channel's voltage, SlidingModeObserver.switching_value and
-        # laws.super_twisting_injection; tests check the recorded tau, v_pa and switching
-        # values against those functions.
+        t_all = np.arange(n_steps + 1) * self.dt if t is None else t
+        # the whole run in one block into the history; decimated, blocks of _BLOCK_STEPS
+        # into a work buffer whose every k-th row is kept
+        block = _BLOCK_STEPS if every > 1 else n_steps + 1
+        if every > 1:
+            buf, sig = np.zeros((block + 1, hist.shape[1])), np.empty(block)
+            buf[0] = hist[0]
+        else:
+            buf, sig = hist, sigma_hist
+        noise_blocks = dist.sample_blocks(t_all, block)
         sw_s2 = 0.0
-        for k in range(n_steps + 1):
-            theta_m = round(th / res) * res if res else th
-            vps_m = vps + noise_l[k]
-            e_s = theta_m - th_hat
-            if sto:
-                sw_s2 = 1.0 if e_s > 0.0 else (-1.0 if e_s < 0.0 else 0.0)
-                sw_s = sw_s2 * math.sqrt(abs(e_s))
-            else:
-                sw_s = e_s / delta_s
-                sw_s = 1.0 if sw_s > 1.0 else (-1.0 if sw_s < -1.0 else sw_s)
-            e_f = vps_m - vps_hat
-            sw_f = e_f / delta_f
-            sw_f = 1.0 if sw_f > 1.0 else (-1.0 if sw_f < -1.0 else sw_f)
-            if current:  # the current estimate: the prediction plus its measurement update
-                om_used = om_hat + cs0 * e_s + cs1 * sw_s + cs2 * sw_s2
-                uf_used = uf + cf0 * e_f + cf1 * sw_f + cf2 * e_s + cf3 * sw_s
-            else:
-                om_used, uf_used = om_hat, uf
-            e = theta_m - td[k]
-            e_dot = om_used - tdd[k]
-            sigma = lam * e + e_dot
-            s = sigma / alpha
-            s = 1.0 if s > 1.0 else (-1.0 if s < -1.0 else s)
-            tau = m_hat * (tddd[k] - lam * e_dot) - k_sw * s
-            tau = tau_max if tau > tau_max else (-tau_max if tau < -tau_max else tau)
-            v = uf_used + kpg * tau + dv * vps_m
-            v = v_max if v > v_max else (-v_max if v < -v_max else v)
-            row = hist[k]
-            row[n_x:] = (tau, dist_l[k], v, theta_m, vps_m, sw_s, sw_f, sw_s2)
-            sigma_hist[k] = sigma
-            if k == n_steps:
-                break
-            np.dot(top, row, out=hist[k + 1, :n_x])
-            th, vps, th_hat, om_hat, uf, vps_hat, tip = (bottom @ row).tolist()
-            if not (-limit < th < limit and -tip_limit < tip < tip_limit):  # catches NaN too
-                self._diverged(t[k + 1], hist[k + 1, :n_p], th, tip, limit)
+        for start in range(0, n_steps + 1, block):
+            t_block = t_all[start:start + block]
+            theta_d_b, theta_d_dot_b, theta_d_ddot_b = trajectory.sample(t_block)
+            noise_b, torque_b = next(noise_blocks)
+            td, tdd, tddd = theta_d_b.tolist(), theta_d_dot_b.tolist(), theta_d_ddot_b.tolist()
+            noise_l, dist_l = noise_b.tolist(), torque_b.tolist()
+            last = n_steps - start  # the run's final step, if in this block
+            # The step is inlined scalar code (a function call per step would cost more
+            # than the step). It is the arithmetic of SlidingModeController.torque, the
+            # fast channel's voltage, SlidingModeObserver.switching_value and
+            # laws.super_twisting_injection; tests check the recorded tau, v_pa and
+            # switching values against those functions.
+            for j in range(t_block.size):
+                theta_m = round(th / res) * res if res else th
+                vps_m = vps + noise_l[j]
+                e_s = theta_m - th_hat
+                if sto:
+                    sw_s2 = 1.0 if e_s > 0.0 else (-1.0 if e_s < 0.0 else 0.0)
+                    sw_s = sw_s2 * math.sqrt(abs(e_s))
+                else:
+                    sw_s = e_s / delta_s
+                    sw_s = 1.0 if sw_s > 1.0 else (-1.0 if sw_s < -1.0 else sw_s)
+                e_f = vps_m - vps_hat
+                sw_f = e_f / delta_f
+                sw_f = 1.0 if sw_f > 1.0 else (-1.0 if sw_f < -1.0 else sw_f)
+                if current:  # the current estimate: the prediction plus its update
+                    om_used = om_hat + cs0 * e_s + cs1 * sw_s + cs2 * sw_s2
+                    uf_used = uf + cf0 * e_f + cf1 * sw_f + cf2 * e_s + cf3 * sw_s
+                else:
+                    om_used, uf_used = om_hat, uf
+                e = theta_m - td[j]
+                e_dot = om_used - tdd[j]
+                sigma = lam * e + e_dot
+                s = sigma / alpha
+                s = 1.0 if s > 1.0 else (-1.0 if s < -1.0 else s)
+                tau = m_hat * (tddd[j] - lam * e_dot) - k_sw * s
+                tau = tau_max if tau > tau_max else (-tau_max if tau < -tau_max else tau)
+                v = uf_used + kpg * tau + dv * vps_m
+                v = v_max if v > v_max else (-v_max if v < -v_max else v)
+                row = buf[j]
+                row[n_x:] = (tau, dist_l[j], v, theta_m, vps_m, sw_s, sw_f, sw_s2)
+                sig[j] = sigma
+                if j == last:
+                    break
+                np.dot(top, row, out=buf[j + 1, :n_x])
+                th, vps, th_hat, om_hat, uf, vps_hat, tip = (bottom @ row).tolist()
+                if not (-limit < th < limit and -tip_limit < tip < tip_limit):  # NaN too
+                    self._diverged((start + j + 1) * self.dt, buf[j + 1, :n_p], th, tip,
+                                   limit)
+            if every > 1:  # keep every k-th sample; the next block starts at the next state
+                m = t_block.size
+                first = -start % every
+                hist[(start + first) // every:(start + m - 1) // every + 1] = buf[first:m:every]
+                sigma_hist[(start + first) // every:(start + m - 1) // every + 1] = \
+                    sig[first:m:every]
+                buf[0, :n_x] = buf[m, :n_x]
         if not np.all(np.isfinite(hist)):
             bad = int(np.argmax(~np.all(np.isfinite(hist), axis=1)))
-            self._diverged(t[bad], hist[bad, :n_p], math.nan, math.nan, limit)
-        return self._response(t, hist, sigma_hist, theta_d, theta_d_dot)
+            self._diverged(bad * every * self.dt, hist[bad, :n_p], math.nan, math.nan, limit)
+        t_out = t_all[::every]
+        theta_d, theta_d_dot, _ = trajectory.sample(t_out)
+        return self._response(t_out, hist, sigma_hist, theta_d, theta_d_dot)
 
     def _diverged(self, time, state, theta, tip, limit):
         raise SimulationDivergedError(
