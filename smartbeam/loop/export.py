@@ -206,12 +206,6 @@ def load_controller(path):
         for block, size in (("slow_observer", 2), ("fast_channel", 4)):
             if isinstance(data.get(block), dict):
                 data[block].setdefault("current_gain", np.zeros(size))
-    timing = data.get("timing")
-    if not isinstance(timing, dict) or timing.get("computation_delay") not in (0, 1) \
-            or timing.get("observer_form") not in ("predictor", "current"):
-        raise _json.FileFormatError(
-            f"{path}: 'timing' must hold computation_delay 0 or 1 and observer_form "
-            f"'predictor' or 'current', got {timing!r}")
     for block, arrays in (("slow_observer", ("Phi", "Gamma", "C", "current_gain")),
                           ("fast_channel", ("A", "B", "C", "output_row", "held_gain",
                                             "held_output", "slow_coupling",
@@ -224,6 +218,12 @@ def load_controller(path):
             data[block][key] = np.asarray(data[block][key], dtype=float)
     if not isinstance(data.get("slow_law"), dict):
         raise _json.FileFormatError(f"{path} has no 'slow_law' block")
+    timing = data.get("timing")
+    if not isinstance(timing, dict) or timing.get("computation_delay") not in (0, 1) \
+            or timing.get("observer_form") not in ("predictor", "current"):
+        raise _json.FileFormatError(
+            f"{path}: 'timing' must hold computation_delay 0 or 1 and observer_form "
+            f"'predictor' or 'current', got {timing!r}")
     numbers = {None: ("sample_rate", "sample_time"),
                "slow_law": ("slope", "switching_gain", "boundary_layer", "inertia",
                             "torque_limit"),
