@@ -7,18 +7,19 @@ seconds each: every worker imports smartbeam).
 """
 
 import os
+import pickle
 import signal
 import sys
 
 import numpy as np
 import pytest
 
-from smartbeam import FlexibleArm, split
+from smartbeam import FlexibleArm, QuinticTrajectory, split
 from smartbeam.cli import main
 from smartbeam.design import default_design
 from smartbeam.loop.metrics import METRIC_NAMES
 from smartbeam.model.parameters import ArmParameters
-from smartbeam.studies import StudyResult, Uniform, monte_carlo, sweep
+from smartbeam.studies import StudyResult, Uniform, controller_loops, monte_carlo, sweep
 from smartbeam.studies.executors import LOCAL_CLUSTER_OPTIONS, check_executor, open_executor
 from smartbeam.studies.runner import batch_runs
 
@@ -70,6 +71,33 @@ def test_batch_size_rule():
 def test_process_pool_gives_the_same_bits(reference, design):
     assert_identical(reference, monte_carlo(8, design=design, executor="process", jobs=2,
                                             **STUDY))
+
+
+def test_loops_survive_pickling():
+    """Every loop kind (they hold control.StateSpace systems, which the standard pickler
+    refuses) pickles, and the copy simulates the same numbers to the last bit."""
+    loops, _ = controller_loops(plant_modes=4, sample_rate=2000.0)
+    traj = QuinticTrajectory.paper()
+    for name, loop in loops.items():
+        copy = pickle.loads(pickle.dumps(loop))
+        assert type(copy) is type(loop), name
+        np.testing.assert_array_equal(copy.simulate(traj, 2.2).outputs,
+                                      loop.simulate(traj, 2.2).outputs, err_msg=name)
+        sys = copy.plant.linear_system()
+        assert sys.input_labels == loop.plant.linear_system().input_labels
+        np.testing.assert_array_equal(sys.A, loop.plant.linear_system().A)
+
+
+@pytest.mark.parametrize("kind", ["pd", "ppf"])
+def test_process_pool_study_of_a_given_loop_equals_the_serial_one(kind):
+    """``monte_carlo(loop=...)`` on a process pool: the loop travels to the workers."""
+    loop = controller_loops(plant_modes=4, sample_rate=2000.0, controllers=(kind,))[0][kind]
+    study = dict(distributions=DISTS, seed=3, chunk_size=1, batch_size=2, t_end=2.6,
+                 traces=True)
+    serial = monte_carlo(4, loop=loop, **study)
+    pooled = monte_carlo(4, loop=loop, executor="process", jobs=2, **study)
+    assert_identical(serial, pooled)
+    assert pooled.info["loop"] == loop.kind
 
 
 def test_interrupted_inside_a_batch_resumes_to_the_same_bits(reference, design, tmp_path):

@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
+from .._pickle import PicklesSystems
 from ..exceptions import SimulationDivergedError
 from ..trajectory import QuinticTrajectory
 from .discretize import zoh
@@ -214,7 +215,7 @@ def _check_rate_value(sample_rate):
     return float(sample_rate)
 
 
-class SampledLoop:
+class SampledLoop(PicklesSystems):
     """Base of every sampled-data closed loop (see the module notes).
 
     Subclasses provide :meth:`_fast_channel` (and optionally extra outputs and

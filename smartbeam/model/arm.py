@@ -28,6 +28,7 @@ import control
 import numpy as np
 import scipy.linalg
 
+from .._pickle import PicklesSystems
 from .parameters import ArmParameters
 from .shapes import MAX_MODES, ClampedShapes, clamped_shapes, sections
 
@@ -57,7 +58,7 @@ RESIDUAL_INPUTS = ("tau", "v_pa")
 _INBAND_EXTRA_MODES = 16
 
 
-class FlexibleArm:
+class FlexibleArm(PicklesSystems):
     """Linear assumed-modes model of the smart flexible arm.
 
     Parameters

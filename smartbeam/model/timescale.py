@@ -30,6 +30,7 @@ import control
 import numpy as np
 import scipy.linalg
 
+from .._pickle import PicklesSystems
 from ..exceptions import SeparationWarning, SplitError
 from ..trajectory import QuinticTrajectory
 
@@ -141,7 +142,7 @@ class SeparationReport:
         return "\n".join(lines)
 
 
-class TwoTimeScaleModel:
+class TwoTimeScaleModel(PicklesSystems):
     """Slow (rigid) and fast (flexible) subsystems of a :class:`FlexibleArm`.
 
     Build it with :func:`split`.
