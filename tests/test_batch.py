@@ -6,11 +6,14 @@ import numpy as np
 import pytest
 
 from smartbeam import FlexibleArm, SimulationDivergedError
+from smartbeam.design import ppf_compensator
 from smartbeam.loop import CompositeLoop, Disturbances
 from smartbeam.loop.batch import BatchResult, simulate_batch
+from smartbeam.loop.batch_compiled import COMPILED_AVAILABLE
 from smartbeam.loop.laws import CompositeController
 from smartbeam.loop.metrics import METRIC_NAMES, run_metrics
 from smartbeam.report.paper import paper_loop
+from smartbeam.studies import controller_loops
 from smartbeam.trajectory import QuinticTrajectory
 
 T_END = 2.6  # past t_f, so every metric is defined, and short
@@ -79,11 +82,17 @@ def _assert_metrics_match(batch_metrics, single_metrics):
         assert abs(a - b) <= 1e-9 * max(scale, 1e-12), (name, a, b)
 
 
-@pytest.mark.parametrize("method", ["modal", "dense"])
-def test_batch_rows_equal_single_runs(cases, singles, method):
+needs_numba = pytest.mark.skipif(not COMPILED_AVAILABLE,
+                                 reason="the compiled engine needs numba (the fast extra)")
+ENGINES = [("modal", "numpy"), pytest.param("modal", "compiled", marks=needs_numba),
+           ("dense", "numpy")]
+
+
+@pytest.mark.parametrize(("method", "engine"), ENGINES)
+def test_batch_rows_equal_single_runs(cases, singles, method, engine):
     loops, dists = cases
     traj = QuinticTrajectory.paper()
-    res = simulate_batch(loops, traj, T_END, dists, method=method, decimate=1,
+    res = simulate_batch(loops, traj, T_END, dists, method=method, decimate=1, engine=engine,
                          traces=("theta", "tip", "tau", "v_pa", "theta_hat", "sigma"))
     assert res.method == method
     assert not res.diverged.any()
@@ -159,6 +168,54 @@ def test_relative_bands_across_block_boundaries(cases, singles):
                          "tip_peak_maneuver_mm"):
                 assert res.metrics[name][i] == pytest.approx(r[name], rel=1e-9), \
                     (block, i, name)
+
+
+@needs_numba
+def test_compiled_engine_equals_numpy_engine(cases):
+    """The compiled steps against the numpy steps (the same arithmetic; only the sums of the
+    observer product and of the output rows add in another order): equal to round-off,
+    with per-run observers (two PPF compensators), quantisation, noise and a diverging run."""
+    traj = QuinticTrajectory.paper()
+    loops, dists = cases
+    ppf = controller_loops(plant_modes=10, sample_rate=10_000.0, controllers=("ppf",))[0]["ppf"]
+    other = ppf.replace(compensator=ppf_compensator(45.0, 0.25, 15.0))
+    groups = [(loops, dists, None), ([ppf, other, ppf], dists, None)]
+    start = np.zeros(loops[0].step_layout.n_plant)
+    start[0] = 2.5
+    rest = np.zeros_like(start)
+    groups.append(([loops[0], loops[0]], None, [rest, start]))
+    names = ("theta", "tip", "tau", "v_pa", "theta_hat", "sigma")
+    for group, noise, states in groups:
+        runs = [simulate_batch(group, traj, T_END, noise, initial_states=states,
+                               divergence_angle=2.0, decimate=1, traces=names, engine=engine)
+                for engine in ("numpy", "compiled")]
+        numpy_run, compiled_run = runs
+        assert compiled_run.diverged.tolist() == numpy_run.diverged.tolist()
+        np.testing.assert_array_equal(compiled_run.diverged_at, numpy_run.diverged_at)
+        for name in names:
+            a, b = compiled_run.traces[name], numpy_run.traces[name]
+            assert np.array_equal(np.isnan(a), np.isnan(b)), name
+            # angles and sigma: round-off of the ~1 rad angles they are taken from
+            floor = 1.0 if name in ("theta", "theta_hat", "sigma") else 1e-12
+            scale = max(np.nanmax(np.abs(b)), floor)
+            assert np.nanmax(np.abs(a - b)) <= 1e-11 * scale, name
+        for i in np.flatnonzero(~numpy_run.diverged):
+            _assert_metrics_match(compiled_run.run(i), numpy_run.run(i))
+
+
+def test_engine_arguments(nominal, monkeypatch):
+    traj = QuinticTrajectory.paper()
+    with pytest.raises(ValueError, match="engine must be one of"):
+        simulate_batch([nominal], traj, 0.1, engine="fortran")
+    monkeypatch.setattr("smartbeam.loop.batch.COMPILED_AVAILABLE", False)
+    with pytest.raises(ValueError, match="needs numba"):
+        simulate_batch([nominal], traj, 0.1, engine="compiled")
+    res = simulate_batch([nominal], traj, 0.1)  # 'auto' without numba: numpy
+    assert res.method == "modal"
+    monkeypatch.undo()
+    if COMPILED_AVAILABLE:
+        with pytest.raises(ValueError, match="modal plant"):
+            simulate_batch([nominal], traj, 0.1, method="dense", engine="compiled")
 
 
 def test_divergence_is_flagged_per_run(nominal):

@@ -39,7 +39,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..trajectory import QuinticTrajectory
+from . import batch_compiled
 from .base import SampledLoop
+from .batch_compiled import COMPILED_AVAILABLE
 from .batch_metrics import MetricAccumulator
 from .batch_plant import DensePlant, ModalPlant, modal_data
 from .disturbances import Disturbances
@@ -52,6 +54,7 @@ __all__ = [
 
 _TRACE_NAMES = ("theta", "tip", "tau", "v_pa", "sigma", "theta_hat", "theta_dot_hat")
 _METHODS = ("auto", "modal", "dense")
+_ENGINES = ("auto", "numpy", "compiled")
 
 
 # --------------------------------------------------------------------------- result
@@ -184,6 +187,7 @@ class _NoiseStreams:
 
     def __init__(self, dists, n_samples):
         self.dists = dists
+        self.n_samples = n_samples
         self.sensor = np.array([d.sensor_noise for d in dists])
         self.torque = np.array([d.torque for d in dists])
         self.start = np.array([d.torque_start for d in dists])
@@ -203,13 +207,37 @@ class _NoiseStreams:
             else:
                 self.gen_torque.append(None)
 
+    #: Sensor-noise samples drawn per run at a time (a generator call per run and block
+    #: costs more than the block's steps; the stream is the same however it is cut).
+    BUFFER = 4096
+
+    def _sensor_draws(self, nb):
+        """The next ``nb`` standard normal draws of every run's sensor-noise stream, (B, nb)
+        (zeros for runs without sensor noise)."""
+        n_b = len(self.dists)
+        out = np.zeros((n_b, nb))
+        if not any(g is not None for g in self.gen_sensor):
+            return out
+        if not hasattr(self, "_buf"):
+            self._buf = np.zeros((n_b, min(self.BUFFER, self.n_samples)))
+            self._pos = self._buf.shape[1]
+        buf, done = self._buf, 0
+        while done < nb:
+            if self._pos == buf.shape[1]:
+                for b, g in enumerate(self.gen_sensor):
+                    if g is not None:
+                        g.standard_normal(out=buf[b])
+                self._pos = 0
+            take = min(nb - done, buf.shape[1] - self._pos)
+            out[:, done:done + take] = buf[:, self._pos:self._pos + take]
+            self._pos += take
+            done += take
+        return out
+
     def block(self, t_block):
         """(sensor noise, disturbance torque), each (len(t_block), B)."""
-        nb, n_b = t_block.size, len(self.dists)
-        noise = np.zeros((n_b, nb))
-        for b, g in enumerate(self.gen_sensor):
-            if g is not None:
-                g.standard_normal(out=noise[b])
+        nb = t_block.size
+        noise = self._sensor_draws(nb)
         noise *= self.sensor[:, None]
         torque = np.where(t_block[None, :] >= self.start[:, None], self.torque[:, None], 0.0)
         for b, g in enumerate(self.gen_torque):
@@ -240,7 +268,7 @@ def _scalar_or_array(values):
 def simulate_batch(loops, trajectory: QuinticTrajectory, t_end=None, disturbances=None, *,
                    initial_states=None, divergence_angle=100.0, traces=None, decimate=10,
                    method="auto", chunk_size=500, block_steps=None, settle_threshold=1e-3,
-                   fine_threshold=5e-5, late_window=0.5):
+                   fine_threshold=5e-5, late_window=0.5, engine="auto"):
     """Simulate many composite loops over the same maneuver, vectorised over the batch.
 
     Each run is the run of :meth:`CompositeLoop.simulate` with the same
@@ -278,6 +306,11 @@ def simulate_batch(loops, trajectory: QuinticTrajectory, t_end=None, disturbance
         Steps between metric reductions (default: about 2e5 / chunk_size).
     settle_threshold, fine_threshold, late_window : float, optional
         Metric settings, as in :func:`run_metrics`.
+    engine : {'auto', 'numpy', 'compiled'}, optional
+        What steps the batch: numpy calls per step, or one compiled function per block
+        (:mod:`smartbeam.loop.batch_compiled`; needs numba, the ``fast`` extra, and the
+        modal plant). 'auto' (the default) takes 'compiled' when numba is installed
+        and the plant is modal. The engines agree to round-off (1e-12), not to the bit.
 
     Returns
     -------
@@ -323,6 +356,11 @@ def simulate_batch(loops, trajectory: QuinticTrajectory, t_end=None, disturbance
         raise ValueError(f"block_steps must be None or an integer >= 1, got {block_steps!r}")
     if not (divergence_angle > 0):
         raise ValueError(f"divergence_angle must be > 0 [rad], got {divergence_angle!r}")
+    if engine not in _ENGINES:
+        raise ValueError(f"engine must be one of {_ENGINES}, got {engine!r}")
+    if engine == "compiled" and not COMPILED_AVAILABLE:
+        raise ValueError("engine='compiled' needs numba, the optional extra of smartbeam: "
+                         "pip install \"smartbeam[fast]\"")
     traces = tuple(traces or ())
     for name in traces:
         if name not in _TRACE_NAMES:
@@ -345,6 +383,11 @@ def simulate_batch(loops, trajectory: QuinticTrajectory, t_end=None, disturbance
                                  f"modes; loops[{bad}].plant does not (use method='dense')")
             modal = None
     used = "modal" if modal is not None else "dense"
+    if engine == "compiled" and used != "modal":
+        raise ValueError("engine='compiled' needs the modal plant (plants that decouple in "
+                         "their free-hub modes); use engine='numpy'")
+    compiled = used == "modal" and (engine == "compiled"
+                                    or (engine == "auto" and COMPILED_AVAILABLE))
 
     results = []
     for start in range(0, n_b, chunk_size):
@@ -355,7 +398,7 @@ def simulate_batch(loops, trajectory: QuinticTrajectory, t_end=None, disturbance
             None if initial_states is None else initial_states[start:stop],
             divergence_angle, traces, int(decimate), block_steps, used,
             dict(settle_threshold=settle_threshold, fine_threshold=fine_threshold,
-                 late_window=late_window)))
+                 late_window=late_window), compiled))
     return BatchResult.concatenate(results)
 
 
@@ -402,8 +445,71 @@ class _Layout:
         self.n_rows_of_n = (self.tau, self.d, self.v, self.thm, self.vpsm, self.sws, self.swf)
 
 
+class _CompiledSteps:
+    """The arguments of :func:`~smartbeam.loop.batch_compiled.block_steps` for one chunk:
+    every per-run scalar as an array over the runs, the modal plant's arrays run-major,
+    split into real and imaginary parts; it holds the plant's state while it steps."""
+
+    def __init__(self, plant, lay, n_b, n_block, mo_shared, mo_batch, divisor, res_safe,
+                 has_res, law, flags, reference):
+        def runs(x):
+            return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (n_b,)))
+
+        def split(x):  # complex (modes, runs) -> (runs, modes, 2)
+            return np.ascontiguousarray(np.stack([x.real.T, x.imag.T], axis=-1))
+
+        self.plant = plant
+        self.rows = (lay.thm, lay.vpsm, lay.s, lay.sws, lay.swf, lay.tau, lay.v, lay.d,
+                     lay.kx, lay.th_hat2, lay.vps_hat, lay.n_gemm)
+        self.flags = (*(bool(f) for f in flags), bool(plant.use_v), bool(plant.rigid_v),
+                      mo_shared is not None)
+        self.law = np.stack([runs(x) for x in law])
+        self.divisor = np.ascontiguousarray(np.broadcast_to(divisor, (3, n_b)), dtype=float)
+        self.res_safe = runs(res_safe)
+        self.has_res = np.ascontiguousarray(has_res, dtype=np.bool_)
+        self.mo = np.ascontiguousarray(mo_shared[None] if mo_shared is not None else mo_batch)
+        self.lam = split(plant.lam)
+        self.beta = np.ascontiguousarray(np.stack([split(plant.beta_tau),
+                                                   split(plant.beta_v)], axis=2))
+        self.rigid = np.stack([runs(plant.rp_tau), runs(plant.rv_tau), runs(plant.rp_v),
+                               runs(plant.rv_v)])
+        # output rows (6, modes + 1, 2B) interleaved -> (B, modes + 1, 6, 2)
+        n_out, n_q = plant.g.shape[:2]
+        self.g = np.ascontiguousarray(
+            plant.g.reshape(n_out, n_q, n_b, 2).transpose(2, 1, 0, 3))
+        self.reference = tuple(np.ascontiguousarray(x, dtype=float) for x in reference)
+        self.tmp = np.empty(n_b)
+        self.z = np.empty((n_b, n_q, 2))
+        #: the plant's output rows of the block, (steps + 1, 6, runs): row 0 carried over
+        self.y = np.zeros((n_block + 1, n_out, n_b))
+
+    def start(self, raw0):
+        """Row 0 of the outputs from the plant's raw output sums of the initial state."""
+        n_out = self.y.shape[1]
+        self.y[0] = raw0.reshape(n_out, -1, 2).sum(axis=-1)
+
+    def __call__(self, k0, nb, n_steps, rblk, noise_blk):
+        p = self.plant
+        n_q = self.z.shape[1]
+        self.z[:] = p.zr.reshape(n_q, -1, 2).transpose(1, 0, 2)
+        batch_compiled.block_steps(
+            k0, nb, n_steps, self.rows, self.flags, rblk, self.y, noise_blk, self.z,
+            self.lam, self.beta, self.rigid, float(p.dt), self.g, self.mo, *self.reference,
+            self.law, self.divisor, self.res_safe, self.has_res, self.tmp)
+        p.zr[:] = self.z.transpose(1, 0, 2).reshape(n_q, -1)
+
+    def finish(self, nb):
+        """The block's output rows, a copy (the caller adds to them)."""
+        return self.y[:nb].copy()
+
+    def carry(self, nb, diverged):
+        """Row ``nb`` of the outputs becomes row 0 of the next block."""
+        self.y[0] = self.y[nb]
+        self.y[0][:, diverged] = 0.0
+
+
 def _simulate_chunk(loops, modal, trajectory, t_end, dists, initial_states, divergence_angle,
-                    traces, decimate, block_steps, method, metric_options):
+                    traces, decimate, block_steps, method, metric_options, compiled=False):
     ref = loops[0]
     n_b = len(loops)
     dt, rate = ref.dt, ref.sample_rate
@@ -505,6 +611,13 @@ def _simulate_chunk(loops, modal, trajectory, t_end, dists, initial_states, dive
     ones = 1.0
     has_res = res > 0
     plant_step, outputs_raw, first_two = plant.step, plant.outputs_raw, plant.first_two
+    if compiled:
+        kernel = _CompiledSteps(plant, lay, n_b, nblk, mo_shared, mo_batch, divisor, res_safe,
+                                has_res,
+                                (lam, k_sw, m_hat, tau_max, v_max, kpg, dv, d_vps_tau, d_vps_v),
+                                (quantise, any_noise, use_dv, use_feed),
+                                (theta_d, theta_d_dot, theta_d_ddot))
+        kernel.start(raw[0])
 
     with np.errstate(all="ignore"):
         k0 = 0
@@ -514,7 +627,9 @@ def _simulate_chunk(loops, modal, trajectory, t_end, dists, initial_states, dive
             nz, dist_blk = noise.block(t[k0:k1])
             rblk[:nb, i_d] = dist_blk
             noise_blk[:nb] = nz
-            for j in range(nb):
+            if compiled:
+                kernel(k0, nb, n_steps, rblk, noise_blk)
+            for j in range(nb if not compiled else 0):
                 k = k0 + j
                 (r, om_hat, thm, vpsm, sig, meas, est, err, sat, tau, v, kx, d, r_next,
                  raw_next, meas_next, nz_j) = views[j]
@@ -571,7 +686,7 @@ def _simulate_chunk(loops, modal, trajectory, t_end, dists, initial_states, dive
 
             # ---- reduce the block
             rsl = rblk[:nb]
-            ysl = plant.finish(raw[:nb])
+            ysl = kernel.finish(nb) if compiled else plant.finish(raw[:nb])
             if use_feed:  # the recorded tip is what a sampler sees, as in simulate
                 ysl[:, 2] += d_tip_tau * (rsl[:, held_tau] + rsl[:, held_d]) \
                     + d_tip_v * rsl[:, held_v]
@@ -579,11 +694,17 @@ def _simulate_chunk(loops, modal, trajectory, t_end, dists, initial_states, dive
             th_b, tip_b = ysl[j0:, 0], ysl[j0:, 2]
             # comparisons with NaN are false: a non-finite state fails them too (within a
             # step it reaches theta or the tip)
-            bad = ~((th_b > -divergence_angle) & (th_b < divergence_angle)
-                    & (tip_b > -tip_limit) & (tip_b < tip_limit))
-            bad |= ~np.isfinite(rsl[j0:, i_tau]) | ~np.isfinite(rsl[j0:, i_v])
-            new_bad = bad.any(axis=0) & ~diverged
+            # (the block's largest |theta|, |tip|, |tau|, |v_pa| per run first: NaN wins the
+            # max and fails the test; the step-by-step test only for a run that fails)
+            ok = ((np.abs(th_b).max(axis=0, initial=0.0) < divergence_angle)
+                  & (np.abs(tip_b).max(axis=0, initial=0.0) < tip_limit)
+                  & (np.abs(rsl[j0:, i_tau]).max(axis=0, initial=0.0) < np.inf)
+                  & (np.abs(rsl[j0:, i_v]).max(axis=0, initial=0.0) < np.inf))
+            new_bad = ~ok & ~diverged
             if np.any(new_bad):
+                bad = ~((th_b > -divergence_angle) & (th_b < divergence_angle)
+                        & (tip_b > -tip_limit) & (tip_b < tip_limit))
+                bad |= ~np.isfinite(rsl[j0:, i_tau]) | ~np.isfinite(rsl[j0:, i_v])
                 first = np.argmax(bad, axis=0)
                 diverged_at[new_bad] = t[k0 + j0 + first[new_bad]]
                 diverged |= new_bad
@@ -612,6 +733,8 @@ def _simulate_chunk(loops, modal, trajectory, t_end, dists, initial_states, dive
                 break
             rblk[0] = rblk[nb]  # carry the last row into the next block
             raw[0] = raw[nb]
+            if compiled:
+                kernel.carry(nb, diverged)
             if np.any(diverged):
                 plant.zero_runs(diverged)
                 rblk[0][:, diverged] = 0.0

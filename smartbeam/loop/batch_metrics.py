@@ -92,14 +92,18 @@ class MetricAccumulator:
             for frac, last in zip(self.fractions, self.last_above_rel, strict=True):
                 thr = frac * self.peak_maneuver
                 runs = np.nonzero(block_peak >= thr)[0]
-                if runs.size:
+                if runs.size == self.n_b:  # every run: no copy of the block
+                    last[:] = k0 + j + a.shape[0] - 1 - np.argmax((a >= thr)[::-1], axis=0)
+                elif runs.size:
                     above = a[:, runs] >= thr[runs]
                     last[runs] = k0 + j + a.shape[0] - 1 - np.argmax(above[::-1], axis=0)
             np.maximum(self.peak_after, block_peak, out=self.peak_after)
             self.ss_after += sumsq(tip[j:])
             for thr, last in zip(self.thresholds, self.last_above, strict=True):
                 runs = np.nonzero(block_peak >= thr)[0]
-                if runs.size:
+                if runs.size == self.n_b:
+                    last[:] = k0 + j + a.shape[0] - 1 - np.argmax((a >= thr)[::-1], axis=0)
+                elif runs.size:
                     above = a[:, runs] >= thr
                     last[runs] = k0 + j + a.shape[0] - 1 - np.argmax(above[::-1], axis=0)
         j = tail(self.i_late)
