@@ -11,13 +11,16 @@ Measured:
   * the same 1000 runs split over --jobs processes (concurrent.futures.ProcessPoolExecutor;
     each worker builds its share of the loops, then simulates; the wall time of the
     simulation phase is what is reported),
-  * agreement of a few batch rows with CompositeLoop.simulate of the same case.
+  * agreement of a few batch rows with CompositeLoop.simulate of the same case,
+  * with numba installed (the fast extra): the numpy and the compiled engine of the kernel
+    side by side in one process, in turn (--repeats pairs), their time and the ratio per
+    pair, and the largest difference of their metrics.
 
 BLAS runs single-threaded (OPENBLAS_NUM_THREADS=1 unless set): with one process per core,
 BLAS threads only compete for the cores (plant construction in two workers took 4x longer
 with threaded BLAS). smartbeam.studies does the same for its process pools.
 
-Run: python benchmarks/bench_batch.py [--runs 1000] [--plants 1000] [--jobs 2]
+Run: python benchmarks/bench_batch.py [--runs 1000] [--plants 1000] [--jobs 2] [--repeats 3]
 (--plants N < runs cycles N distinct plants, to cut the construction time; the simulation
 cost does not depend on the parameter values.)
 """
@@ -37,6 +40,7 @@ import numpy as np
 from smartbeam import FlexibleArm, split
 from smartbeam.design import default_design
 from smartbeam.loop import Disturbances, simulate_batch
+from smartbeam.loop.batch_compiled import COMPILED_AVAILABLE
 from smartbeam.loop.metrics import METRIC_NAMES, run_metrics
 from smartbeam.model.parameters import ArmParameters
 from smartbeam.report import paper_loop
@@ -85,6 +89,8 @@ def main():
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--chunk-size", type=int, default=500)
     parser.add_argument("--check", type=int, default=3, help="runs compared with simulate")
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="pairs numpy / compiled engine (with numba installed)")
     args = parser.parse_args()
     print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} "
           "(other processes on the machine slow every number below)")
@@ -123,6 +129,33 @@ def main():
               f"{wall:8.2f} s wall (per worker {', '.join(f'{s:.2f}' for s in sims)} s; "
               f"end to end with construction {time.time() - t0:.2f} s); "
               f"same metrics as 1 process: {same}")
+
+    if COMPILED_AVAILABLE:
+        simulate_batch(loops[:2], traj, 0.01, dists[:2], engine="compiled")  # load / compile
+        times = {"numpy": [], "compiled": []}
+        results = {}
+        for _ in range(args.repeats):
+            for engine in times:
+                start = time.perf_counter()
+                results[engine] = simulate_batch(loops, traj, T_END, dists,
+                                                 chunk_size=args.chunk_size, engine=engine)
+                times[engine].append(time.perf_counter() - start)
+        ratios = sorted(c / n for c, n in zip(times["compiled"], times["numpy"], strict=True))
+        diff = 0.0
+        for name in METRIC_NAMES:
+            a, b = results["compiled"].metrics[name], results["numpy"].metrics[name]
+            ok = np.isfinite(a) & np.isfinite(b) & (b != 0)
+            if ok.any():
+                diff = max(diff, float(np.max(np.abs(a[ok] - b[ok]) / np.abs(b[ok]))))
+        for engine, ts in times.items():
+            med = float(np.median(ts))
+            print(f"engine {engine:8s} 1 process, median of {args.repeats}: {med:8.2f} s "
+                  f"({1e9 * med / (args.runs * steps):.0f} ns per run-step)")
+        print(f"compiled / numpy per pair: median {ratios[len(ratios) // 2]:.3f} "
+              f"(min {ratios[0]:.3f}, max {ratios[-1]:.3f}); largest relative metric "
+              f"difference between the engines {diff:.1e}")
+    else:
+        print("numba is not installed: the compiled engine is not measured")
 
     worst = 0.0
     for i in range(min(args.check, args.runs)):

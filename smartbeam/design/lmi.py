@@ -62,7 +62,6 @@ import math
 import time
 import warnings
 
-import cvxpy as cp
 import numpy as np
 
 from ..exceptions import DesignInfeasibleError
@@ -319,6 +318,8 @@ class _LMIProblem:
     """One cvxpy problem of a given structure; its numbers are cvxpy Parameters."""
 
     def __init__(self, scaled: _Scaled, *, cone, disc, voltage, gain, objective, use_set):
+        import cvxpy as cp  # on first use: a study's workers never design
+
         a, b = scaled.a, scaled.b
         n, m = b.shape
         eye, eye2 = np.eye(n), np.eye(2 * n)
@@ -390,6 +391,8 @@ class _LMIProblem:
         return float(np.linalg.norm(scaled.gain_map @ scaled.gain_map.T, 2))
 
     def solve(self, values, solver):
+        import cvxpy as cp
+
         for key, val in values.items():
             if key in self.par:
                 self.par[key].value = val
