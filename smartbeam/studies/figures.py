@@ -29,8 +29,15 @@ __all__ = [
 ]
 
 
-def _figure(width=6.4, height=3.6):
-    fig = Figure(figsize=(width, height), layout="constrained")
+def _figure(width=6.4, height=3.6, *, margins=None):
+    """A figure with constrained layout, or with fixed ``margins`` (left, bottom, right,
+    top as fractions): a study writes a figure per parameter, and the constrained
+    layout is most of the time of each."""
+    if margins is None:
+        return Figure(figsize=(width, height), layout="constrained")
+    fig = Figure(figsize=(width, height))
+    left, bottom, right, top = margins
+    fig.subplots_adjust(left=left, bottom=bottom, right=right, top=top)
     return fig
 
 
@@ -140,7 +147,7 @@ def plot_metric_vs_parameter(result: StudyResult, metric, parameter, *, ax=None)
     """
     y = result.metric(metric)
     x = result.values(parameter)
-    fig = _figure(4.8, 3.4) if ax is None else ax.figure
+    fig = _figure(4.8, 3.4, margins=(0.15, 0.15, 0.97, 0.96)) if ax is None else ax.figure
     ax = fig.add_subplot() if ax is None else ax
     if result.info.get("kind") == "sweep":
         others = [p for p in result.parameter_names if p != parameter
