@@ -292,7 +292,8 @@ def monte_carlo(n_runs, *, distributions=None, fixed=None, seed=0, executor=None
         (composite, motor-only, LQR, PPF, SRF; see :func:`smartbeam.studies.controller_loops`).
         Each run replaces its plant (and its slow law's boundary layer or switching gain
         when the scenario varies them); ``params``, ``design``, ``plant_modes``,
-        ``sample_rate`` and ``pzt`` come from the loop.
+        ``sample_rate`` and ``pzt`` come from the loop. The loop travels to the workers
+        of any executor (pickled; its python-control systems as their matrices).
 
     Returns
     -------
