@@ -57,6 +57,7 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
+from .._pickle import PicklesSystems
 from .._validate import real
 from ..exceptions import InputTypeError, ResourceLimitError, SimulationDivergedError
 from ..trajectory import QuinticTrajectory
@@ -319,7 +320,7 @@ def _check_rate_value(sample_rate):
     return float(sample_rate)
 
 
-class SampledLoop:
+class SampledLoop(PicklesSystems):
     """Base of every sampled-data closed loop (see the module notes).
 
     Subclasses provide :meth:`_fast_channel` (and optionally extra outputs and

@@ -29,6 +29,7 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse.linalg
 
+from .._pickle import PicklesSystems
 from ..exceptions import InputTypeError, SmartbeamError
 from .parameters import ArmParameters
 from .shapes import MAX_MODES, ClampedShapes, clamped_shapes, sections
@@ -59,7 +60,7 @@ RESIDUAL_INPUTS = ("tau", "v_pa")
 _INBAND_EXTRA_MODES = 16
 
 
-class FlexibleArm:
+class FlexibleArm(PicklesSystems):
     """Linear assumed-modes model of the smart flexible arm.
 
     Parameters
