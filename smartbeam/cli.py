@@ -22,6 +22,8 @@ import warnings
 import numpy as np
 
 from . import _json
+from ._cli_checks import _NUMBER_OPTIONS, _check_args  # noqa: F401 (tests read the table)
+from ._cli_format import format_frequencies, format_metrics, format_parameters
 from .design import DEFAULT_REQUIREMENTS
 from .exceptions import SmartbeamError, UnstableLoopError
 from .model import ArmParameters, FlexibleArm
@@ -203,47 +205,6 @@ def _maneuver_check(design, trajectory):
     return check_maneuver(design, trajectory, stacklevel=3)
 
 
-def format_parameters(params: ArmParameters) -> str:
-    """Parameters as an aligned table with units."""
-    beam = params.beam
-    rows = [
-        ("beam length", beam.length, "m"), ("beam width", beam.width, "m"),
-        ("beam thickness", beam.thickness, "m"), ("beam modulus", beam.youngs_modulus, "Pa"),
-        ("beam density", beam.density, "kg/m^3"), ("hub inertia", params.hub_inertia, "kg m^2"),
-        ("tip mass", params.tip_mass, "kg"), ("modal damping", params.modal_damping, "-"),
-        ("torque limit", params.torque_limit, "N m"),
-        ("voltage limit", params.voltage_limit, "V"),
-    ]
-    for name, patch in params.patches.items():
-        rows += [
-            (f"{name} face / polarity", f"{patch.face} / {patch.polarity:+d}", ""),
-            (f"{name} start .. end", f"{patch.start:g} .. {patch.end:g}", "m"),
-            (f"{name} width x thickness", f"{patch.width:g} x {patch.thickness:g}", "m"),
-            (f"{name} modulus", patch.youngs_modulus, "Pa"),
-            (f"{name} density", patch.density, "kg/m^3"),
-            (f"{name} d31", patch.d31, "m/V"),
-            (f"{name} permittivity", patch.permittivity, "F/m"),
-            (f"{name} capacitance", patch.capacitance, "F"),
-        ]
-    if not params.patches:
-        rows.append(("patches", "none (bare beam)", ""))
-    lines = []
-    for name, value, unit in rows:
-        text = f"{value:.6g}" if isinstance(value, float) else str(value)
-        lines.append(f"  {name:<28s} {text:>18s} {unit}")
-    return "\n".join(lines)
-
-
-def format_frequencies(arm: FlexibleArm) -> str:
-    """Free-hub and clamped frequencies as a table."""
-    free = arm.natural_frequencies()
-    clamped = arm.clamped_frequencies()
-    lines = [f"  {'mode':>4s} {'free hub [Hz]':>15s} {'hub locked [Hz]':>16s}"]
-    for j, (f, c) in enumerate(zip(free, clamped, strict=True), start=1):
-        lines.append(f"  {j:>4d} {f:>15.4f} {c:>16.4f}")
-    return "\n".join(lines)
-
-
 def _cmd_model(args):
     params = _params_from(args)
     arm = FlexibleArm(params, args.modes)
@@ -270,49 +231,6 @@ def _cmd_analyze(args):
         for path in paths.values():
             print(f"  {path}")
     return 0
-
-
-def format_metrics(metrics) -> str:
-    """The paper-case metrics as a summary table."""
-    runs = metrics["runs"]
-    rows = [
-        ("final angle error", "final_angle_error_deg", "deg", "{:.2e}"),
-        ("max tracking error", "max_tracking_error_deg", "deg", "{:.4f}"),
-        ("peak tip deflection", "tip_peak_mm", "mm", "{:.3f}"),
-        ("peak tip after t_f", "tip_peak_after_tf_mm", "mm", "{:.4f}"),
-        ("RMS tip after t_f", "tip_rms_after_tf_mm", "mm", "{:.4f}"),
-        ("RMS tip after t_f + 0.5 s", "tip_rms_late_mm", "mm", "{:.2e}"),
-        ("peak tip, last 0.5 s", "tip_peak_final_window_mm", "mm", "{:.2e}"),
-        ("tip settling (1 mm)", "tip_settling_time_s", "s", "{:.3f}"),
-        ("tip settling (0.05 mm)", "tip_settling_time_fine_s", "s", "{:.3f}"),
-        ("tip settling (2 % of peak)", "tip_settling_time_2pct_s", "s", "{:.3f}"),
-        ("tip settling (0.5 % of peak)", "tip_settling_time_05pct_s", "s", "{:.3f}"),
-        ("tip decay rate", "tip_decay_rate_per_s", "1/s", "{:.3f}"),
-        ("peak torque", "peak_torque_Nm", "N m", "{:.4f}"),
-        ("peak PZT voltage", "peak_voltage_V", "V", "{:.2f}"),
-        ("slow observer RMS theta_dot err", "slow_observer_rms_theta_dot_rad_s", "rad/s", "{:.2e}"),
-        ("fast observer RMS z_f1 err", "fast_observer_rms_z_f1", "-", "{:.3e}"),
-        ("fast observer RMS eps dz_f1 err", "fast_observer_rms_eps_dz_f1", "-", "{:.3e}"),
-    ]
-    lines = [f"  {'metric':<34s} {'with PZT':>12s} {'motor only':>12s}  unit"]
-    for label, key, unit, fmt in rows:
-        a, b = runs["with_pzt"][key], runs["without_pzt"][key]
-        lines.append(f"  {label:<34s} {fmt.format(a):>12s} {fmt.format(b):>12s}  {unit}")
-    ratio = metrics.get("pzt_settling_ratio")
-    if ratio:
-        lines.append("  PZT settling-time ratio (motor only / with PZT): "
-                     f"{ratio['tip_settling_time_05pct_s']:.2f} (0.5 % of peak), "
-                     f"{ratio['tip_settling_time_2pct_s']:.2f} (2 % of peak)")
-    linear = metrics.get("linearized")
-    if linear:
-        lines.append("  closed loop linearised in its boundary layers (10-mode plant):")
-        for label, key, fmt in (("slowest pole, real part", "max_real_part_per_s", "{:.3f}"),
-                                ("first flexible mode decay", "first_mode_decay_per_s", "{:.3f}"),
-                                ("first flexible mode damping", "first_mode_damping", "{:.3f}")):
-            a, b = linear["with_pzt"][key], linear["without_pzt"][key]
-            unit = "1/s" if "decay" in key or "real" in key else "-"
-            lines.append(f"    {label:<32s} {fmt.format(a):>12s} {fmt.format(b):>12s}  {unit}")
-    return "\n".join(lines)
 
 
 def _cmd_paper(args):
@@ -833,135 +751,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 #: The number options of every command and their ranges, checked before any computation:
-#: dest -> (kind, low, high, low excluded, high excluded), kind 'int' or 'real'; None values
-#: are defaults.
-_NUMBER_OPTIONS = {
-    "modes": ("int", 1, MAX_MODES, False, False),
-    "plant_modes": ("int", 1, MAX_MODES, False, False),
-    "max_modes": ("int", 1, MAX_MODES, False, False),
-    "spillover_modes": ("int", 1, MAX_MODES, False, False),
-    "runs": ("int", 1, None, False, False),
-    "jobs": ("int", 1, None, False, False),
-    "chunk_size": ("int", 1, None, False, False),
-    "budget": ("int", 1, None, False, False),
-    "seed": ("int", 0, None, False, False),
-    "encoder_bits": ("int", 0, 48, False, False),
-    "rate": ("real", 0.0, None, True, False),
-    "t_end": ("real", 0.0, None, True, False),
-    "t_f": ("real", 0.0, None, True, False),
-    "theta_f_deg": ("real", None, None, False, False),
-    "sensor_noise": ("real", 0.0, None, False, False),
-    "disturbance": ("real", None, None, False, False),
-    "hub_inertia": ("real", 0.0, None, True, False),
-    "tip_mass": ("real", 0.0, None, False, False),
-    "modal_damping": ("real", 0.0, 0.999, False, False),
-    "decay_rate": ("real", 0.0, None, True, False),
-    "min_damping": ("real", 0.0, 1.0, True, True),
-    "v_max": ("real", 0.0, None, True, False),
-    "bandwidth": ("real", 0.0, None, True, False),
-    "disturbance_bound": ("real", 0.0, None, False, False),
-    "inertia_uncertainty": ("real", 0.0, None, False, False),
-    "slow_observer_decay_rate": ("real", 0.0, None, True, False),
-    "fast_observer_decay_rate": ("real", 0.0, None, True, False),
-    "modulus_factors": ("real", 0.0, None, True, False),
-}
-
-#: The path options: (command, dest) -> 'file' or 'folder' (written by the command).
-_OUT_PATHS = {"analyze": "folder", "paper": "folder", "montecarlo": "folder",
-              "compare": "folder", "robust": "folder", "design": "file", "export": "file",
-              "init-arm": "file"}
-
-
-def _option(dest):
-    return "--" + dest.replace("_", "-")
-
-
-def _check_numbers(args):
-    """Every number option in its range (one message naming the option)."""
-    from . import _validate
-
-    for dest, (kind, low, high, low_open, high_open) in _NUMBER_OPTIONS.items():
-        value = getattr(args, dest, None)
-        if value is None:
-            continue
-        for item in (value if isinstance(value, list) else [value]):
-            if kind == "int":
-                _validate.integer(_option(dest), item, low=low, high=high)
-            else:
-                _validate.real(_option(dest), item, low=low, high=high, low_open=low_open,
-                               high_open=high_open)
-    if getattr(args, "encoder_bits", 0) == 1:
-        raise ValueError("--encoder-bits must be 0 (ideal) or from 2 to 48 bits per turn, "
-                         "got 1")
-
-
-def _check_out_path(path, kind, option="--out"):
-    """A path the command will write: refused before any computation if it cannot be."""
-    import os
-    from pathlib import Path
-
-    from .studies.runner import check_out_folder, probe_writable
-
-    if kind == "folder":
-        return check_out_folder(path, what=option)
-    path = Path(path)
-    if path.is_dir():
-        raise ValueError(f"{option} {str(path)!r} is a folder; give a file name")
-    parent = path.parent
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir():
-        raise ValueError(f"{option} {str(path)!r} is under {str(parent)!r}, which is a file, "
-                         "not a folder")
-    if path.exists() and not os.access(path, os.W_OK):
-        raise ValueError(f"{option} {str(path)!r}: the file cannot be written (permission "
-                         "denied)")
-    probe_writable(parent, f"{option} {str(path)!r}")
-    return path
-
-
-def _check_history(args):
-    """The simulated time at the sample rate, against the memory limit, before the design
-    (the simulation checks it again with its exact size)."""
-    from .loop.base import check_history
-
-    rate = getattr(args, "rate", None)
-    if rate is None or not hasattr(args, "t_end"):
-        return
-    t_end = args.t_end if args.t_end is not None else (args.t_f or 2.0) + 3.0
-    check_history(t_end * rate, 2 * getattr(args, "plant_modes", 10) + 20,
-                  what="the simulation", hint="lower --t-end or --rate")
-
-
-def _check_study_folder(args):
-    """montecarlo --out: a folder holding a larger study is refused before the design."""
-    from pathlib import Path
-
-    info = Path(args.out) / "study.json"
-    if not info.exists():
-        return
-    held = _json.read(info).get("n_runs")
-    if isinstance(held, int) and args.runs < held:
-        raise ValueError(
-            f"--out {args.out!r} holds a study of {held} runs and --runs is {args.runs}: the "
-            f"summary and figures would describe fewer runs than the folder holds; pass "
-            f"--runs {held} or more (the same --seed resumes or extends it) or another --out")
-
-
-def _check_args(args):
-    """The command's options, checked before anything is computed."""
-    _check_numbers(args)
-    kind = _OUT_PATHS.get(args.command)
-    if kind is not None:
-        dest = "file" if args.command == "init-arm" else "out"
-        value = getattr(args, dest, None)
-        if value is not None:
-            _check_out_path(value, kind, "FILE" if dest == "file" else "--out")
-    _check_history(args)
-    if args.command == "montecarlo":
-        _check_study_folder(args)
-
-
 def _warning_printer(command):
     """``warnings.showwarning`` of the command line: one line per distinct warning."""
     seen = set()
