@@ -84,6 +84,16 @@ def _store(obj, owner, names, **kwargs):
         object.__setattr__(obj, name, check_positive(owner, name, getattr(obj, name), **kwargs))
 
 
+def _check_thin(part, owner, limit, what, example):
+    """``part.thickness`` at most ``limit`` times ``part.length``: a thicker one is
+    usually a unit slip (millimetres for metres)."""
+    if part.thickness > limit * part.length:
+        raise ValueError(
+            f"{owner}.thickness = {part.thickness!r} m is more than {limit:.0%} of "
+            f"{owner}.length = {part.length!r} m: {what}; smartbeam takes SI units: were "
+            f"the sizes given in millimetres ({example})?")
+
+
 @dataclass(frozen=True)
 class Beam:
     """Uniform Euler-Bernoulli beam (the link).
@@ -117,14 +127,8 @@ class Beam:
 
     def __post_init__(self):
         _store(self, "Beam", ("length", "width", "thickness", "youngs_modulus", "density"))
-        slender = SANITY_LIMITS["slenderness"]
-        if self.thickness > slender * self.length:
-            raise ValueError(
-                f"Beam.thickness = {self.thickness!r} m is more than {slender:.0%} of "
-                f"Beam.length = {self.length!r} m: not a slender (Euler-Bernoulli) beam; "
-                "smartbeam takes SI units: were the sizes given in millimetres (2 mm is "
-                "0.002 m)?"
-            )
+        _check_thin(self, "Beam", SANITY_LIMITS["slenderness"],
+                    "not a slender (Euler-Bernoulli) beam", "2 mm is 0.002 m")
         if self.thickness >= self.width:
             raise ValueError(
                 f"Beam.thickness must be < Beam.width (a thin strip bending about its "
@@ -243,13 +247,8 @@ class PiezoPatch:
         if self.polarity not in (1, -1):
             raise ValueError(f"PiezoPatch.polarity must be +1 or -1, got {self.polarity!r}")
         object.__setattr__(self, "polarity", int(self.polarity))
-        aspect = SANITY_LIMITS["patch_aspect"]
-        if self.thickness > aspect * self.length:
-            raise ValueError(
-                f"PiezoPatch.thickness = {self.thickness!r} m is more than {aspect:.0%} of "
-                f"PiezoPatch.length = {self.length!r} m: not a patch; smartbeam takes SI "
-                "units: were the sizes given in millimetres (0.5 mm is 0.0005 m)?"
-            )
+        _check_thin(self, "PiezoPatch", SANITY_LIMITS["patch_aspect"], "not a patch",
+                    "0.5 mm is 0.0005 m")
         _check_range("PiezoPatch.density", self.density, "kg/m^3", "density",
                      "a density in g/cm^3 must be multiplied by 1000 (PZT: 7600 kg/m^3)")
         _check_range("PiezoPatch.d31", self.d31, "m/V", "d31",

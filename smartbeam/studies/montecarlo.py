@@ -379,22 +379,32 @@ def monte_carlo(n_runs, *, distributions=None, fixed=None, seed=0, executor=None
     if distributions is not None:  # fixed values hold names of the default ones (documented)
         _check_overlap(fixed, dists, "distributions")
     _check_seed(seed)
-    # workers start (and import) while the nominal design is computed here
-    with open_executor(executor, jobs, scheduler, warm_up=True) as pool:
-        spec = make_spec(params, design, design_modes=design_modes, plant_modes=plant_modes,
-                         sample_rate=sample_rate, theta_f_deg=theta_f_deg, t_f=t_f,
-                         t_end=t_end, torque_start=torque_start, pzt=pzt, traces=traces,
-                         trace_rate=trace_rate, loop=loop)
-        check_run_values(spec.params, fixed, torque_start, "fixed")
+    def plan(spec):
         check_distributions(spec.params, dists)
-        run_list = []
-        for i in range(n_runs):
-            values = sample_values(dists, seed, i)
-            values.update(fixed)
-            run_list.append((i, values, noise_seed(seed, i)))
-        info = _info("monte_carlo", seed, n_runs, spec,
-                     {"distributions": {k: v.to_dict() for k, v in sorted(dists.items())}},
-                     fixed)
+        return ([sample_values(dists, seed, i) for i in range(n_runs)],
+                {"distributions": {k: v.to_dict() for k, v in sorted(dists.items())}})
+
+    return _study("monte_carlo", plan, seed=seed, fixed=fixed, executor=executor, jobs=jobs,
+                  scheduler=scheduler, out=out, chunk_size=chunk_size, batch_size=batch_size,
+                  progress=progress, params=params, design=design, design_modes=design_modes,
+                  plant_modes=plant_modes, sample_rate=sample_rate, theta_f_deg=theta_f_deg,
+                  t_f=t_f, t_end=t_end, torque_start=torque_start, pzt=pzt, traces=traces,
+                  trace_rate=trace_rate, loop=loop)
+
+
+def _study(kind, plan, *, seed, fixed, executor, jobs, scheduler, out, chunk_size,
+           batch_size, progress, **spec_settings):
+    """What :func:`monte_carlo` and :func:`sweep` share: the executor started first (its
+    workers import while the nominal design is computed here), the spec, the runs of
+    ``plan(spec) -> (values per run, study settings)`` with ``fixed`` applied, and the
+    resumable run."""
+    with open_executor(executor, jobs, scheduler, warm_up=True) as pool:
+        spec = make_spec(**spec_settings)
+        check_run_values(spec.params, fixed, spec_settings["torque_start"], "fixed")
+        points, settings = plan(spec)
+        run_list = [(i, {**values, **fixed}, noise_seed(seed, i))
+                    for i, values in enumerate(points)]
+        info = _info(kind, seed, len(run_list), spec, settings, fixed)
         return _run(spec, info, run_list, out, executor=pool, chunk_size=chunk_size,
                     batch_size=batch_size, progress=progress)
 
@@ -444,23 +454,19 @@ def sweep(grid, *, fixed=None, seed=0, executor=None, jobs=None, chunk_size=100,
     points = list(itertools.product(*axes))
     check_chunking(len(points), chunk_size, batch_size)
     _check_seed(seed)
-    with open_executor(executor, jobs, scheduler, warm_up=True) as pool:
-        spec = make_spec(params, design, design_modes=design_modes, plant_modes=plant_modes,
-                         sample_rate=sample_rate, theta_f_deg=theta_f_deg, t_f=t_f,
-                         t_end=t_end, torque_start=torque_start, pzt=pzt, traces=traces,
-                         trace_rate=trace_rate, loop=loop)
-        check_run_values(spec.params, fixed, torque_start, "fixed")
-        for name, values in zip(grid, axes, strict=True):
+    names = list(grid)
+
+    def plan(spec):
+        for name, values in zip(names, axes, strict=True):
             for value in values:
                 check_run_values(spec.params, {name: value}, torque_start,
                                  f"grid[{name!r}]")
-        names = list(grid)
-        run_list = []
-        for i, point in enumerate(points):
-            values = dict(zip(names, point, strict=True))
-            values.update(fixed)
-            run_list.append((i, values, noise_seed(seed, i)))
-        info = _info("sweep", seed, len(points), spec,
-                     {"grid": {k: list(v) for k, v in zip(names, axes, strict=True)}}, fixed)
-        return _run(spec, info, run_list, out, executor=pool, chunk_size=chunk_size,
-                    batch_size=batch_size, progress=progress)
+        return ([dict(zip(names, point, strict=True)) for point in points],
+                {"grid": {k: list(v) for k, v in zip(names, axes, strict=True)}})
+
+    return _study("sweep", plan, seed=seed, fixed=fixed, executor=executor, jobs=jobs,
+                  scheduler=scheduler, out=out, chunk_size=chunk_size, batch_size=batch_size,
+                  progress=progress, params=params, design=design, design_modes=design_modes,
+                  plant_modes=plant_modes, sample_rate=sample_rate, theta_f_deg=theta_f_deg,
+                  t_f=t_f, t_end=t_end, torque_start=torque_start, pzt=pzt, traces=traces,
+                  trace_rate=trace_rate, loop=loop)
