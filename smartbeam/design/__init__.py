@@ -2,7 +2,9 @@
 feedback compensators and the design set that gathers them.
 
 One module per concept: :mod:`~smartbeam.design.lmi` (the LMI engine: scaling, cvxpy
-problems, solvers, checks, infeasibility diagnosis), :mod:`~smartbeam.design.fast_feedback`,
+problems, solvers, checks, infeasibility diagnosis),
+:mod:`~smartbeam.design.extended_lmi` (its parameter-dependent Lyapunov matrices for
+robust designs), :mod:`~smartbeam.design.fast_feedback`,
 :mod:`~smartbeam.design.observer_gains`, :mod:`~smartbeam.design.sliding_surface`,
 :mod:`~smartbeam.design.compensators`, :mod:`~smartbeam.design.design_set`,
 :mod:`~smartbeam.design.uncertainty` (the parameter box of the robust designs);
@@ -20,6 +22,7 @@ from . import (
 )
 from .compensators import *  # noqa: F403
 from .design_set import *  # noqa: F403
+from .extended_lmi import LYAPUNOV_MATRICES
 from .fast_feedback import *  # noqa: F403
 from .lmi import OBJECTIVES, SOLVERS
 from .observer_gains import *  # noqa: F403
@@ -29,6 +32,7 @@ from .uncertainty import *  # noqa: F403
 __all__ = [
     "OBJECTIVES",
     "SOLVERS",
+    "LYAPUNOV_MATRICES",
     *fast_feedback.__all__,
     *observer_gains.__all__,
     *sliding_surface.__all__,

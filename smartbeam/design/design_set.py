@@ -18,6 +18,7 @@ from .._json import FileFormatError
 from ..exceptions import DesignInfeasibleError
 from ..trajectory import QuinticTrajectory
 from .documents import FORMAT_NAME, FORMAT_VERSION, READABLE_VERSIONS, upgrade_v1
+from .extended_lmi import check_lyapunov
 from .fast_feedback import FastFeedbackDesign, design_fast_feedback
 from .inputs import damping_ratio, maneuver_acceleration, positive
 from .observer_gains import ObserverDesign, design_fast_observer, design_slow_observer
@@ -263,7 +264,7 @@ def _maneuver_relaxation(err, trajectory, needed_voltage, v_max, model):
 def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth=4.0,
                disturbance_bound=0.0, inertia_uncertainty=0.0, slow_observer_decay_rate=None,
                fast_observer_decay_rate=None, trajectory=None, solver="CLARABEL",
-               uncertainty=None, robust_parts=DEFAULT_ROBUST_PARTS):
+               uncertainty=None, robust_parts=DEFAULT_ROBUST_PARTS, lyapunov="common"):
     """Design the fast feedback, both observers and the sliding surface in one call.
 
     Parameters
@@ -317,6 +318,12 @@ def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth
         others are designed for the nominal arm. A common Lyapunov matrix may not
         exist for the fast feedback over a wide box (its DesignInfeasibleError says
         so).
+    lyapunov : {'common', 'vertex'}, optional
+        Only with ``uncertainty``: the Lyapunov matrices of the robust fast feedback and
+        fast observer (those in ``robust_parts``), one common matrix (default) or one
+        per vertex model (``'vertex'``: the extended LMIs, less conservative; the
+        voltage limit is then certified by exact peaks), see
+        :func:`design_fast_feedback`. ``metadata['lyapunov']`` records it.
 
     Returns
     -------
@@ -365,6 +372,7 @@ def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth
     unknown = set(parts) - set(ROBUST_PARTS)
     if unknown:
         raise ValueError(f"robust_parts may only name {ROBUST_PARTS}, got {sorted(unknown)}")
+    lyapunov = check_lyapunov(lyapunov, uncertainty)
     if uncertainty is not None:
         polytope = robust_polytope(model, uncertainty)
         inertia_range = rigid_inertia_range(model.arm.params, polytope.box)
@@ -380,19 +388,26 @@ def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth
     def box_for(part):
         return polytope if part in parts else None
 
+    def lyapunov_for(part):
+        return lyapunov if box_for(part) is not None else "common"
+
     try:
         fast = design_fast_feedback(model, decay_rate=decay_rate, min_damping=min_damping,
                                     v_max=v_max, solver=solver, trajectory=trajectory,
-                                    uncertainty=box_for("fast_feedback"))
+                                    uncertainty=box_for("fast_feedback"),
+                                    lyapunov=lyapunov_for("fast_feedback"))
     except DesignInfeasibleError as err:
         if box_for("fast_feedback") is None:
             raise _maneuver_relaxation(err, trajectory, err.relaxations.get("v_max"), v_max,
                                        model) from None
         raise DesignInfeasibleError(
-            f"{err} -- for the whole box {polytope.box}: no fast feedback with one common "
-            "Lyapunov matrix meets it on every vertex; shrink the box, relax the fast "
-            "requirements, or pass robust_parts=('fast_observer', 'sliding_mode') to keep "
-            "the nominal fast feedback", requirement=err.requirement, status=err.status,
+            f"{err} -- for the whole box {polytope.box}: no fast feedback with "
+            + ("one common Lyapunov matrix" if lyapunov == "common" else
+               "one Lyapunov matrix per vertex")
+            + " meets it on every vertex; shrink the box, relax the fast requirements, "
+            + ("try lyapunov='vertex', " if lyapunov == "common" else "")
+            + "or pass robust_parts=('fast_observer', 'sliding_mode') to keep the nominal "
+            "fast feedback", requirement=err.requirement, status=err.status,
             relaxations=err.relaxations) from None
     try:
         smc = design_sliding_surface(model, bandwidth=bandwidth,
@@ -408,7 +423,8 @@ def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth
                                     solver=solver)
     fast_obs = design_fast_observer(model, decay_rate=fast_observer_decay_rate,
                                     min_damping=min_damping, solver=solver,
-                                    uncertainty=box_for("fast_observer"))
+                                    uncertainty=box_for("fast_observer"),
+                                    lyapunov=lyapunov_for("fast_observer"))
     metadata = {
         "n_modes": int(getattr(model, "n_modes", fast.n_modes)),
         "epsilon": float(getattr(model, "epsilon", float("nan"))),
@@ -426,6 +442,7 @@ def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth
     if polytope is not None:
         metadata["uncertainty"] = polytope.box.to_dict()
         metadata["robust_parts"] = [p for p in ROBUST_PARTS if p in parts]
+        metadata["lyapunov"] = lyapunov
         metadata["inertia_range"] = list(inertia_range)
     return DesignSet(fast_feedback=fast, slow_observer=slow_obs, fast_observer=fast_obs,
                      sliding_mode=smc, metadata=metadata)

@@ -21,6 +21,7 @@ import numpy as np
 from ..exceptions import DesignInfeasibleError
 from ..loop.laws import FastFeedback
 from ..trajectory import QuinticTrajectory
+from .extended_lmi import VertexRegionEngine, check_lyapunov
 from .inputs import (
     arm_limit,
     fast_system,
@@ -184,6 +185,10 @@ class FastFeedbackProblem:
     trajectory : QuinticTrajectory, optional
         The maneuver of the default initial set and of the ``'maneuver'`` voltage bound;
         default :meth:`QuinticTrajectory.paper` (60 degrees in 2 s).
+    lyapunov : {'common', 'vertex'}, optional
+        With ``uncertainty``: one Lyapunov matrix for every model (``'common'``, the
+        default) or one per model with a common slack (``'vertex'``, the extended LMIs
+        of :mod:`smartbeam.design.extended_lmi`); see :func:`design_fast_feedback`.
 
     Attributes
     ----------
@@ -206,7 +211,8 @@ class FastFeedbackProblem:
     """
 
     def __init__(self, model, *, initial_set=None, voltage_scale=None, uncertainty=None,
-                 trajectory=None):
+                 trajectory=None, lyapunov="common"):
+        self.lyapunov = check_lyapunov(lyapunov, uncertainty)
         fast = fast_system(model)
         self.model = model
         self.trajectory = QuinticTrajectory.paper() if trajectory is None else trajectory
@@ -229,7 +235,8 @@ class FastFeedbackProblem:
         if voltage_scale is None:
             voltage_scale = arm_limit(model, "voltage_limit") or 100.0
         self.voltage_scale = positive("voltage_scale", voltage_scale, allow_none=False)
-        self._engine = RegionEngine.for_feedback(
+        engine = VertexRegionEngine if self.lyapunov == "vertex" else RegionEngine
+        self._engine = engine.for_feedback(
             self._a, self._b, self._vertices, self._ellipsoid, self.voltage_scale,
             models=() if self.polytope is None else self.polytope.feedback_pairs())
 
@@ -278,33 +285,91 @@ class FastFeedbackProblem:
             "region", requirement="v_max", status="peak_voltage",
             relaxations={"v_max": 1.02 * peak})
 
+    def _vertex_design(self, spec, objective, solver, voltage_bound):
+        """Design with one Lyapunov matrix per model (no voltage LMI) and certify v_max by
+        an exact peak on every model, each with its own matrix; raise naming v_max if
+        neither peak meets it."""
+        engine, v_max = self._engine, spec["v_max"]
+        free = dict(spec, v_max=None)
+        if objective == "max_decay" and free["max_gain"] is None \
+                and free["max_frequency"] is None:
+            raise ValueError("objective='max_decay' with lyapunov='vertex' needs max_gain or "
+                             "max_frequency (v_max is certified after the design and does "
+                             "not bound the decay rate)")
+        out, ach, report, used = engine.design(free, objective, solver, "fast-loop feedback")
+        if v_max is None:
+            return out, ach, report, dict(used, v_max=None), "none"
+        k = engine.gain(out)
+        certs = [0.5 * (x + x.T) for x in engine.lyapunov_matrices(out)]
+        use_maneuver = voltage_bound == "maneuver" and self.initial_set_kind == "maneuver"
+        best = None
+        for kind, res in (("vertex_peak", self.vertex_peak(k, certs)),
+                          *((("maneuver_peak", self.maneuver_peak(k, certs)),)
+                            if use_maneuver else ())):
+            if res is None:
+                continue
+            if res["peak"] <= v_max:
+                return out, ach, report, dict(used, v_max=v_max), kind
+            if best is None or res["peak"] < best[0]:
+                best = (res["peak"], kind)
+        peak, kind = best
+        region = ", ".join(f"{k}={v:.4g}" for k, v in free.items() if v is not None)
+        what = ("over the design maneuver" if kind == "maneuver_peak"
+                else "from the initial set's vertices")
+        raise DesignInfeasibleError(
+            f"fast-loop feedback (lyapunov='vertex'): the gain for {region} needs a peak "
+            f"PZT voltage of {peak:.4g} V {what} on some model of the box (certified), above "
+            f"v_max = {v_max:.4g} V; raise v_max to at least {1.02 * peak:.4g} V, add "
+            "max_gain, or relax the pole region", requirement="v_max",
+            status="peak_voltage", relaxations={"v_max": 1.02 * peak})
+
+    def _models(self):
+        """(A, B_v, quasi-steady gain, inertia) of the nominal and every polytope model."""
+        models = [(self._a, self._b, getattr(self.model, "quasi_steady_gain", None),
+                   getattr(self.model, "slow_inertia", None))]
+        if self.polytope is not None:
+            models += [(m.A, m.B_v, m.quasi_steady_gain, m.slow_inertia)
+                       for m in self.polytope.models[1:]]
+        return models
+
+    @staticmethod
+    def _per_model(certificate, count):
+        """One certificate per model: a sequence as it is, a matrix for every model."""
+        if isinstance(certificate, (list, tuple)):
+            if len(certificate) != count:
+                raise ValueError(f"certificate must be one matrix or {count} matrices (one per "
+                                 f"model), got {len(certificate)}")
+            return list(certificate)
+        return [certificate] * count
+
     def maneuver_peak(self, gain, certificate):
         """Certified peak voltage of the closed fast loop over the design maneuver (every
         model of a robust design): ``maneuver_peak`` (:mod:`smartbeam.design.voltage`); None
-        without a ``tau_f`` input or slow inertia."""
+        without a ``tau_f`` input or slow inertia. ``certificate``: one Lyapunov matrix,
+        or one per model (nominal first, ``lyapunov='vertex'``)."""
         inertia = getattr(self.model, "slow_inertia", None)
         g = getattr(self.model, "quasi_steady_gain", None)
         if inertia is None or g is None:
             return None
         traj = self.trajectory
         n = len(g)
-        models = [(self._a, self._b, g, inertia)] + (
-            [] if self.polytope is None else
-            [(m.A, m.B_v, m.quasi_steady_gain, m.slow_inertia) for m in self.polytope.models[1:]])
+        models = self._models()
+        certs = self._per_model(certificate, len(models))
         out = [maneuver_peak(a - b @ gain, gain, np.r_[-np.asarray(gi), np.zeros(n)],
-                             certificate, traj, mi) for a, b, gi, mi in models]
+                             x, traj, mi) for (a, b, gi, mi), x in zip(models, certs, strict=True)]
         return max(out, key=lambda r: r["peak"])
 
     def vertex_peak(self, gain, certificate):
         """Certified peak voltage of the closed fast loop from the initial set's vertices
         (every model of a robust design): ``vertex_peak`` (:mod:`smartbeam.design.voltage`);
-        None for an ellipsoid or no initial set."""
+        None for an ellipsoid or no initial set. ``certificate``: one Lyapunov matrix, or
+        one per model (nominal first, ``lyapunov='vertex'``)."""
         if self._vertices is None:
             return None
-        models = [(self._a, self._b)] + ([] if self.polytope is None
-                                         else list(self.polytope.feedback_pairs()))
-        out = [vertex_peak(a - b @ gain, gain, self._vertices, certificate)
-               for a, b in models]
+        models = self._models()
+        certs = self._per_model(certificate, len(models))
+        out = [vertex_peak(a - b @ gain, gain, self._vertices, x)
+               for (a, b, _, _), x in zip(models, certs, strict=True)]
         return max(out, key=lambda r: r["peak"])
 
     def design(self, *, decay_rate=None, min_damping=None, max_frequency=None, v_max=None,
@@ -331,26 +396,45 @@ class FastFeedbackProblem:
         spec["max_gain"] = positive("max_gain", max_gain)
         engine = self._engine
         certificate = "ellipsoid"
-        try:
-            out, ach, report, spec = engine.design(spec, objective, solver, "fast-loop feedback")
-        except DesignInfeasibleError as err:
-            if v_max is None or voltage_bound == "ellipsoid" or self._vertices is None \
-                    or "v_max" not in err.relaxations:
-                raise
-            # only the ellipsoid bound's v_max is in the way: certify an exact peak instead
-            # (from the initial set's vertices, else over the maneuver)
-            out, ach, report, spec, certificate = self._peak_design(spec, objective, solver,
-                                                                    voltage_bound)
+        if self.lyapunov == "vertex":
+            if objective == "min_voltage":
+                raise ValueError("objective='min_voltage' needs lyapunov='common' (the "
+                                 "extended LMIs have no voltage ellipsoid); use 'min_gain', "
+                                 "'feasibility' or 'max_decay'")
+            if v_max is not None and voltage_bound == "ellipsoid":
+                raise ValueError("voltage_bound='ellipsoid' needs lyapunov='common'; with "
+                                 "lyapunov='vertex' v_max is certified by exact peaks: use "
+                                 "voltage_bound='peak' or 'maneuver', or v_max=np.inf")
+            if v_max is not None and self._vertices is None:
+                raise ValueError("v_max with lyapunov='vertex' needs an initial set of "
+                                 "vertices (its exact peaks certify the limit), not an "
+                                 "ellipsoid; pass initial_set as vertices or v_max=np.inf")
+            out, ach, report, spec, certificate = self._vertex_design(spec, objective, solver,
+                                                                      voltage_bound)
+        else:
+            try:
+                out, ach, report, spec = engine.design(spec, objective, solver,
+                                                       "fast-loop feedback")
+            except DesignInfeasibleError as err:
+                if v_max is None or voltage_bound == "ellipsoid" or self._vertices is None \
+                        or "v_max" not in err.relaxations:
+                    raise
+                # only the ellipsoid bound's v_max is in the way: certify an exact peak
+                # instead (from the initial set's vertices, else over the maneuver)
+                out, ach, report, spec, certificate = self._peak_design(spec, objective,
+                                                                        solver, voltage_bound)
         k = engine.gain(out)
         poles = np.linalg.eigvals(self._a - self._b @ k)
         x_phys = engine.physical_certificate(out)
         y_phys = -k @ x_phys
         x_sym = 0.5 * (x_phys + x_phys.T)
-        peak = self.vertex_peak(k, x_sym)
+        certs = x_sym if self.lyapunov == "common" else \
+            [0.5 * (x + x.T) for x in engine.lyapunov_matrices(out)]
+        peak = self.vertex_peak(k, certs)
         if peak is not None:
             ach = dict(ach, peak_voltage=peak["peak"], peak_voltage_sampled=peak["sampled"],
                        voltage_certificate=certificate)
-        man = self.maneuver_peak(k, x_sym)
+        man = self.maneuver_peak(k, certs)
         if man is not None:
             ach = dict(ach, maneuver_peak_voltage=man["peak"])
         requirements = dict(spec, objective=objective, initial_set=self.initial_set_kind,
@@ -362,13 +446,14 @@ class FastFeedbackProblem:
                     self._vertices if self._ellipsoid is None else {"ellipsoid": self._ellipsoid})
                 again = FastFeedbackProblem(
                     self.model, initial_set=user, voltage_scale=self.voltage_scale,
-                    trajectory=self.trajectory,
+                    trajectory=self.trajectory, lyapunov=self.lyapunov,
                     uncertainty=self.polytope.with_points(self.model, [failing[0][0]]))
                 return again.design(decay_rate=decay_rate, min_damping=min_damping,
                                     max_frequency=max_frequency, v_max=v_max, max_gain=max_gain,
                                     objective=objective, solver=solver, refine=refine - 1,
                                     voltage_bound=voltage_bound)
             requirements["uncertainty"] = self.polytope.box.to_dict()
+            requirements["lyapunov"] = self.lyapunov
             ach = dict(ach, n_models=self.polytope.n_models, interior_failures=len(failing))
         return FastFeedbackDesign(
             gain=k, quasi_steady_gain=getattr(self.model, "quasi_steady_gain", None),
@@ -383,7 +468,7 @@ class FastFeedbackProblem:
 def design_fast_feedback(model, *, decay_rate=None, min_damping=None, max_frequency=None,
                          v_max=None, initial_set=None, max_gain=None, objective="min_gain",
                          solver="CLARABEL", uncertainty=None, voltage_bound="maneuver",
-                         trajectory=None):
+                         trajectory=None, lyapunov="common"):
     """Design the fast-loop PZT feedback ``v_pa = -(K_p z_f + K_d eps dz_f/dt)`` by LMIs.
 
     Parameters
@@ -440,6 +525,17 @@ def design_fast_feedback(model, *, decay_rate=None, min_damping=None, max_freque
     trajectory : QuinticTrajectory, optional
         The design maneuver of the default initial set and of the ``'maneuver'``
         voltage bound (default the paper's, 60 degrees in 2 s).
+    lyapunov : {'common', 'vertex'}, optional
+        Only with ``uncertainty`` (:data:`~smartbeam.design.extended_lmi.LYAPUNOV_MATRICES`):
+        ``'common'`` (default) certifies every model of the polytope with one Lyapunov
+        matrix; ``'vertex'`` with one matrix per model and a common slack ``G``,
+        ``gain = -Y G^-1`` (the extended LMIs of :mod:`smartbeam.design.extended_lmi`,
+        less conservative). ``'vertex'`` covers ``decay_rate``, ``min_damping``,
+        ``max_frequency`` and ``max_gain``; ``v_max`` is certified after the design by
+        the exact peaks of every model (``voltage_bound`` ``'peak'`` or ``'maneuver'``;
+        ``'ellipsoid'`` and ``objective='min_voltage'`` raise ``ValueError``, as does
+        ``objective='max_decay'`` without ``max_gain`` or ``max_frequency``).
+        ``requirements['lyapunov']`` records the choice.
 
     Returns
     -------
@@ -475,7 +571,7 @@ def design_fast_feedback(model, *, decay_rate=None, min_damping=None, max_freque
     (True, True)
     """
     problem = FastFeedbackProblem(model, initial_set=initial_set, uncertainty=uncertainty,
-                                  trajectory=trajectory)
+                                  trajectory=trajectory, lyapunov=lyapunov)
     return problem.design(decay_rate=decay_rate, min_damping=min_damping,
                           max_frequency=max_frequency, v_max=v_max, max_gain=max_gain,
                           objective=objective, solver=solver, voltage_bound=voltage_bound)

@@ -17,6 +17,7 @@ import control
 import numpy as np
 
 from .documents import ResultFields, encode_result
+from .extended_lmi import VertexRegionEngine, check_lyapunov
 from .inputs import positive
 from .lmi import RegionEngine, check_objective, check_solver, region_spec, sort_poles
 from .robust import check_interior, robust_polytope
@@ -140,7 +141,7 @@ def _observer_system(system_or_model, output):
 
 def design_observer_gains(system_or_model, *, decay_rate, min_damping=None, max_frequency=None,
                           output=None, max_gain=None, objective="min_gain", solver="CLARABEL",
-                          uncertainty=None):
+                          uncertainty=None, lyapunov="common"):
     """Observer gain L by the dual LMIs: the error dynamics ``A - L C`` meet a pole region.
 
     Parameters
@@ -171,6 +172,14 @@ def design_observer_gains(system_or_model, *, decay_rate, min_damping=None, max_
         ``achieved['nominal']``). The slow observer's rigid model ``(A, C)`` is the
         same for every arm (only its input gain 1/M_tt changes), so its gain is the
         nominal one. ``requirements['uncertainty']`` records the box.
+    lyapunov : {'common', 'vertex'}, optional
+        Only with ``uncertainty``: one Lyapunov matrix for the error dynamics of every
+        model (``'common'``, the default) or one per model with a common slack
+        (``'vertex'``: the extended LMIs of :mod:`smartbeam.design.extended_lmi` on the
+        dual problem ``(A_i', C_i')``, less conservative; decay rate, damping cone, disc
+        and ``max_gain``; ``objective='min_gain'``, ``'feasibility'`` or
+        ``'max_decay'``). The slow observer has one model, so the choice changes
+        nothing there. ``requirements['lyapunov']`` records it.
 
     Returns
     -------
@@ -179,8 +188,8 @@ def design_observer_gains(system_or_model, *, decay_rate, min_damping=None, max_
     Raises
     ------
     ValueError
-        If an argument is out of range, or ``uncertainty`` is given with a plain
-        StateSpace.
+        If an argument is out of range, ``uncertainty`` is given with a plain
+        StateSpace, or ``lyapunov='vertex'`` without ``uncertainty``.
     DesignInfeasibleError
         If the region cannot be met (e.g. an unobservable mode outside it).
 
@@ -201,6 +210,7 @@ def design_observer_gains(system_or_model, *, decay_rate, min_damping=None, max_
     decay_rate = positive("decay_rate", decay_rate, allow_none=False)
     spec = region_spec(decay_rate, min_damping, max_frequency)
     spec["max_gain"] = positive("max_gain", max_gain)
+    lyapunov = check_lyapunov(lyapunov, uncertainty)
     sys, rows, subsystem = _observer_system(system_or_model, output)
     a = np.asarray(sys.A, dtype=float)
     c = np.asarray(sys.C, dtype=float)[rows]
@@ -212,7 +222,8 @@ def design_observer_gains(system_or_model, *, decay_rate, min_damping=None, max_
         polytope = robust_polytope(system_or_model, uncertainty)
         if subsystem == "fast":
             models = polytope.observer_pairs()
-    engine = RegionEngine.for_observer(a, c, omega_hint=decay_rate, models=models)
+    engine_class = VertexRegionEngine if lyapunov == "vertex" and models else RegionEngine
+    engine = engine_class.for_observer(a, c, omega_hint=decay_rate, models=models)
     out, ach, report, spec = engine.design(spec, objective, solver, "observer")
     gain = engine.gain(out).T  # L = K_dual'
     poles = np.linalg.eigvals(a - gain @ c)
@@ -221,6 +232,7 @@ def design_observer_gains(system_or_model, *, decay_rate, min_damping=None, max_
     requirements = dict(spec, objective=objective)
     if polytope is not None:
         requirements["uncertainty"] = polytope.box.to_dict()
+        requirements["lyapunov"] = lyapunov
         if models:
             failing = check_interior(system_or_model, polytope, lambda m: m.A - gain @ m.C,
                                      spec)
@@ -275,7 +287,8 @@ def design_fast_observer(model, *, decay_rate, min_damping=None, max_frequency=N
     decay_rate, min_damping, max_frequency
         Error-pole region in real time, see :func:`design_observer_gains`.
     **kwargs
-        ``max_gain``, ``objective``, ``solver`` of :func:`design_observer_gains`.
+        ``max_gain``, ``objective``, ``solver``, ``uncertainty``, ``lyapunov`` of
+        :func:`design_observer_gains`.
 
     Returns
     -------

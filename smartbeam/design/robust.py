@@ -18,8 +18,9 @@ common ``X`` (and ``Y = -K X``), so that:
 The arm's model is not affine in the parameters, so an arm inside the box is close to,
 not exactly in, the convex hull of the vertex models; :func:`check_interior` samples
 interior arms and the designs add any point that breaks the promise to the polytope
-and solve again (at most ``refine`` times). The parameter-dependent alternative is a
-matter for a later release (see the theory page).
+and solve again (at most ``refine`` times). With ``lyapunov='vertex'`` the designs use
+one Lyapunov matrix per model instead (the extended LMIs of
+:mod:`smartbeam.design.extended_lmi`; see the theory page for what that buys).
 """
 
 from __future__ import annotations
