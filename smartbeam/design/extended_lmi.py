@@ -64,7 +64,6 @@ import dataclasses
 import time
 import warnings
 
-import cvxpy as cp
 import numpy as np
 
 from .lmi import (
@@ -135,6 +134,8 @@ class _ExtendedProblem:
     """The cvxpy problem of the extended LMIs for one structure; numbers are Parameters."""
 
     def __init__(self, scaled, *, cone, disc, gain, objective):
+        import cvxpy as cp  # on first use, as in smartbeam.design.lmi
+
         a, b = scaled.a, scaled.b
         n, m = b.shape
         models = ((a, b), *scaled.models)
@@ -198,6 +199,8 @@ class _ExtendedProblem:
         self.homogeneous = True  # no initial set: the min_gain floor is never lowered
 
     def solve(self, values, solver):
+        import cvxpy as cp
+
         for key, val in values.items():
             if key in self.par:
                 self.par[key].value = val
