@@ -22,6 +22,8 @@ import warnings
 import numpy as np
 
 from . import _json
+from ._cli_checks import _NUMBER_OPTIONS, _check_args  # noqa: F401 (tests read the table)
+from ._cli_format import format_frequencies, format_metrics, format_parameters
 from .design import DEFAULT_REQUIREMENTS
 from .exceptions import SmartbeamError, UnstableLoopError
 from .model import ArmParameters, FlexibleArm
@@ -162,6 +164,9 @@ def _loop_gains(args, maneuver=True):
     design = _design_from(args)
     params = _params_from(args, design)
     if design is None:
+        if maneuver:  # the maneuver's torque against the limit, before designing
+            _check_torque(FlexibleArm(params, 1).rigid_inertia, params,
+                          _trajectory_from(args, None))
         design = _default_gains(params, _design_modes(args, None))
     else:
         _design_modes(args, design)
@@ -172,54 +177,32 @@ def _loop_gains(args, maneuver=True):
                 "options give: drop them (the gains file records its arm) or redesign with "
                 "`smartbeam design` for this arm")
     trajectory = _trajectory_from(args, design) if maneuver else None
+    if trajectory is not None:
+        _check_torque(design.sliding_mode.inertia, params, trajectory)
     return params, design, trajectory
+
+
+def _check_torque(inertia, params, trajectory):
+    """Refuse a maneuver whose rigid-body feed-forward torque alone (``inertia`` times the
+    peak acceleration) exceeds the torque limit: the hub cannot follow it (the run would
+    end far from the target)."""
+    inertia = float(inertia)
+    need = inertia * trajectory.peak_acceleration
+    if need > params.torque_limit:
+        angle = math.degrees(abs(trajectory.theta_f - trajectory.theta_0))
+        t_min = trajectory.t_f * math.sqrt(need / params.torque_limit)
+        raise ValueError(
+            f"the maneuver {angle:.4g} deg in {trajectory.t_f:.4g} s needs a peak "
+            f"acceleration of {trajectory.peak_acceleration:.4g} rad/s^2, a rigid-body torque "
+            f"of {need:.4g} N m (inertia {inertia:.4g} kg m^2), above the torque limit "
+            f"{params.torque_limit:g} N m: the hub cannot follow it; fly it in --t-f >= "
+            f"{t_min:.4g} s or raise the arm's torque_limit")
 
 
 def _maneuver_check(design, trajectory):
     from .loop.maneuver import check_maneuver
 
     return check_maneuver(design, trajectory, stacklevel=3)
-
-
-def format_parameters(params: ArmParameters) -> str:
-    """Parameters as an aligned table with units."""
-    beam = params.beam
-    rows = [
-        ("beam length", beam.length, "m"), ("beam width", beam.width, "m"),
-        ("beam thickness", beam.thickness, "m"), ("beam modulus", beam.youngs_modulus, "Pa"),
-        ("beam density", beam.density, "kg/m^3"), ("hub inertia", params.hub_inertia, "kg m^2"),
-        ("tip mass", params.tip_mass, "kg"), ("modal damping", params.modal_damping, "-"),
-        ("torque limit", params.torque_limit, "N m"),
-        ("voltage limit", params.voltage_limit, "V"),
-    ]
-    for name, patch in params.patches.items():
-        rows += [
-            (f"{name} face / polarity", f"{patch.face} / {patch.polarity:+d}", ""),
-            (f"{name} start .. end", f"{patch.start:g} .. {patch.end:g}", "m"),
-            (f"{name} width x thickness", f"{patch.width:g} x {patch.thickness:g}", "m"),
-            (f"{name} modulus", patch.youngs_modulus, "Pa"),
-            (f"{name} density", patch.density, "kg/m^3"),
-            (f"{name} d31", patch.d31, "m/V"),
-            (f"{name} permittivity", patch.permittivity, "F/m"),
-            (f"{name} capacitance", patch.capacitance, "F"),
-        ]
-    if not params.patches:
-        rows.append(("patches", "none (bare beam)", ""))
-    lines = []
-    for name, value, unit in rows:
-        text = f"{value:.6g}" if isinstance(value, float) else str(value)
-        lines.append(f"  {name:<28s} {text:>18s} {unit}")
-    return "\n".join(lines)
-
-
-def format_frequencies(arm: FlexibleArm) -> str:
-    """Free-hub and clamped frequencies as a table."""
-    free = arm.natural_frequencies()
-    clamped = arm.clamped_frequencies()
-    lines = [f"  {'mode':>4s} {'free hub [Hz]':>15s} {'hub locked [Hz]':>16s}"]
-    for j, (f, c) in enumerate(zip(free, clamped, strict=True), start=1):
-        lines.append(f"  {j:>4d} {f:>15.4f} {c:>16.4f}")
-    return "\n".join(lines)
 
 
 def _cmd_model(args):
@@ -248,49 +231,6 @@ def _cmd_analyze(args):
         for path in paths.values():
             print(f"  {path}")
     return 0
-
-
-def format_metrics(metrics) -> str:
-    """The paper-case metrics as a summary table."""
-    runs = metrics["runs"]
-    rows = [
-        ("final angle error", "final_angle_error_deg", "deg", "{:.2e}"),
-        ("max tracking error", "max_tracking_error_deg", "deg", "{:.4f}"),
-        ("peak tip deflection", "tip_peak_mm", "mm", "{:.3f}"),
-        ("peak tip after t_f", "tip_peak_after_tf_mm", "mm", "{:.4f}"),
-        ("RMS tip after t_f", "tip_rms_after_tf_mm", "mm", "{:.4f}"),
-        ("RMS tip after t_f + 0.5 s", "tip_rms_late_mm", "mm", "{:.2e}"),
-        ("peak tip, last 0.5 s", "tip_peak_final_window_mm", "mm", "{:.2e}"),
-        ("tip settling (1 mm)", "tip_settling_time_s", "s", "{:.3f}"),
-        ("tip settling (0.05 mm)", "tip_settling_time_fine_s", "s", "{:.3f}"),
-        ("tip settling (2 % of peak)", "tip_settling_time_2pct_s", "s", "{:.3f}"),
-        ("tip settling (0.5 % of peak)", "tip_settling_time_05pct_s", "s", "{:.3f}"),
-        ("tip decay rate", "tip_decay_rate_per_s", "1/s", "{:.3f}"),
-        ("peak torque", "peak_torque_Nm", "N m", "{:.4f}"),
-        ("peak PZT voltage", "peak_voltage_V", "V", "{:.2f}"),
-        ("slow observer RMS theta_dot err", "slow_observer_rms_theta_dot_rad_s", "rad/s", "{:.2e}"),
-        ("fast observer RMS z_f1 err", "fast_observer_rms_z_f1", "-", "{:.3e}"),
-        ("fast observer RMS eps dz_f1 err", "fast_observer_rms_eps_dz_f1", "-", "{:.3e}"),
-    ]
-    lines = [f"  {'metric':<34s} {'with PZT':>12s} {'motor only':>12s}  unit"]
-    for label, key, unit, fmt in rows:
-        a, b = runs["with_pzt"][key], runs["without_pzt"][key]
-        lines.append(f"  {label:<34s} {fmt.format(a):>12s} {fmt.format(b):>12s}  {unit}")
-    ratio = metrics.get("pzt_settling_ratio")
-    if ratio:
-        lines.append("  PZT settling-time ratio (motor only / with PZT): "
-                     f"{ratio['tip_settling_time_05pct_s']:.2f} (0.5 % of peak), "
-                     f"{ratio['tip_settling_time_2pct_s']:.2f} (2 % of peak)")
-    linear = metrics.get("linearized")
-    if linear:
-        lines.append("  closed loop linearised in its boundary layers (10-mode plant):")
-        for label, key, fmt in (("slowest pole, real part", "max_real_part_per_s", "{:.3f}"),
-                                ("first flexible mode decay", "first_mode_decay_per_s", "{:.3f}"),
-                                ("first flexible mode damping", "first_mode_damping", "{:.3f}")):
-            a, b = linear["with_pzt"][key], linear["without_pzt"][key]
-            unit = "1/s" if "decay" in key or "real" in key else "-"
-            lines.append(f"    {label:<32s} {fmt.format(a):>12s} {fmt.format(b):>12s}  {unit}")
-    return "\n".join(lines)
 
 
 def _cmd_paper(args):
@@ -337,6 +277,7 @@ def _cmd_design(args):
     theta = 60.0 if args.theta_f_deg is None else args.theta_f_deg
     t_f = 2.0 if args.t_f is None else args.t_f
     trajectory = QuinticTrajectory.from_degrees(0.0, theta, t_f)
+    _check_torque(FlexibleArm(params, 1).rigid_inertia, params, trajectory)
     requirements = {key: getattr(args, key) for key in DEFAULT_REQUIREMENTS}
     n_modes = 3 if args.modes is None else args.modes
     if args.recommend_modes:
@@ -365,6 +306,13 @@ def _cmd_design(args):
           f"alpha = {smc.boundary_layer:.4g} rad/s")
     slow_gain = np.array2string(np.ravel(designs.slow_observer.gain), precision=4)
     print(f"  slow observer L = {slow_gain}")
+    ratio = designs.metadata.get("slow_observer_time_scale_ratio")
+    if ratio is not None:
+        from .design.observer_gains import OBSERVER_TIME_SCALE_RATIO as rule
+
+        print(f"  slow observer's fastest error pole: {ratio:.3g} x the first flexible "
+              f"frequency ({'within' if ratio <= rule else 'above'} the {rule:g} time-scale "
+              "rule; see the theory page, observers)")
     print(f"  fast observer error poles: decay >= "
           f"{np.min(-np.real(designs.fast_observer.error_poles)):.4g} 1/s")
     report = check_maneuver(designs, trajectory, warn=False)  # the design's own maneuver
@@ -471,26 +419,46 @@ def _progress(done, total):
         sys.stderr.write("\n")
 
 
-def _cmd_montecarlo(args):
-    from .loop import build_loop
-    from .studies import monte_carlo, write_study_figures
+def _parse_grid(items):
+    """``--grid NAME=V1,V2,...`` options -> ``{name: [values]}``."""
+    grid = {}
+    for item in items:
+        name, _, text = item.partition("=")
+        name = name.strip().replace("-", "_")
+        try:
+            values = [float(v) for v in text.split(",")]
+        except ValueError:
+            raise ValueError(f"--grid {item!r}: expected NAME=V1,V2,... (e.g. "
+                             "tip_mass=0,0.1,0.2)") from None
+        if not name or name in grid:
+            raise ValueError(f"--grid {item!r}: each parameter once, as NAME=V1,V2,...")
+        grid[name] = values
+    return grid
 
+
+def _cmd_study(args):
+    """``montecarlo`` and ``sweep``: the same loop, executor, files and summary."""
+    from .loop import build_loop
+    from .studies import monte_carlo, sweep, write_study_figures
+
+    grid = _parse_grid(args.grid) if args.command == "sweep" else None
     params, design, trajectory = _loop_gains(args)
     build_loop(design, params, plant_modes=args.plant_modes, sample_rate=args.rate)  # certify
     _maneuver_check(design, trajectory)
     executor = "dask" if args.executor == "dask" else ("process" if args.jobs > 1 else None)
-    result = monte_carlo(
-        args.runs, seed=args.seed, executor=executor, jobs=args.jobs,
+    settings = dict(
+        seed=args.seed, executor=executor, jobs=args.jobs,
         scheduler=args.scheduler, chunk_size=args.chunk_size, out=args.out,
         progress=None if args.no_progress else _progress, plant_modes=args.plant_modes,
         sample_rate=args.rate, t_end=trajectory.t_f + 3.0 if args.t_end is None else args.t_end,
         traces=True, params=params, design=design, design_modes=design.fast_feedback.n_modes,
         theta_f_deg=math.degrees(trajectory.theta_f), t_f=trajectory.t_f,
     )
+    result = sweep(grid, **settings) if grid is not None else monte_carlo(args.runs, **settings)
     figures = write_study_figures(result, args.out)
     summary = result.summary()
-    print(f"smartbeam montecarlo: {summary['n_runs']} runs, {summary['n_diverged']} diverged, "
-          f"{summary['n_failed']} failed (seed {args.seed})")
+    print(f"smartbeam {args.command}: {summary['n_runs']} runs, {summary['n_diverged']} "
+          f"diverged, {summary['n_failed']} failed (seed {args.seed})")
     for key in ("tip_rms_after_tf_mm", "tip_settling_time_fine_s", "max_tracking_error_deg",
                 "peak_voltage_V"):
         stats = summary["metrics"][key]
@@ -522,7 +490,8 @@ def _cmd_compare(args):
 
 
 _EPILOG = ("exit status: 0 done; 1 the loop is not certified (unstable on its validation "
-           "plant); 2 a user error (one line on stderr)")
+           "plant); 2 a user error (one line on stderr); 3 an internal error; 130 "
+           "interrupted")
 
 
 def _cmd_robust(args):
@@ -709,23 +678,36 @@ def build_parser() -> argparse.ArgumentParser:
                          help="constant disturbance torque [N m] (default 0)")
     p_paper.set_defaults(func=_cmd_paper)
 
-    p_mc = _add_loop_command(
-        sub, "montecarlo", "Monte Carlo over plant parameters, noise and disturbance with the "
-                           "nominal design (resumable)", out="montecarlo", seed=True,
-        out_help="output folder; re-running resumes (default montecarlo)")
-    p_mc.add_argument("--runs", type=int, default=100, help="number of runs (default 100)")
-    p_mc.add_argument("--jobs", type=int, default=1,
-                      help="worker processes (default 1: in this process)")
-    p_mc.add_argument("--executor", choices=("process", "dask"), default="process",
-                      help="where the workers run: processes on this machine (default) or a "
-                           "Dask cluster (needs: pip install \"smartbeam[distributed]\")")
-    p_mc.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                      help="Dask scheduler address, e.g. tcp://host:8786 (with --executor "
-                           "dask; default: a local cluster of --jobs workers)")
-    p_mc.add_argument("--chunk-size", type=int, default=100,
-                      help="runs per chunk written to disk (default 100)")
-    p_mc.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p_mc.set_defaults(func=_cmd_montecarlo)
+    for name, help_text in (
+            ("montecarlo", "Monte Carlo over plant parameters, noise and disturbance with the "
+                           "nominal design (resumable)"),
+            ("sweep", "full-factorial sweep of the nominal design over a grid of plant "
+                      "parameters (resumable)")):
+        p_study = _add_loop_command(
+            sub, name, help_text, out=name, seed=True,
+            out_help=f"output folder; re-running resumes (default {name})")
+        if name == "montecarlo":
+            p_study.add_argument("--runs", type=int, default=100,
+                                 help="number of runs (default 100)")
+        else:
+            p_study.add_argument("--grid", action="append", required=True,
+                                 metavar="NAME=V1,V2,...",
+                                 help="a parameter and its values, repeatable (the runs are "
+                                      "every combination), e.g. tip_mass=0,0.1,0.2")
+        p_study.add_argument("--jobs", type=int, default=1,
+                             help="worker processes (default 1: in this process)")
+        p_study.add_argument("--executor", choices=("process", "dask"), default="process",
+                             help="where the workers run: processes on this machine (default) "
+                                  "or a Dask cluster (needs: pip install "
+                                  "\"smartbeam[distributed]\")")
+        p_study.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                             help="Dask scheduler address, e.g. tcp://host:8786 (with "
+                                  "--executor dask; default: a local cluster of --jobs "
+                                  "workers)")
+        p_study.add_argument("--chunk-size", type=int, default=100,
+                             help="runs per chunk written to disk (default 100)")
+        p_study.add_argument("--no-progress", action="store_true", help="no progress bar")
+        p_study.set_defaults(func=_cmd_study)
 
     from .studies import CONTROLLERS
 
@@ -768,6 +750,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: The number options of every command and their ranges, checked before any computation:
 def _warning_printer(command):
     """``warnings.showwarning`` of the command line: one line per distinct warning."""
     seen = set()
@@ -797,6 +780,7 @@ def main(argv=None) -> int:
         warnings.simplefilter("always", UserWarning)
         warnings.showwarning = _warning_printer(args.command)
         try:
+            _check_args(args)
             return args.func(args)
         except UnstableLoopError as err:
             cert = getattr(err, "certificate", None)
@@ -817,6 +801,26 @@ def main(argv=None) -> int:
             print(f"smartbeam {args.command}: error: cannot access{where}: "
                   f"{err.strerror or err}", file=sys.stderr)
             return 2
+        except OverflowError as err:
+            print(f"smartbeam {args.command}: error: a number is too large ({_one_line(err)}); "
+                  "check the options' values", file=sys.stderr)
+            return 2
+        except MemoryError:
+            print(f"smartbeam {args.command}: error: out of memory: lower --t-end, --rate, "
+                  "--runs or --plant-modes", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            print(f"smartbeam {args.command}: interrupted", file=sys.stderr)
+            return 130
+        except Exception as err:  # a bug: one line, not a traceback (SMARTBEAM_TRACEBACK=1)
+            import os
+
+            if os.environ.get("SMARTBEAM_TRACEBACK"):
+                raise
+            print(f"smartbeam {args.command}: internal error: {type(err).__name__}: "
+                  f"{_one_line(err)} (please report it; SMARTBEAM_TRACEBACK=1 shows the "
+                  "traceback)", file=sys.stderr)
+            return 3
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -47,9 +47,9 @@ def test_modal_damping_flag_and_its_old_name(capsys):
 
 def test_model_bad_input(capsys):
     assert main(["model", "--modes", "0"]) == 2
-    assert "n_modes must be an integer from 1 to 40" in capsys.readouterr().err
+    assert "--modes must be an integer >= 1 and <= 40" in capsys.readouterr().err
     assert main(["model", "--tip-mass", "-1"]) == 2
-    assert "ArmParameters.tip_mass" in capsys.readouterr().err
+    assert "--tip-mass must be >= 0" in capsys.readouterr().err
 
 
 def test_analyze_writes_figures(tmp_path, capsys):
@@ -81,7 +81,7 @@ def test_design_writes_json(tmp_path, capsys):
     args = [arg for new, (_, value) in DESIGN_FLAGS.items() for arg in (new, value)]
     assert main(["design", "--modes", "3", *args, "--out", str(out)]) == 0
     printed = capsys.readouterr()
-    assert "closed-loop fast poles" in printed.out and printed.err == ""
+    assert "closed-loop fast poles" in printed.out and printed.err.strip() == ""
     data = json.loads(out.read_text())
     assert data["format"] == {"name": "smartbeam-design", "version": 2}
     assert {"fast_feedback", "slow_observer", "fast_observer", "sliding_mode"} <= set(data)
@@ -152,6 +152,26 @@ def test_montecarlo_writes_resumable_study(tmp_path, capsys):
     assert [c.stat().st_mtime_ns for c in chunks] == stamp
 
 
+def test_sweep_runs_the_grid_and_refuses_a_bad_one(tmp_path, capsys):
+    from smartbeam.studies import StudyResult
+
+    args = ["sweep", "--grid", "tip_mass=0,0.1", "--grid", "hub_inertia=0.1,0.2",
+            "--t-end", "2.5", "--no-progress", "--plant-modes", "4", "--rate", "2000",
+            "--out", str(tmp_path / "sw")]
+    assert main(args) == 0
+    assert "4 runs, 0 diverged" in capsys.readouterr().out
+    res = StudyResult.load(tmp_path / "sw")
+    # the full-factorial grid in itertools.product order of the names as given
+    assert res.values("tip_mass").tolist() == [0.0, 0.0, 0.1, 0.1]
+    assert res.values("hub_inertia").tolist() == [0.1, 0.2, 0.1, 0.2]
+    heavier = res.metric("tip_peak_mm")
+    assert heavier[2] > heavier[0]  # a payload deflects the tip more on the same maneuver
+    for bad in (["--grid", "tip_mass=a"], ["--grid", "tip_mass=0", "--grid", "tip_mass=1"]):
+        assert main(["sweep", *bad, "--out", str(tmp_path / "bad")]) == 2
+        _one_error_line(capsys.readouterr().err, "sweep")
+    assert not (tmp_path / "bad").exists()
+
+
 def test_compare_prints_table(tmp_path, capsys):
     assert main(["compare", "--controllers", "none", "pd", "--modulus-factors", "1.0",
                  "--t-end", "3", "--plant-modes", "6", "--out", str(tmp_path)]) == 0
@@ -184,12 +204,12 @@ def _user_error_cases(tmp):
          "gentler maneuver"),
         (["paper", "--gains", str(tmp / "missing.json"), "--out", str(tmp / "p")],
          "cannot read"),
-        (["paper", "--t-f", "0", "--out", str(tmp / "p")], "--t-f > 0"),
+        (["paper", "--t-f", "0", "--out", str(tmp / "p")], "--t-f must be > 0"),
         (["paper", "--arm", str(arm), "--tip-mass", "-1", "--out", str(tmp / "p")],
-         "ArmParameters.tip_mass"),
+         "--tip-mass must be >= 0"),
         (["montecarlo", "--arm", str(slip), "--out", str(tmp / "mc")], "Beam.thickness"),
         (["compare", "--modulus-factors", "-1", "--plant-modes", "4", "--rate", "2000",
-          "--out", str(tmp / "c")], "modulus_factors"),
+          "--out", str(tmp / "c")], "--modulus-factors must be > 0"),
         (["export", "--rate", "300", "--plant-modes", "3", "--out", str(tmp / "c.json")],
          "sampling check"),
         (["init-arm", str(arm)], "--force"),
@@ -239,7 +259,8 @@ def test_paper_reads_the_gains_of_design(tmp_path, capsys):
     assert main(["paper", "--gains", str(gains), "--plant-modes", "4", "--rate", "2000",
                  "--out", str(tmp_path / "p")]) == 0
     printed = capsys.readouterr()
-    assert "30 deg in 2 s, design model 2 modes" in printed.out and printed.err == ""
+    assert "30 deg in 2 s, design model 2 modes" in printed.out \
+        and printed.err.strip() == ""
     assert main(["paper", "--gains", str(gains), "--modes", "3", "--out", str(tmp_path)]) == 2
     assert "contradicts the gains file" in capsys.readouterr().err
     assert main(["paper", "--gains", str(gains), "--hub-inertia", "0.2", "--out",

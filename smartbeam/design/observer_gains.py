@@ -12,10 +12,12 @@ the PZT sensor voltage ``v_ps``.
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 import control
 import numpy as np
 
+from ..exceptions import ObserverTimeScaleWarning
 from .documents import ResultFields, encode_result
 from .extended_lmi import VertexRegionEngine, check_lyapunov
 from .inputs import positive
@@ -23,7 +25,9 @@ from .lmi import RegionEngine, check_objective, check_solver, region_spec, sort_
 from .robust import check_interior, robust_polytope
 
 __all__ = [
+    "OBSERVER_TIME_SCALE_RATIO",
     "ObserverDesign",
+    "check_observer_time_scale",
     "design_fast_observer",
     "design_observer_gains",
     "design_slow_observer",
@@ -245,36 +249,95 @@ def design_observer_gains(system_or_model, *, decay_rate, min_damping=None, max_
     )
 
 
+#: The time-scale rule of the slow observer: its error poles at most this fraction of the
+#: first flexible frequency (the same margin as a slow bandwidth in the split).
+OBSERVER_TIME_SCALE_RATIO = 0.2
+
+
+def check_observer_time_scale(poles, model, *, name="slow observer", stacklevel=2):
+    """Warn if a slow observer's poles leave the slow time scale.
+
+    The rule: every error pole ``|s| <= OBSERVER_TIME_SCALE_RATIO * w_1`` with ``w_1`` the
+    first flexible (free-hub) frequency of the design model
+    (``model.slowest_fast_frequency``). A faster slow observer responds to the flexible
+    modes' reaction torque on the hub, which it treats as unknown input.
+
+    Parameters
+    ----------
+    poles : array_like
+        Error poles [1/s].
+    model : TwoTimeScaleModel
+    name : str, optional
+        What the poles belong to (for the message).
+    stacklevel : int, optional
+
+    Returns
+    -------
+    float
+        ``max |s| / w_1``.
+
+    Warns
+    -----
+    ObserverTimeScaleWarning
+        With the poles, the frequency and the limit.
+    """
+    poles = np.asarray(poles, dtype=complex).ravel()
+    w1 = float(model.slowest_fast_frequency)
+    ratio = float(np.max(np.abs(poles))) / w1 if poles.size else 0.0
+    if ratio > OBSERVER_TIME_SCALE_RATIO:
+        mags = ", ".join(f"{m:.3g}" for m in sorted(set(np.round(np.abs(poles), 6))))
+        warnings.warn(
+            f"{name} poles |s| = {mags} 1/s reach {ratio:.2f} times the first flexible "
+            f"frequency {w1:.3g} rad/s, above the time-scale rule "
+            f"{OBSERVER_TIME_SCALE_RATIO} ({OBSERVER_TIME_SCALE_RATIO * w1:.3g} 1/s): the "
+            f"observer is not slow, it sees the flexible modes' reaction torque; lower its "
+            f"decay rate (or accept it: see the theory page, observers)",
+            ObserverTimeScaleWarning, stacklevel=stacklevel + 1)
+    return ratio
+
+
 def design_slow_observer(model, *, decay_rate, min_damping=None, max_frequency=None, **kwargs):
     """Linear part of the slow observer: theta_dot from theta (A = [[0, 1], [0, 0]], C = [1, 0]).
 
     Parameters
     ----------
     model : TwoTimeScaleModel
-        The result of :func:`smartbeam.split`.
-    decay_rate, min_damping, max_frequency
-        Error-pole region, see :func:`design_observer_gains`.
+        The result of :func:`smartbeam.split` (only its rigid model and its first
+        flexible frequency, for the time-scale rule, are used).
+    decay_rate : float
+        Decay rate of the estimation error [1/s]; :func:`design_all` uses twice the
+        sliding slope.
+    min_damping, max_frequency : float, optional
+        The rest of the error-pole region (see :func:`design_observer_gains`).
     **kwargs
-        ``max_gain``, ``objective``, ``solver`` of :func:`design_observer_gains`.
+        ``max_gain``, ``objective`` or ``solver``, passed on.
 
     Returns
     -------
     ObserverDesign
         ``gain`` has shape (2, 1): ``[l_theta, l_theta_dot]``.
 
+    Warns
+    -----
+    ObserverTimeScaleWarning
+        If the error poles break the time-scale rule (:func:`check_observer_time_scale`).
+
     See Also
     --------
-    design_observer_gains
+    design_observer_gains : the LMIs.
+    smartbeam.loop.super_twisting_observer : a second-order sliding-mode alternative.
 
     Examples
     --------
     >>> import smartbeam
     >>> model = smartbeam.split(smartbeam.FlexibleArm(smartbeam.ArmParameters.paper(), 2))
-    >>> design_slow_observer(model, decay_rate=10.0, min_damping=0.7).gain.shape
+    >>> design_slow_observer(model, decay_rate=5.0, min_damping=0.7).gain.shape  # |s| < 0.2 w_1
     (2, 1)
     """
-    return design_observer_gains(model, decay_rate=decay_rate, min_damping=min_damping,
-                                 max_frequency=max_frequency, output="theta", **kwargs)
+    result = design_observer_gains(model, decay_rate=decay_rate, min_damping=min_damping,
+                                   max_frequency=max_frequency, output="theta", **kwargs)
+    check_observer_time_scale(result.error_poles, model, name="slow observer (linear part)")
+    return result
 
 
 def design_fast_observer(model, *, decay_rate, min_damping=None, max_frequency=None, **kwargs):
@@ -283,17 +346,23 @@ def design_fast_observer(model, *, decay_rate, min_damping=None, max_frequency=N
     Parameters
     ----------
     model : TwoTimeScaleModel
-        The result of :func:`smartbeam.split`.
-    decay_rate, min_damping, max_frequency
-        Error-pole region in real time, see :func:`design_observer_gains`.
+        The result of :func:`smartbeam.split`: its fast subsystem (eq. 10, states
+        ``z_f`` and ``eps dz_f/dt``) and sensor row.
+    decay_rate : float
+        Decay rate of the estimation error in real time [1/s] (not in the fast time
+        scale ``t / eps``); :func:`design_all` uses three times the fast loop's.
+    min_damping, max_frequency : float, optional
+        Minimum damping ratio and largest |s| of the error poles.
     **kwargs
-        ``max_gain``, ``objective``, ``solver``, ``uncertainty``, ``lyapunov`` of
-        :func:`design_observer_gains`.
+        ``uncertainty`` (one gain for a box of arms, as in
+        :func:`design_fast_feedback`), ``lyapunov`` (one Lyapunov matrix for the box
+        or one per vertex model) and ``max_gain``, ``objective``, ``solver`` (see
+        :func:`design_observer_gains`).
 
     Returns
     -------
     ObserverDesign
-        ``gain`` has shape (2 n_modes, 1).
+        ``gain`` has shape (2 n_modes, 1), in the order of ``model.fast``'s states.
 
     See Also
     --------

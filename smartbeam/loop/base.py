@@ -19,18 +19,34 @@ stacked into one discrete linear system (:class:`StepLayout`)::
 
     X[k+1] = A X[k] + B n[k],     y[k] = C X[k],
 
-``X = [x_plant, x_slow_observer, x_fast]``, with the seven nonlinear scalars
-``n = [tau, d, v_pa, theta_m, v_ps_m, sw_s, sw_f]`` (saturated torque, disturbance,
-saturated voltage, quantised encoder angle, noisy sensor voltage, the observers'
-switching values) and the signals ``y = [theta, v_ps, theta_hat, theta_dot_hat, u_f,
+``X = [x_plant, x_slow_observer, x_fast, x_delay, x_held]``, with the eight nonlinear
+scalars ``n = [tau, d, v_pa, theta_m, v_ps_m, sw_s, sw_f, sw_s2]`` (saturated torque,
+disturbance, saturated voltage, quantised encoder angle, noisy sensor voltage, the
+observers' switching values; ``sw_s2`` only for the super-twisting slow observer)
+and the signals ``y = [theta, v_ps, theta_hat, theta_dot_hat, u_f,
 v_ps_hat, tip]`` they are computed from (``u_f = C x_f``). :meth:`SampledLoop.simulate`
 evaluates only those scalars in Python; :func:`~smartbeam.loop.batch.simulate_batch`
 evaluates them for many loops at once; :meth:`SampledLoop.linearized_system` replaces
 them by their linear form inside every boundary layer, read from the law objects.
 
-Timing: the control computed from the sample at ``t_k`` is applied at ``t_k`` (no
-computation delay) and held until ``t_{k+1}``; the observers are in predictor form
-(the estimate used at ``t_k`` holds the measurements up to ``t_{k-1}``).
+Timing (two loop options, :data:`COMPUTATION_DELAYS` and :data:`OBSERVER_FORMS`):
+
+* ``computation_delay=0`` (default): the control computed from the sample at ``t_k`` is
+  applied at ``t_k`` and held until ``t_{k+1}``; ``computation_delay=1``: it is applied
+  at ``t_{k+1}`` (a controller that needs the whole sample to compute), held until
+  ``t_{k+2}``. Two delay states (the pending ``[tau, v_pa]``) join ``X``, so the
+  linearisation carries the delay; the observers' model inputs are the commands applied.
+* ``observer_form='predictor'`` (default): the estimate used at ``t_k`` holds the
+  measurements up to ``t_{k-1}`` (``x_hat[k]`` is the observer's prediction);
+  ``'current'``: the law uses the current estimate
+  ``x_bar[k] = x_hat[k] + M [e_k, s_k]`` with ``M = Phi_m^-1 Gamma_e``, where
+  ``x_hat[k+1] = Phi_m x_hat[k] + Gamma_u u[k] + Gamma_e [e_k, s_k]`` is the observer's
+  discrete update split into its model part ``Phi_m`` and its injection of the output
+  error ``e_k`` and switching values ``s_k`` (so that
+  ``x_hat[k+1] = Phi_m x_bar[k] + Gamma_u u[k]``, Franklin and Powell's current
+  estimator with the same error dynamics). For a loop without a fast observer (a
+  compensator, which already reads ``v_ps_m`` through its D) only the slow observer
+  changes.
 """
 
 from __future__ import annotations
@@ -41,16 +57,37 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
-from ..exceptions import SimulationDivergedError
+from .._pickle import PicklesSystems
+from .._validate import real
+from ..exceptions import InputTypeError, ResourceLimitError, SimulationDivergedError
 from ..trajectory import QuinticTrajectory
 from .discretize import zoh
 from .disturbances import Disturbances
 from .laws import affine_coefficients
 
-__all__ = ["FastChannel", "SampledLoop", "StepLayout"]
+__all__ = ["COMPUTATION_DELAYS", "HISTORY_LIMIT_BYTES", "OBSERVER_FORMS", "FastChannel",
+           "SampledLoop", "StepLayout", "check_history"]
 
-#: Names of the nonlinear scalars of one sample, in the order of :attr:`StepLayout.B`.
-SCALARS = ("tau", "d", "v_pa", "theta_m", "v_ps_m", "sw_s", "sw_f")
+#: Largest memory a simulation may allocate for its history [bytes] (2 GiB): a run that
+#: would need more is refused before anything is allocated
+#: (:class:`~smartbeam.exceptions.ResourceLimitError`), naming the steps, the memory and
+#: the option to change.
+HISTORY_LIMIT_BYTES = 2 * 1024**3
+
+#: Steps of reference and noise generated at a time by a decimated run (``output_rate``).
+_BLOCK_STEPS = 65536
+
+#: Bytes per step a run needs besides its kept history: the reference and noise samples
+#: (arrays and the Python lists of the inlined step) and the output rows built from them.
+_BYTES_PER_STEP = 8 * 6 + 32 * 5
+
+#: Names of the nonlinear scalars of one sample, in the order of :attr:`StepLayout.B`
+#: (``sw_s2``: the super-twisting observer's second switching value, zero otherwise).
+SCALARS = ("tau", "d", "v_pa", "theta_m", "v_ps_m", "sw_s", "sw_f", "sw_s2")
+#: Allowed ``computation_delay`` of a loop [samples].
+COMPUTATION_DELAYS = (0, 1)
+#: Allowed ``observer_form`` of a loop.
+OBSERVER_FORMS = ("predictor", "current")
 #: Names of the signal rows :attr:`StepLayout.C`.
 SIGNALS = ("theta", "v_ps", "theta_hat", "theta_dot_hat", "u_f", "v_ps_hat", "tip")
 #: External inputs of the linearised loop and of :meth:`SampledLoop.interconnect`.
@@ -158,6 +195,9 @@ class StepLayout:
     n_plant : int
         Plant states, first in ``X``; the slow observer's two states follow, then the
         fast channel's.
+    n_delay : int
+        0, or 2 with ``computation_delay=1``: the pending commands ``[tau, v_pa]``,
+        before the held inputs.
     n_held : int
         0, or 3 when the plant has a feedthrough (the truncation correction) or the fast
         channel uses the previous commands: the last states of ``X`` then hold the
@@ -170,6 +210,7 @@ class StepLayout:
     C: np.ndarray
     n_plant: int
     n_held: int = 0
+    n_delay: int = 0
 
     scalars = SCALARS
     signals = SIGNALS
@@ -192,7 +233,13 @@ class StepLayout:
     @property
     def fast(self) -> slice:
         """Fast-channel states in ``X``."""
-        return slice(self.n_plant + 2, self.n_states - self.n_held)
+        return slice(self.n_plant + 2, self.n_states - self.n_held - self.n_delay)
+
+    @property
+    def delay(self) -> slice:
+        """The pending commands ``[tau, v_pa]`` in ``X`` (empty without computation delay)."""
+        stop = self.n_states - self.n_held
+        return slice(stop - self.n_delay, stop)
 
     @property
     def held(self) -> slice:
@@ -206,6 +253,65 @@ class StepLayout:
                           np.hstack([self.C @ self.A, self.C @ self.B])])
 
 
+def check_history(n_steps, width, *, every=1, what="simulate", n_runs=1,
+                  limit=HISTORY_LIMIT_BYTES,
+                  hint="lower t_end or sample_rate, or keep fewer samples with output_rate=",
+                  per_step=None):
+    """Refuse a simulation whose history would not fit :data:`HISTORY_LIMIT_BYTES`.
+
+    Parameters
+    ----------
+    n_steps : int
+        Time steps of the run (``t_end * sample_rate``).
+    width : int
+        Values kept per kept sample (states and signals).
+    every : int, optional
+        Keep every ``every``-th sample (``output_rate``).
+    what : str, optional
+        The function, for the message.
+    n_runs : int, optional
+        Runs held at once (a batch).
+    limit : float, optional
+        The limit [bytes].
+    hint : str, optional
+        What to change, for the message.
+    per_step : float, optional
+        Bytes per step held besides the kept samples (default: the reference and noise
+        of :meth:`SampledLoop.simulate`, generated whole, or block-wise if ``every > 1``).
+
+    Returns
+    -------
+    float
+        The bytes the run needs.
+
+    Raises
+    ------
+    smartbeam.exceptions.ResourceLimitError
+        Naming the steps, the memory needed and what to change.
+
+    Examples
+    --------
+    >>> check_history(50_000, 30) < 100e6
+    True
+    >>> check_history(10**10, 30)
+    Traceback (most recent call last):
+    ...
+    smartbeam.exceptions.ResourceLimitError: simulate: 10000000001 steps (t_end * sample_rate) would need 6.4e+03 GiB of memory, above the limit of 2 GiB (smartbeam.loop.base.HISTORY_LIMIT_BYTES); lower t_end or sample_rate, or keep fewer samples with output_rate=
+    """  # noqa: E501
+    n = float(n_steps) + 1  # a float: t_end * sample_rate may be beyond any integer
+    kept = n_runs * (n / max(float(every), 1.0) + 1) * width * 8.0 * 2  # history, outputs
+    if per_step is not None:
+        needed = kept + n * float(per_step)
+    else:
+        needed = kept + (n * _BYTES_PER_STEP if every == 1 else _BLOCK_STEPS * _BYTES_PER_STEP)
+    if needed > limit:
+        raise ResourceLimitError(
+            f"{what}: {n:.0f} steps (t_end * sample_rate) would need {needed / 1024**3:.2g} GiB "
+            f"of memory, above the limit of {limit / 1024**3:g} GiB "
+            f"(smartbeam.loop.base.HISTORY_LIMIT_BYTES); {hint}", needed=needed, limit=limit)
+    return needed
+
+
 def _check_rate_value(sample_rate):
     if isinstance(sample_rate, bool) or not isinstance(sample_rate, (int, float, np.integer,
                                                                       np.floating)) \
@@ -214,7 +320,7 @@ def _check_rate_value(sample_rate):
     return float(sample_rate)
 
 
-class SampledLoop:
+class SampledLoop(PicklesSystems):
     """Base of every sampled-data closed loop (see the module notes).
 
     Subclasses provide :meth:`_fast_channel` (and optionally extra outputs and
@@ -231,13 +337,33 @@ class SampledLoop:
     slow_observer : SlidingModeObserver
     sample_rate : float, optional
         Control and observer rate [Hz] (default 10 kHz).
+    computation_delay : {0, 1}, optional
+        Samples between a measurement and the command computed from it being applied
+        (module notes).
+    observer_form : {'predictor', 'current'}, optional
+        Whether the laws use the observers' prediction or their current estimate
+        (module notes).
     """
 
     #: Name of the loop kind (``TimeResponseData.sysname`` of its runs).
     kind = "sampled_loop"
 
-    def __init__(self, plant, model, slow_law, slow_observer, *, sample_rate=10_000.0):
+    def __init__(self, plant, model, slow_law, slow_observer, *, sample_rate=10_000.0,
+                 computation_delay=0, observer_form="predictor"):
         self.sample_rate = _check_rate_value(sample_rate)
+        if isinstance(computation_delay, bool) or computation_delay not in COMPUTATION_DELAYS:
+            raise ValueError(f"computation_delay must be one of {COMPUTATION_DELAYS} [samples], "
+                             f"got {computation_delay!r}")
+        if observer_form not in OBSERVER_FORMS:
+            raise ValueError(f"observer_form must be one of {OBSERVER_FORMS}, got "
+                             f"{observer_form!r}")
+        from .observers import SlidingModeObserver, SuperTwistingObserver
+
+        if not isinstance(slow_observer, (SlidingModeObserver, SuperTwistingObserver)):
+            raise ValueError(f"slow_observer must be a SlidingModeObserver or a "
+                             f"SuperTwistingObserver, got {type(slow_observer).__name__}")
+        self.computation_delay = int(computation_delay)
+        self.observer_form = observer_form
         if plant.normalization != model.arm.normalization:
             raise ValueError("plant and design model must use the same mode normalisation")
         if plant.n_modes < model.n_modes:
@@ -267,6 +393,37 @@ class SampledLoop:
     def _extra_outputs(self, hist, tau):
         """Labels and rows of outputs a loop adds to :data:`BASE_OUTPUTS`."""
         return [], []
+
+    @property
+    def slow_observer_kind(self) -> str:
+        """``'linear'`` (:class:`~smartbeam.loop.SlidingModeObserver`, linear injection
+        plus boundary layer) or ``'super_twisting'``
+        (:class:`~smartbeam.loop.SuperTwistingObserver`)."""
+        from .observers import SuperTwistingObserver
+
+        return "super_twisting" if isinstance(self.slow_observer, SuperTwistingObserver) \
+            else "linear"
+
+    def _timing_args(self):
+        return {"computation_delay": self.computation_delay, "observer_form": self.observer_form}
+
+    def require_default_options(self, what):
+        """Raise a ValueError naming the loop options ``what`` does not support.
+
+        ``what`` (e.g. ``'simulate_batch'``) supports only the linear slow observer,
+        ``computation_delay=0`` and ``observer_form='predictor'``.
+        """
+        if self.slow_observer_kind != "linear":
+            raise ValueError(f"{what} does not support the super-twisting slow observer "
+                             f"(slow_observer=SuperTwistingObserver): use the single-run "
+                             f"loop.simulate, or the linear SlidingModeObserver")
+        if self.computation_delay != 0:
+            raise ValueError(f"{what} does not support computation_delay="
+                             f"{self.computation_delay}: use loop.simulate, or "
+                             f"computation_delay=0")
+        if self.observer_form != "predictor":
+            raise ValueError(f"{what} does not support observer_form={self.observer_form!r}: "
+                             f"use loop.simulate, or observer_form='predictor'")
 
     # ---------------------------------------------------------------- public
     def replace(self, **changes):
@@ -336,13 +493,15 @@ class SampledLoop:
         self._plant_sys = sys
         n_p = sys.nstates
         phi_p, gamma_p = zoh(sys.A, sys.B, self.dt)
-        phi_s, gamma_s = self.slow_observer.discretize(self.dt)  # [tau, theta_m, sw_s]
+        # [tau, theta_m, sw_s] (+ sw_s2 for the super-twisting observer)
+        phi_s, gamma_s = self.slow_observer.discretize(self.dt)
         fc = self.fast_channel
         d_plant = np.asarray(sys.D, dtype=float)
         n_h = 3 if (np.any(d_plant != 0) or np.any(fc.held_gain != 0)
                     or np.any(fc.held_output != 0)) else 0
+        n_d = 2 if self.computation_delay else 0
         n_f = fc.n_states
-        n_x = n_p + 2 + n_f + n_h
+        n_x = n_p + 2 + n_f + n_d + n_h
         a = np.zeros((n_x, n_x))
         bn = np.zeros((n_x, len(SCALARS)))
         a[:n_p, :n_p] = phi_p
@@ -351,6 +510,8 @@ class SampledLoop:
         s = slice(n_p, n_p + 2)
         a[s, s] = phi_s
         bn[s, 0], bn[s, 3], bn[s, 5] = gamma_s[:, 0], gamma_s[:, 1], gamma_s[:, 2]
+        if gamma_s.shape[1] > 3:
+            bn[s, 7] = gamma_s[:, 3]
         f = slice(n_p + 2, n_p + 2 + n_f)
         a[f, f] = fc.A
         bn[f, 0], bn[f, 2], bn[f, 4], bn[f, 6] = fc.B[:, 0], fc.B[:, 1], fc.B[:, 2], fc.B[:, 3]
@@ -377,30 +538,73 @@ class SampledLoop:
             tau_h, v_h = n_x - 3, n_x - 1
             a[f, tau_h], a[f, v_h] = fc.held_gain[:, 0], fc.held_gain[:, 1]
             c[5, tau_h], c[5, v_h] = fc.held_output  # the controller knows its commands only
-        return StepLayout(A=a, B=bn, C=c, n_plant=n_p, n_held=n_h)
+        if n_d:
+            # the commands computed at t_k wait in two states and act from t_{k+1}: every
+            # state update driven by tau or v_pa (plant, observers, held inputs) reads them
+            # there; the disturbance still acts at once
+            dl = n_x - n_h - n_d
+            for col, state in ((0, dl), (2, dl + 1)):
+                a[:, state] += bn[:, col]
+                bn[:, col] = 0.0
+            bn[dl, 0] = bn[dl + 1, 2] = 1.0
+        return StepLayout(A=a, B=bn, C=c, n_plant=n_p, n_held=n_h, n_delay=n_d)
+
+    def current_correction(self):
+        """Coefficients of the current estimate (``observer_form='current'``; zeros for
+        ``'predictor'``).
+
+        Returns
+        -------
+        slow : ndarray, shape (2, 3)
+            ``x_bar_s - x_hat_s = slow @ [e_s, sw_s, sw_s2]``, ``e_s = theta_m - theta_hat``.
+        fast : ndarray, shape (4,)
+            ``C (x_bar_f - x_f) = fast @ [e_f, sw_f, e_s, sw_s]`` (the change of the fast
+            channel's ``u_f``), ``e_f = v_ps_m - v_ps_hat``; zeros without a fast observer.
+        """
+        slow, fast = np.zeros((2, 3)), np.zeros(4)
+        if self.observer_form == "predictor":
+            return slow, fast
+        so = self.slow_observer
+        phi, gamma = so.discretize(self.dt)
+        gamma = np.column_stack([gamma, np.zeros((2, 4 - gamma.shape[1]))])
+        # x+ = phi x + g_u tau + g_y theta_m + ... = (phi + g_y C) x + g_u tau + g_y e_s + ...
+        model_part = phi + np.outer(gamma[:, 1], so.C)
+        slow = np.linalg.solve(model_part, gamma[:, 1:4])
+        fc = self.fast_channel
+        if fc.estimates_fast_state and math.isfinite(fc.boundary):
+            model_part = fc.A + np.outer(fc.B[:, 2], fc.output_row)
+            inject = np.column_stack([fc.B[:, 2], fc.B[:, 3], fc.slow_coupling])
+            fast = fc.C @ np.linalg.solve(model_part, inject)
+        return slow, fast
 
     # ------------------------------------------------------------ simulation
-    def _setup(self, trajectory, t_end, disturbances, initial_state):
+    def _setup(self, trajectory, t_end, disturbances, initial_state, output_rate=None):
         if not isinstance(trajectory, QuinticTrajectory):
-            raise ValueError(f"trajectory must be a QuinticTrajectory, got "
-                             f"{type(trajectory).__name__}")
+            raise InputTypeError(f"trajectory must be a QuinticTrajectory, got "
+                                 f"{type(trajectory).__name__}")
         if t_end is None:
             t_end = trajectory.t_f + 3.0
-        if isinstance(t_end, bool) or not isinstance(t_end, (int, float, np.integer,
-                                                              np.floating)) \
-                or not (math.isfinite(t_end) and t_end > 0):
-            raise ValueError(f"t_end must be a finite number > 0 [s], got {t_end!r}")
+        t_end = real("t_end", t_end, low=0.0, low_open=True, unit="[s]")
         dist = Disturbances() if disturbances is None else disturbances
         if not isinstance(dist, Disturbances):
-            raise ValueError(f"disturbances must be a Disturbances, got {type(dist).__name__}")
-        n_steps = round(float(t_end) * self.sample_rate)
-        t = np.arange(n_steps + 1) * self.dt
+            raise InputTypeError(f"disturbances must be a Disturbances, got "
+                                 f"{type(dist).__name__}")
+        every = 1
+        if output_rate is not None:
+            output_rate = real("output_rate", output_rate, low=0.0, low_open=True,
+                               high=self.sample_rate, unit="[Hz] (at most sample_rate)")
+            every = max(1, round(self.sample_rate / output_rate))
         lay = self.step_layout
-        history = np.zeros((n_steps + 1, lay.n_states + len(SCALARS)))
+        width = lay.n_states + len(SCALARS)
+        check_history(t_end * self.sample_rate, width, every=every, what="simulate")
+        n_steps = round(t_end * self.sample_rate)
+        n_out = n_steps // every + 1
+        history = np.zeros((n_out, width))
         if initial_state is None:
             history[0, 0] = trajectory.theta_0
         else:
-            x0 = np.asarray(initial_state, dtype=float)
+            x0 = np.asarray(initial_state, dtype=float) \
+                if not isinstance(initial_state, str) else np.zeros(0)
             if x0.shape != (lay.n_plant,) or not np.all(np.isfinite(x0)):
                 raise ValueError(f"initial_state must hold the plant's {lay.n_plant} states "
                                  f"(finite numbers), got shape {x0.shape}")
@@ -408,10 +612,10 @@ class SampledLoop:
         # the slow observer starts at rest at the first encoder reading (all a controller
         # knows; the exported controller does the same)
         history[0, lay.n_plant] = dist.quantise(history[0, 0])
-        return t, n_steps, dist, history
+        return n_steps, every, dist, history
 
     def simulate(self, trajectory: QuinticTrajectory, t_end=None, *, disturbances=None,
-                 initial_state=None, divergence_angle=100.0):
+                 initial_state=None, divergence_angle=100.0, output_rate=None):
         """Simulate the maneuver.
 
         Parameters
@@ -426,6 +630,10 @@ class SampledLoop:
             Plant state at t = 0 (default: at rest at ``theta_0``).
         divergence_angle : float, optional
             |theta| [rad] beyond which the run counts as diverged.
+        output_rate : float, optional
+            Rate of the returned samples [Hz] (default: every sample, ``sample_rate``):
+            every ``round(sample_rate / output_rate)``-th sample is kept, so a long run
+            needs less memory (see :func:`check_history`); the run itself is the same.
 
         Returns
         -------
@@ -438,64 +646,112 @@ class SampledLoop:
         SimulationDivergedError
             If the state becomes non-finite, |theta| exceeds ``divergence_angle`` or
             the tip deflection exceeds the beam length (far outside the linear model).
+        smartbeam.exceptions.ResourceLimitError
+            If the run's history would exceed :data:`HISTORY_LIMIT_BYTES` (checked before
+            anything is allocated: lower ``t_end`` or ``sample_rate``, or pass
+            ``output_rate``).
 
         See Also
         --------
         smartbeam.loop.check_maneuver : whether the maneuver is within the one the design
             was sized for (run_paper_case and the command line call it).
         """
-        t, n_steps, dist, hist = self._setup(trajectory, t_end, disturbances, initial_state)
-        theta_d, theta_d_dot, theta_d_ddot = trajectory.sample(t)
-        noise, torque_dist = dist.sample(t)
+        n_steps, every, dist, hist = self._setup(trajectory, t_end, disturbances,
+                                                 initial_state, output_rate)
+        limit = real("divergence_angle", divergence_angle, low=0.0, low_open=True,
+                     unit="[rad]")
+        t = np.arange(n_steps + 1) * self.dt if every == 1 else None
         lay = self.step_layout
         n_x, n_p = lay.n_states, lay.n_plant
-        sigma_hist = np.empty(n_steps + 1)
+        sigma_hist = np.empty(hist.shape[0])
         law, fc = self.slow_law, self.fast_channel
         lam, k_sw, alpha, m_hat = law.slope, law.switching_gain, law.boundary_layer, law.inertia
         tau_max, v_max = self.torque_limit, fc.voltage_limit
         kpg, dv = fc.tau_gain, fc.measurement_gain
-        delta_s, delta_f = self.slow_observer.boundary, fc.boundary
+        sto = self.slow_observer_kind == "super_twisting"
+        delta_s = math.inf if sto else self.slow_observer.boundary
+        delta_f = fc.boundary
+        current = self.observer_form == "current"
+        corr_s, corr_f = self.current_correction()
+        (cs0, cs1, cs2), (cf0, cf1, cf2, cf3) = corr_s[1], corr_f
         res = dist.encoder_resolution
         step = lay.step_matrix
         top, bottom = step[:n_x], step[n_x:]
-        td, tdd, tddd = theta_d.tolist(), theta_d_dot.tolist(), theta_d_ddot.tolist()
-        noise_l, dist_l = noise.tolist(), torque_dist.tolist()
         th, vps, th_hat, om_hat, uf, vps_hat, tip = (lay.C @ hist[0, :n_x]).tolist()
-        limit = divergence_angle
         tip_limit = self.plant.params.beam.length
-        # The step is inlined scalar code (a function call per step would cost more than
-        # the step). It is the arithmetic of SlidingModeController.torque, the fast
-        # channel's voltage and SlidingModeObserver.switching_value; tests check the
-        # recorded tau, v_pa and switching values against those methods.
-        for k in range(n_steps + 1):
-            theta_m = round(th / res) * res if res else th
-            vps_m = vps + noise_l[k]
-            e = theta_m - td[k]
-            e_dot = om_hat - tdd[k]
-            sigma = lam * e + e_dot
-            s = sigma / alpha
-            s = 1.0 if s > 1.0 else (-1.0 if s < -1.0 else s)
-            tau = m_hat * (tddd[k] - lam * e_dot) - k_sw * s
-            tau = tau_max if tau > tau_max else (-tau_max if tau < -tau_max else tau)
-            sw_s = (theta_m - th_hat) / delta_s
-            sw_s = 1.0 if sw_s > 1.0 else (-1.0 if sw_s < -1.0 else sw_s)
-            v = uf + kpg * tau + dv * vps_m
-            v = v_max if v > v_max else (-v_max if v < -v_max else v)
-            sw_f = (vps_m - vps_hat) / delta_f
-            sw_f = 1.0 if sw_f > 1.0 else (-1.0 if sw_f < -1.0 else sw_f)
-            row = hist[k]
-            row[n_x:] = (tau, dist_l[k], v, theta_m, vps_m, sw_s, sw_f)
-            sigma_hist[k] = sigma
-            if k == n_steps:
-                break
-            np.dot(top, row, out=hist[k + 1, :n_x])
-            th, vps, th_hat, om_hat, uf, vps_hat, tip = (bottom @ row).tolist()
-            if not (-limit < th < limit and -tip_limit < tip < tip_limit):  # catches NaN too
-                self._diverged(t[k + 1], hist[k + 1, :n_p], th, tip, limit)
+        t_all = np.arange(n_steps + 1) * self.dt if t is None else t
+        # the whole run in one block into the history; decimated, blocks of _BLOCK_STEPS
+        # into a work buffer whose every k-th row is kept
+        block = _BLOCK_STEPS if every > 1 else n_steps + 1
+        if every > 1:
+            buf, sig = np.zeros((block + 1, hist.shape[1])), np.empty(block)
+            buf[0] = hist[0]
+        else:
+            buf, sig = hist, sigma_hist
+        noise_blocks = dist.sample_blocks(t_all, block)
+        sw_s2 = 0.0
+        for start in range(0, n_steps + 1, block):
+            t_block = t_all[start:start + block]
+            theta_d_b, theta_d_dot_b, theta_d_ddot_b = trajectory.sample(t_block)
+            noise_b, torque_b = next(noise_blocks)
+            td, tdd, tddd = theta_d_b.tolist(), theta_d_dot_b.tolist(), theta_d_ddot_b.tolist()
+            noise_l, dist_l = noise_b.tolist(), torque_b.tolist()
+            last = n_steps - start  # the run's final step, if in this block
+            # The step is inlined scalar code (a function call per step would cost more
+            # than the step). It is the arithmetic of SlidingModeController.torque, the
+            # fast channel's voltage, SlidingModeObserver.switching_value and
+            # laws.super_twisting_injection; tests check the recorded tau, v_pa and
+            # switching values against those functions.
+            for j in range(t_block.size):
+                theta_m = round(th / res) * res if res else th
+                vps_m = vps + noise_l[j]
+                e_s = theta_m - th_hat
+                if sto:
+                    sw_s2 = 1.0 if e_s > 0.0 else (-1.0 if e_s < 0.0 else 0.0)
+                    sw_s = sw_s2 * math.sqrt(abs(e_s))
+                else:
+                    sw_s = e_s / delta_s
+                    sw_s = 1.0 if sw_s > 1.0 else (-1.0 if sw_s < -1.0 else sw_s)
+                e_f = vps_m - vps_hat
+                sw_f = e_f / delta_f
+                sw_f = 1.0 if sw_f > 1.0 else (-1.0 if sw_f < -1.0 else sw_f)
+                if current:  # the current estimate: the prediction plus its update
+                    om_used = om_hat + cs0 * e_s + cs1 * sw_s + cs2 * sw_s2
+                    uf_used = uf + cf0 * e_f + cf1 * sw_f + cf2 * e_s + cf3 * sw_s
+                else:
+                    om_used, uf_used = om_hat, uf
+                e = theta_m - td[j]
+                e_dot = om_used - tdd[j]
+                sigma = lam * e + e_dot
+                s = sigma / alpha
+                s = 1.0 if s > 1.0 else (-1.0 if s < -1.0 else s)
+                tau = m_hat * (tddd[j] - lam * e_dot) - k_sw * s
+                tau = tau_max if tau > tau_max else (-tau_max if tau < -tau_max else tau)
+                v = uf_used + kpg * tau + dv * vps_m
+                v = v_max if v > v_max else (-v_max if v < -v_max else v)
+                row = buf[j]
+                row[n_x:] = (tau, dist_l[j], v, theta_m, vps_m, sw_s, sw_f, sw_s2)
+                sig[j] = sigma
+                if j == last:
+                    break
+                np.dot(top, row, out=buf[j + 1, :n_x])
+                th, vps, th_hat, om_hat, uf, vps_hat, tip = (bottom @ row).tolist()
+                if not (-limit < th < limit and -tip_limit < tip < tip_limit):  # NaN too
+                    self._diverged((start + j + 1) * self.dt, buf[j + 1, :n_p], th, tip,
+                                   limit)
+            if every > 1:  # keep every k-th sample; the next block starts at the next state
+                m = t_block.size
+                first = -start % every
+                hist[(start + first) // every:(start + m - 1) // every + 1] = buf[first:m:every]
+                sigma_hist[(start + first) // every:(start + m - 1) // every + 1] = \
+                    sig[first:m:every]
+                buf[0, :n_x] = buf[m, :n_x]
         if not np.all(np.isfinite(hist)):
             bad = int(np.argmax(~np.all(np.isfinite(hist), axis=1)))
-            self._diverged(t[bad], hist[bad, :n_p], math.nan, math.nan, limit)
-        return self._response(t, hist, sigma_hist, theta_d, theta_d_dot)
+            self._diverged(bad * every * self.dt, hist[bad, :n_p], math.nan, math.nan, limit)
+        t_out = t_all[::every]
+        theta_d, theta_d_dot, _ = trajectory.sample(t_out)
+        return self._response(t_out, hist, sigma_hist, theta_d, theta_d_dot)
 
     def _diverged(self, time, state, theta, tip, limit):
         raise SimulationDivergedError(
@@ -526,15 +782,22 @@ class SampledLoop:
             y = y + np.column_stack([held[:, 0] + held[:, 1], held[:, 2]]) @ sys.D.T
         tau, dist_torque, v = hist[:, n_x], hist[:, n_x + 1], hist[:, n_x + 2]
         theta_m, vps_m = hist[:, n_x + 3], hist[:, n_x + 4]
+        # the commands acting on the plant (one sample late with a computation delay)
+        tau_app, v_app = (hist[:, lay.delay].T if lay.n_delay else (tau, v))
+        x_s = hist[:, lay.slow_observer]
+        if self.observer_form == "current":  # the estimates the laws used
+            e_s = theta_m - x_s[:, 0]
+            x_s = x_s + np.column_stack([e_s, hist[:, n_x + 5], hist[:, n_x + 7]]) \
+                @ self.current_correction()[0].T
         n_q = self.plant.n_modes
         v_ps = y[:, labels.index("v_ps")] if "v_ps" in labels else np.zeros(t.size)
         rows = [y[:, labels.index("theta")], theta_d, x_p[:, 1 + n_q], theta_d_dot,
-                hist[:, n_p], hist[:, n_p + 1], theta_m, y[:, labels.index("tip")], v_ps, vps_m,
+                x_s[:, 0], x_s[:, 1], theta_m, y[:, labels.index("tip")], v_ps, vps_m,
                 tau, v, sigma, dist_torque]
         extra_labels, extra_rows = self._extra_outputs(hist, tau)
         outputs = np.vstack([np.vstack(rows), *([np.vstack(extra_rows)] if extra_rows else [])])
         return control.TimeResponseData(
-            t, outputs, x_p.T, np.vstack([tau + dist_torque, v]),
+            t, outputs, x_p.T, np.vstack([tau_app + dist_torque, v_app]),
             output_labels=list(BASE_OUTPUTS) + list(extra_labels),
             state_labels=sys.state_labels, input_labels=["tau_plant", "v_pa"],
             sysname=self.kind, plot_inputs=False, title=self.kind.replace("_", " "),
@@ -544,30 +807,45 @@ class SampledLoop:
     def _linear_scalars(self):
         """``n = N X + R r`` inside every boundary layer, ``r`` = :data:`EXTERNAL_INPUTS`;
         every coefficient is read from the law and observer objects."""
+        if self.slow_observer_kind != "linear":
+            raise ValueError(
+                "the linearisation (linearized_system, linearized_poles, certify_loop) does "
+                "not support the super-twisting slow observer (slow_observer="
+                "SuperTwistingObserver): its injection sign(e) has an infinite gain at e = 0, "
+                "so in its sliding regime a linearisation is not meaningful; linearise the "
+                "loop with the linear SlidingModeObserver, or simulate it")
         lay = self.step_layout
         theta, v_ps, theta_hat, theta_dot_hat, u_f, v_ps_hat, _ = lay.C
         c_e, c_edot, c_acc = self.slow_law.linear_coefficients()
         fc = self.fast_channel
         n = np.zeros((len(SCALARS), lay.n_states))
         r = np.zeros((len(SCALARS), len(EXTERNAL_INPUTS)))
+        so = self.slow_observer
+        slope_s = affine_coefficients(so.switching_value, 1, step=1e-6 * so.boundary)[0][0]
+        e_s = theta - theta_hat
+        n[5] = slope_s * e_s
+        e_f, r_e_f = v_ps - v_ps_hat, np.zeros(len(EXTERNAL_INPUTS))
+        r_e_f[4] = 1.0  # the sensor noise n_v is in the measured v_ps
+        slope_f = 1.0 / fc.boundary if math.isfinite(fc.boundary) else 0.0
+        n[6], r[6] = slope_f * e_f, slope_f * r_e_f
+        # the estimates the laws use (predictor: the observers' states; current: plus the
+        # measurement update of current_correction)
+        corr_s, corr_f = self.current_correction()
+        rate_used = theta_dot_hat + (corr_s[1, 0] + corr_s[1, 1] * slope_s) * e_s
+        u_f_used = u_f + (corr_f[0] + corr_f[1] * slope_f) * e_f \
+            + (corr_f[2] + corr_f[3] * slope_s) * e_s
+        r_u_f = (corr_f[0] + corr_f[1] * slope_f) * r_e_f
         # tau = c_e (theta - theta_d) + c_edot (theta_dot_hat - theta_d_dot) + c_acc theta_d''
-        n[0] = c_e * theta + c_edot * theta_dot_hat
+        n[0] = c_e * theta + c_edot * rate_used
         r[0] = [-c_e, -c_edot, c_acc, 0.0, 0.0]
         r[1, 3] = 1.0
         if self.pzt_on:
-            n[2] = u_f + fc.tau_gain * n[0] + fc.measurement_gain * v_ps
-            r[2] = fc.tau_gain * r[0]
+            n[2] = u_f_used + fc.tau_gain * n[0] + fc.measurement_gain * v_ps
+            r[2] = fc.tau_gain * r[0] + r_u_f
             r[2, 4] += fc.measurement_gain
         n[3] = theta
         n[4] = v_ps
         r[4, 4] = 1.0
-        so = self.slow_observer
-        slope_s = affine_coefficients(so.switching_value, 1, step=1e-6 * so.boundary)[0][0]
-        n[5] = slope_s * (theta - theta_hat)
-        if math.isfinite(fc.boundary):
-            slope_f = 1.0 / fc.boundary
-            n[6] = slope_f * (v_ps - v_ps_hat)
-            r[6, 4] = slope_f
         return n, r
 
     def linearized_system(self, *, name=None):
@@ -663,6 +941,7 @@ class SampledLoop:
         -------
         control.InterconnectedSystem
         """
+        self.require_default_options("interconnect")
         dt = self.dt
         sys = self._plant_sys
         phi, gamma = zoh(sys.A, sys.B, dt)

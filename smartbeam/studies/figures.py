@@ -3,7 +3,8 @@
 :func:`plot_tip_envelope`, :func:`plot_histograms` and :func:`plot_metric_vs_parameter`
 draw a :class:`~smartbeam.studies.StudyResult` (Monte Carlo or sweep);
 :func:`write_study_figures` writes them as PNG files. :func:`plot_sliding_mode_study`
-draws a :class:`~smartbeam.studies.SlidingModeStudy`. Nothing here computes: the
+draws a :class:`~smartbeam.studies.SlidingModeStudy`, :func:`plot_observer_comparison`
+an :class:`~smartbeam.studies.ObserverComparison`. Nothing here computes: the
 numbers behind every figure are the result's.
 """
 
@@ -15,22 +16,31 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..loop.metrics import METRIC_NAMES
+from ..loop.metrics import METRIC_NAMES, metric_label
 from .montecarlo import StudyResult
+from .observer_comparison import ObserverComparison
 from .scenario import PARAMETERS
 from .sliding_claim import SlidingModeStudy
 
 __all__ = [
     "plot_histograms",
     "plot_metric_vs_parameter",
+    "plot_observer_comparison",
     "plot_sliding_mode_study",
     "plot_tip_envelope",
     "write_study_figures",
 ]
 
 
-def _figure(width=6.4, height=3.6):
-    fig = Figure(figsize=(width, height), layout="constrained")
+def _figure(width=6.4, height=3.6, *, margins=None):
+    """A figure with constrained layout, or with fixed ``margins`` (left, bottom, right,
+    top as fractions): a study writes a figure per parameter, and the constrained
+    layout is most of the time of each."""
+    if margins is None:
+        return Figure(figsize=(width, height), layout="constrained")
+    fig = Figure(figsize=(width, height))
+    left, bottom, right, top = margins
+    fig.subplots_adjust(left=left, bottom=bottom, right=right, top=top)
     return fig
 
 
@@ -92,7 +102,8 @@ def plot_histograms(result: StudyResult, metrics=("tip_settling_time_s", "tip_rm
     Returns
     -------
     matplotlib.figure.Figure
-        One axes per metric, titled with the count of runs without a finite value.
+        One axes per metric, titled with the count of runs without a finite value
+        (if any).
 
     Examples
     --------
@@ -115,7 +126,9 @@ def plot_histograms(result: StudyResult, metrics=("tip_settling_time_s", "tip_rm
         if finite.size:
             ax.hist(finite, bins=bins, color="#7570b3", alpha=0.85)
         extra = x.size - finite.size
-        ax.set_title(name + (f" ({extra} not finite)" if extra else ""))
+        ax.set_xlabel(metric_label(name))
+        if extra:
+            ax.set_title(f"{extra} runs not finite", fontsize=8)
         ax.set_ylabel("runs")
     return fig
 
@@ -138,7 +151,7 @@ def plot_metric_vs_parameter(result: StudyResult, metric, parameter, *, ax=None)
     """
     y = result.metric(metric)
     x = result.values(parameter)
-    fig = _figure(4.8, 3.4) if ax is None else ax.figure
+    fig = _figure(4.8, 3.4, margins=(0.15, 0.15, 0.97, 0.96)) if ax is None else ax.figure
     ax = fig.add_subplot() if ax is None else ax
     if result.info.get("kind") == "sweep":
         others = [p for p in result.parameter_names if p != parameter
@@ -156,7 +169,7 @@ def plot_metric_vs_parameter(result: StudyResult, metric, parameter, *, ax=None)
         ax.scatter(x, y, s=6, color="#d95f02", alpha=0.7)
     unit = PARAMETERS[parameter][1]
     ax.set_xlabel(f"{parameter} [{unit}]")
-    ax.set_ylabel(metric)
+    ax.set_ylabel(metric_label(metric))
     return fig
 
 
@@ -202,6 +215,40 @@ def plot_sliding_mode_study(study: SlidingModeStudy):
         ax.set_xlabel(xlabels[name])
         ax.set_ylabel("tracking error [deg]")
         ax.legend(fontsize=6.5)
+    return fig
+
+
+def plot_observer_comparison(result: ObserverComparison, *, cases=None):
+    """Rate-estimation error, tip deflection and PZT voltage of each slow observer, one
+    column per case.
+
+    Parameters
+    ----------
+    result : ObserverComparison
+    cases : sequence of str, optional
+        Which cases to draw (default all of the result's).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    cases = list(result.traces) if cases is None else list(cases)
+    fig = _figure(2.6 * len(cases), 6.0)
+    axes = fig.subplots(3, len(cases), squeeze=False, sharex=True)
+    colors = {"linear": "#1b9e77", "super_twisting": "#d95f02"}
+    rows = (("rate_error", 1.0, "theta_dot error [rad/s]"), ("tip", 1e3, "tip [mm]"),
+            ("v_pa", 1.0, "v_pa [V]"))
+    for j, case in enumerate(cases):
+        for name, tr in result.traces[case].items():
+            for i, (key, scale, label) in enumerate(rows):
+                axes[i, j].plot(tr["time"], scale * np.asarray(tr[key]), linewidth=0.7,
+                                color=colors.get(name), label=name.replace("_", "-"))
+                axes[i, j].set_ylabel(label if j == 0 else "")
+        axes[0, j].set_title(case, fontsize=9)
+        axes[2, j].set_xlabel("t [s]")
+        for ax in axes[:, j]:
+            ax.axvline(result.t_f, color="#999999", linewidth=0.6)
+    axes[0, 0].legend(fontsize=7)
     return fig
 
 
