@@ -59,6 +59,8 @@ templates_path = ["_templates"]
 # with -W. References to other packages are not checked (no intersphinx: offline build).
 nitpicky = True
 nitpick_ignore_regex = [(r"py:.*", r"(?!smartbeam\.).*")]
+# A private mixin in the "Bases:" line of the models and loops (how they pickle).
+nitpick_ignore = [("py:class", "smartbeam._pickle.PicklesSystems")]
 default_role = "literal"
 
 # Equation numbers in the theory page: "(1)" placed at the right.
