@@ -444,7 +444,6 @@ class SampledLoop(PicklesSystems):
         (cs0, cs1, cs2), (cf0, cf1, cf2, cf3) = corr_s[1], corr_f
         res = dist.encoder_resolution
         step = lay.step_matrix
-        top, bottom = step[:n_x], step[n_x:]
         th, vps, th_hat, om_hat, uf, vps_hat, tip = (lay.C @ hist[0, :n_x]).tolist()
         tip_limit = self.plant.params.beam.length
         t_all = np.arange(n_steps + 1) * self.dt if t is None else t
@@ -470,6 +469,7 @@ class SampledLoop(PicklesSystems):
             # fast channel's voltage, SlidingModeObserver.switching_value and
             # laws.super_twisting_injection; tests check the recorded tau, v_pa and
             # switching values against those functions.
+            states = buf[:, :n_x]
             for j in range(t_block.size):
                 theta_m = round(th / res) * res if res else th
                 vps_m = vps + noise_l[j]
@@ -502,8 +502,9 @@ class SampledLoop(PicklesSystems):
                 sig[j] = sigma
                 if j == last:
                     break
-                np.dot(top, row, out=buf[j + 1, :n_x])
-                th, vps, th_hat, om_hat, uf, vps_hat, tip = (bottom @ row).tolist()
+                nxt = step @ row  # the next state and its signals, in one product
+                states[j + 1] = nxt[:n_x]
+                th, vps, th_hat, om_hat, uf, vps_hat, tip = nxt[n_x:].tolist()
                 if not (-limit < th < limit and -tip_limit < tip < tip_limit):  # NaN too
                     self._diverged((start + j + 1) * self.dt, buf[j + 1, :n_p], th, tip,
                                    limit)
