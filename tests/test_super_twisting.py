@@ -248,3 +248,46 @@ def test_design_all_records_the_time_scale_ratio_without_warning():
     assert design.metadata["slow_observer_time_scale_ratio"] == pytest.approx(expected,
                                                                                rel=1e-9)
     assert expected > 1.0  # the paper's observer breaks the 0.2 rule (documented)
+
+
+def test_moreno_osorio_certificate_agrees_with_what_the_theory_guarantees():
+    """Unperturbed (L -> 0) every positive gain pair is finite-time stable (Moreno and
+    Osorio): certified. k2 <= L cannot hold a constant f = L: never certified. The
+    numbers of P satisfy the Riccati inequality (numpy)."""
+    from smartbeam.design import certified_super_twisting_gains, super_twisting_certificate
+
+    for k1, k2 in ((0.3, 0.2), (1.5, 1.1), (5.0, 0.5)):
+        assert super_twisting_certificate(k1, k2, 1e-3) is not None
+    for k1 in (1.0, 3.0, 10.0):
+        assert super_twisting_certificate(k1, 0.99 * L, L) is None
+    k1, k2 = certified_super_twisting_gains(L)
+    p = super_twisting_certificate(k1, k2, L)
+    a = np.array([[-k1 / 2, 0.5], [-k2, 0.0]])
+    ric = a.T @ p + p @ a + L**2 * np.diag([1.0, 0.0]) + p[:, [1]] @ p[[1], :]
+    assert np.linalg.eigvalsh(p).min() > 0 and np.linalg.eigvalsh(ric).max() < 0
+    assert k1 > 2 * math.sqrt(L) and k2 > L
+    with pytest.raises(ValueError, match="k1_factor"):
+        certified_super_twisting_gains(L, k1_factor=1.5)
+
+
+def test_certified_gains_converge_under_a_bounded_acceleration():
+    from smartbeam.design import certified_super_twisting_gains
+
+    k1, k2 = certified_super_twisting_gains(L)
+    sto = SuperTwistingObserver(inertia=M, k1=k1, k2=k2, acceleration_bound=L)
+    dt = 1e-3
+    t, err = _observe(sto, dt, lambda s: 0.95 * L * np.sign(np.sin(3.0 * s)), 8.0, rate0=0.3)
+    late = t > 5.0
+    assert np.max(np.abs(err[late, 1])) < MU1 * L * dt * 2  # Levant's O(L dt) band
+    assert np.max(np.abs(err[: int(0.1 / dt), 1])) > 0.1   # it started far outside it
+
+
+def test_observer_factory_takes_the_gain_rule():
+    from smartbeam.design import certified_super_twisting_gains
+
+    model = split(FlexibleArm(ArmParameters.paper(), 2))
+    sto = super_twisting_observer(model, L, gains="certified")
+    assert (sto.k1, sto.k2) == pytest.approx(certified_super_twisting_gains(L))
+    assert (super_twisting_observer(model, L, gains=(3.0, 2.0)).k1) == 3.0
+    with pytest.raises(ValueError, match="gains must be"):
+        super_twisting_observer(model, L, gains="fast")

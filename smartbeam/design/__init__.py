@@ -5,7 +5,8 @@ One module per concept: :mod:`~smartbeam.design.lmi` (the LMI engine: scaling, c
 problems, solvers, checks, infeasibility diagnosis),
 :mod:`~smartbeam.design.extended_lmi` (its parameter-dependent Lyapunov matrices for
 robust designs), :mod:`~smartbeam.design.fast_feedback`,
-:mod:`~smartbeam.design.observer_gains`, :mod:`~smartbeam.design.sliding_surface`,
+:mod:`~smartbeam.design.observer_gains`, :mod:`~smartbeam.design.super_twisting` (the
+certified gains of the super-twisting observer), :mod:`~smartbeam.design.sliding_surface`,
 :mod:`~smartbeam.design.compensators`, :mod:`~smartbeam.design.design_set`,
 :mod:`~smartbeam.design.uncertainty` (the parameter box of the robust designs);
 :mod:`~smartbeam.design.inputs` (argument checks) and
@@ -18,6 +19,7 @@ from . import (
     fast_feedback,
     observer_gains,
     sliding_surface,
+    super_twisting,
     uncertainty,
 )
 from .compensators import *  # noqa: F403
@@ -27,6 +29,7 @@ from .fast_feedback import *  # noqa: F403
 from .lmi import OBJECTIVES, SOLVERS
 from .observer_gains import *  # noqa: F403
 from .sliding_surface import *  # noqa: F403
+from .super_twisting import *  # noqa: F403
 from .uncertainty import *  # noqa: F403
 
 __all__ = [
@@ -36,6 +39,7 @@ __all__ = [
     *fast_feedback.__all__,
     *observer_gains.__all__,
     *sliding_surface.__all__,
+    *super_twisting.__all__,
     *design_set.__all__,
     *compensators.__all__,
     *uncertainty.__all__,

@@ -384,8 +384,10 @@ def super_twisting_gains(acceleration_bound):
     Davila et al., ``k1 > sqrt(2 / (k2 - L)) (k2 + L) (1 + p) / (1 - p)`` for some ``p``
     in (0, 1), is conservative: it asks for ``k1 > 9.4 sqrt(L)`` with ``k2 = 1.1 L``, so
     this choice rests on Levant's analysis, not on it (the Lyapunov conditions of Moreno
-    and Osorio, IEEE Trans. Autom. Control 57(4), 2012, are the other route; they are not
-    checked here). The tests check the sampled accuracy on the observer's model.
+    and Osorio, IEEE Trans. Autom. Control 57(4), 2012, are the other route: this choice
+    does not satisfy them, see :func:`smartbeam.design.super_twisting_certificate` and
+    the certified gains of :func:`smartbeam.design.certified_super_twisting_gains`). The
+    tests check the sampled accuracy on the observer's model.
 
     Parameters
     ----------
@@ -534,8 +536,9 @@ class SuperTwistingObserver:
         return zoh(self.A, b_all, dt)
 
 
-def super_twisting_observer(model, acceleration_bound=None, *, sliding_mode=None):
-    """The super-twisting slow observer with Levant's gains for a design's bound.
+def super_twisting_observer(model, acceleration_bound=None, *, sliding_mode=None,
+                            gains="levant"):
+    """The super-twisting slow observer with Levant's or certified gains for a bound.
 
     Parameters
     ----------
@@ -548,6 +551,10 @@ def super_twisting_observer(model, acceleration_bound=None, *, sliding_mode=None
         acceleration the slow model's uncertainty allows.
     sliding_mode : SlidingModeController, optional
         The design those bounds come from (needed without ``acceleration_bound``).
+    gains : {'levant', 'certified'} or (float, float), optional
+        ``'levant'`` (default): :func:`super_twisting_gains`; ``'certified'``: the gains
+        of :func:`smartbeam.design.certified_super_twisting_gains`, for which Moreno and
+        Osorio's Lyapunov inequality holds (``k1 = 2.2 sqrt(L)``); or ``(k1, k2)``.
 
     Returns
     -------
@@ -559,7 +566,17 @@ def super_twisting_observer(model, acceleration_bound=None, *, sliding_mode=None
             raise ValueError("super_twisting_observer needs acceleration_bound [rad/s^2] or "
                              "sliding_mode (a designed SlidingModeController with its bounds)")
         acceleration_bound = acceleration_bound_of(sliding_mode)
-    k1, k2 = super_twisting_gains(acceleration_bound)
+    if isinstance(gains, str) and gains == "levant":
+        k1, k2 = super_twisting_gains(acceleration_bound)
+    elif isinstance(gains, str) and gains == "certified":
+        from ..design.super_twisting import certified_super_twisting_gains
+
+        k1, k2 = certified_super_twisting_gains(acceleration_bound)
+    elif not isinstance(gains, str) and np.shape(gains) == (2,):
+        k1, k2 = (float(g) for g in gains)
+    else:
+        raise ValueError(f"gains must be 'levant', 'certified' or a pair (k1, k2), got "
+                         f"{gains!r}")
     return SuperTwistingObserver(inertia=inertia, k1=k1, k2=k2,
                                  acceleration_bound=float(acceleration_bound))
 

@@ -1,0 +1,151 @@
+"""Gains of the super-twisting slow observer with a Lyapunov certificate.
+
+The observer's error ``e1 = theta - theta_hat``, ``e2`` (rate error) obeys
+
+    e1' = -k1 |e1|^(1/2) sign(e1) + e2,     e2' = -k2 sign(e1) + f(t),   |f| <= L,
+
+with ``f`` the unknown part of the hub acceleration. Moreno and Osorio ("Strict
+Lyapunov functions for the super-twisting algorithm", IEEE Trans. Autom. Control 57(4),
+2012) take ``zeta = [|e1|^(1/2) sign(e1), e2]`` and ``V = zeta' P zeta``: along the
+errors ``zeta' = |zeta_1|^-1 (A zeta + B rho)`` with
+
+    A = [[-k1 / 2, 1 / 2], [-k2, 0]],   B = [0, 1]',   rho = |zeta_1| f,  |rho| <= L |C zeta|,
+
+``C = [1, 0]``, so ``V' < 0`` for every such ``f`` (the S-procedure) if a ``P > 0``
+satisfies the Riccati inequality ``A'P + PA + L^2 C'C + P B B' P < 0``, i.e. the LMI
+
+    [[A'P + PA + L^2 C'C, P B], [B'P, -1]] < 0.
+
+Its solution certifies finite-time convergence of the errors to zero for every
+acceleration bounded by ``L`` (:func:`super_twisting_certificate`).
+:func:`certified_super_twisting_gains` returns the gains this certificate holds for:
+Levant's usual choice ``k1 = 1.5 sqrt(L)``, ``k2 = 1.1 L``
+(:func:`smartbeam.loop.super_twisting_gains`) does not satisfy it (``k1 > 2 sqrt(L)`` is
+necessary for the inequality).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._validate import real
+
+__all__ = ["certified_super_twisting_gains", "super_twisting_certificate"]
+
+#: Margin of the strict inequalities (of P > 0 and of the LMI), in the units of L^2.
+_MARGIN = 1e-6
+
+
+def super_twisting_certificate(k1, k2, acceleration_bound, *, solver="CLARABEL"):
+    """Moreno and Osorio's quadratic Lyapunov certificate of a super-twisting observer.
+
+    Parameters
+    ----------
+    k1 : float
+        Gain on ``|e1|^(1/2) sign(e1)`` [rad^(1/2)/s], > 0.
+    k2 : float
+        Gain on ``sign(e1)`` [rad/s^2], > 0.
+    acceleration_bound : float
+        L [rad/s^2], >= 0: bound on the unknown acceleration.
+    solver : str, optional
+        Conic solver of cvxpy (default Clarabel).
+
+    Returns
+    -------
+    ndarray or None
+        ``P`` (2 x 2, positive definite) of ``V = zeta' P zeta`` if the Lyapunov
+        inequality holds (the errors reach zero in finite time for every ``|f| <= L``),
+        else None (no quadratic certificate; the gains may still work).
+
+    Examples
+    --------
+    >>> super_twisting_certificate(1.5, 1.1, 1.0) is None    # Levant's choice for L = 1
+    True
+    >>> super_twisting_certificate(3.0, 2.0, 1.0).shape
+    (2, 2)
+    """
+    import cvxpy as cp
+
+    k1 = real("k1", k1, low=0.0, low_open=True)
+    k2 = real("k2", k2, low=0.0, low_open=True)
+    bound = real("acceleration_bound", acceleration_bound, low=0.0)
+    scale = max(bound, 1.0) ** 2  # the LMI's entries grow as L^2
+    a = np.array([[-k1 / 2.0, 0.5], [-k2, 0.0]])
+    b = np.array([[0.0], [1.0]])
+    c = np.array([[1.0, 0.0]])
+    p = cp.Variable((2, 2), symmetric=True)
+    m = cp.bmat([[a.T @ p + p @ a + bound**2 * (c.T @ c), p @ b], [b.T @ p, -np.eye(1)]])
+    margin = _MARGIN * scale
+    problem = cp.Problem(cp.Minimize(cp.trace(p)),
+                         [p >> margin * np.eye(2), 0.5 * (m + m.T) << -margin * np.eye(3)])
+    try:
+        problem.solve(solver=solver)
+    except cp.error.SolverError:
+        return None
+    if p.value is None or problem.status not in ("optimal", "optimal_inaccurate"):
+        return None
+    value = 0.5 * (p.value + p.value.T)
+    # independent check with numpy: both inequalities at the returned numbers
+    ric = a.T @ value + value @ a + bound**2 * (c.T @ c)
+    full = np.block([[ric, value @ b], [b.T @ value, -np.eye(1)]])
+    if np.linalg.eigvalsh(value).min() <= 0 or np.linalg.eigvalsh(full).max() >= 0:
+        return None
+    return value
+
+
+def certified_super_twisting_gains(acceleration_bound, *, k1_factor=2.2, margin=1.1,
+                                   solver="CLARABEL"):
+    """Super-twisting gains that :func:`super_twisting_certificate` certifies for a bound.
+
+    ``k1 = k1_factor sqrt(L)`` (above the necessary ``2 sqrt(L)``) and ``k2`` the
+    smallest certified value (bisection between ``L``, necessary, and ``100 L``) times
+    ``margin``.
+
+    Parameters
+    ----------
+    acceleration_bound : float
+        L [rad/s^2], > 0.
+    k1_factor : float, optional
+        ``k1 / sqrt(L)``, > 2 (default 2.2).
+    margin : float, optional
+        Factor on the smallest certified ``k2``, >= 1 (default 1.1).
+    solver : str, optional
+        Conic solver of cvxpy.
+
+    Returns
+    -------
+    k1, k2 : float
+        [rad^(1/2)/s], [rad/s^2].
+
+    Raises
+    ------
+    ValueError
+        If an argument is out of range, or no ``k2`` up to ``100 L`` is certified for
+        this ``k1_factor`` (raise it).
+
+    Examples
+    --------
+    >>> k1, k2 = certified_super_twisting_gains(1.0)
+    >>> round(k1, 6), super_twisting_certificate(k1, k2, 1.0) is not None
+    (2.2, True)
+    """
+    bound = real("acceleration_bound", acceleration_bound, low=0.0, low_open=True)
+    factor = real("k1_factor", k1_factor, low=2.0, low_open=True)
+    margin = real("margin", margin, low=1.0)
+    k1 = factor * math.sqrt(bound)
+
+    def holds(k2):
+        return super_twisting_certificate(k1, k2, bound, solver=solver) is not None
+
+    low, high = bound, 100.0 * bound
+    if not holds(high):
+        raise ValueError(f"no k2 up to {high:.4g} rad/s^2 is certified with k1_factor = "
+                         f"{factor:.4g}: raise k1_factor")
+    for _ in range(40):
+        mid = 0.5 * (low + high)
+        low, high = (low, mid) if holds(mid) else (mid, high)
+        if high - low < 1e-4 * bound:
+            break
+    return k1, margin * high
