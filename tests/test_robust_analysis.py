@@ -182,6 +182,10 @@ def test_bad_arguments(loop):
         robust_analysis(loop, uncertainty=BOX, budget=0)
     with pytest.raises(ValueError, match=r"uncertainty\['tip_mass'\]"):
         robust_analysis(loop, uncertainty={"tip_mass": (1.0, 0.0)})
+    with pytest.raises(ValueError, match="plant_modes"):
+        robust_analysis(loop, uncertainty=BOX, plant_modes=0)
+    with pytest.raises(ValueError, match="spillover_modes"):
+        robust_analysis(loop, uncertainty=BOX, spillover_modes=(-3,))
 
 
 def test_cli_robust(tmp_path, capsys):

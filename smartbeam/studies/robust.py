@@ -616,6 +616,18 @@ def robust_analysis(design, params=None, uncertainty=None, *, plant_modes=None,
     True
     """
     t0, c0 = time.perf_counter(), time.process_time()
+    from .._validate import integer
+    from ..model.shapes import MAX_MODES
+
+    if plant_modes is not None:
+        plant_modes = integer("plant_modes", plant_modes, low=1, high=MAX_MODES)
+    try:
+        spillover_modes = tuple(spillover_modes)
+    except TypeError:
+        raise ValueError(f"spillover_modes must be a sequence of mode counts, got "
+                         f"{spillover_modes!r}") from None
+    spillover_modes = tuple(integer("spillover_modes", n, low=1, high=MAX_MODES)
+                            for n in spillover_modes)
     if isinstance(design, SampledLoop):
         loop = design
         base = loop.plant.params if params is None else params
