@@ -22,8 +22,10 @@ from smartbeam import cli
 
 ROOT = Path(__file__).resolve().parents[1]
 
-COMMANDS = ("model", "analyze", "design", "paper", "montecarlo", "compare", "export",
-            "robust")
+COMMANDS = ("model", "analyze", "design", "paper", "montecarlo", "sweep", "compare",
+            "export", "robust")
+#: What a command needs besides the option under test (sweep: its grid).
+REQUIRED = {"sweep": ["--grid", "tip_mass=0,0.1"]}
 
 
 class Computed(Exception):
@@ -110,12 +112,13 @@ def test_the_number_cases_cover_every_command():
 def test_bad_numbers_exit_2_with_one_line_naming_the_option(command, option, value, tmp_path,
                                                            capsys, no_computation):
     argv = [command, option, value]
-    if command in ("analyze", "paper", "montecarlo", "compare", "robust"):
+    if command in ("analyze", "paper", "montecarlo", "sweep", "compare", "robust"):
         argv += ["--out", str(tmp_path / "out")]
     elif command in ("design", "export"):
         argv += ["--out", str(tmp_path / "out.json")]
     if option == "--spillover-modes" or option == "--modulus-factors":
         argv = [command, option, "1", value, *argv[3:]]
+    argv += REQUIRED.get(command, [])
     assert cli.main(argv) == 2, argv
     line = _one_error_line(capsys.readouterr().err, command)
     assert option in line, line
@@ -129,10 +132,11 @@ def _path_cases(tmp):
     adir.mkdir()
     (adir / "inside.txt").write_text("keep me too\n")
     cases = []
-    for command in ("analyze", "paper", "montecarlo", "compare", "robust"):
-        cases += [([command, "--out", str(afile)], "is a file, not a folder"),
-                  ([command, "--out", str(afile / "sub")], "which is a file"),
-                  ([command, "--out", "/proc/smartbeam-out"], "cannot write into")]
+    for command in ("analyze", "paper", "montecarlo", "sweep", "compare", "robust"):
+        extra = REQUIRED.get(command, [])
+        cases += [([command, "--out", str(afile), *extra], "is a file, not a folder"),
+                  ([command, "--out", str(afile / "sub"), *extra], "which is a file"),
+                  ([command, "--out", "/proc/smartbeam-out", *extra], "cannot write into")]
     for command in ("design", "export"):
         cases += [([command, "--out", str(adir)], "is a folder"),
                   ([command, "--out", str(afile / "g.json")], "which is a file"),
@@ -141,11 +145,13 @@ def _path_cases(tmp):
               (["init-arm", str(afile)], "--force"),
               (["init-arm", "/proc/arm.toml"], "cannot write into")]
     for command in COMMANDS:
-        cases += [([command, "--arm", str(tmp / "missing.toml")], "cannot read"),
-                  ([command, "--arm", str(adir)], "")]
-    for command in ("paper", "montecarlo", "compare", "export", "robust"):
-        cases += [([command, "--gains", str(afile)], str(afile)),
-                  ([command, "--gains", str(tmp / "missing.json")], "cannot read")]
+        extra = REQUIRED.get(command, [])
+        cases += [([command, "--arm", str(tmp / "missing.toml"), *extra], "cannot read"),
+                  ([command, "--arm", str(adir), *extra], "")]
+    for command in ("paper", "montecarlo", "sweep", "compare", "export", "robust"):
+        extra = REQUIRED.get(command, [])
+        cases += [([command, "--gains", str(afile), *extra], str(afile)),
+                  ([command, "--gains", str(tmp / "missing.json"), *extra], "cannot read")]
     return cases, afile, adir
 
 
