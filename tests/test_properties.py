@@ -38,8 +38,10 @@ from smartbeam import (  # noqa: E402
 )
 from smartbeam._validate import integer, real  # noqa: E402
 
+# The default run is derandomized (the same examples every run: CI cannot flake); the
+# slow profile draws new ones each time, to find what the default run does not.
 settings.register_profile("smartbeam-default", max_examples=12, deadline=None,
-                          suppress_health_check=[HealthCheck.too_slow])
+                          derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 settings.register_profile("smartbeam-slow", max_examples=300, deadline=None,
                           suppress_health_check=[HealthCheck.too_slow])
 DEFAULT = settings.get_profile("smartbeam-default")
@@ -392,4 +394,5 @@ def test_study_spec_settings_are_checked(design3, name, value):
     settings = spec.settings()
     key = "sample_rate_Hz" if name == "sample_rate" else name
     if key in settings and value is not None:
-        assert settings[key] == value and type(settings[key]) in (int, float)
+        # stored as a plain Python number: a Fraction or a numpy scalar as its float
+        assert settings[key] == float(value) and type(settings[key]) in (int, float)
