@@ -61,19 +61,16 @@ condition for real convex polytopic uncertainty", Systems & Control Letters 40,
 from __future__ import annotations
 
 import dataclasses
-import time
-import warnings
 
 import numpy as np
 
 from .lmi import (
-    _CHECK_RTOL,
-    _SCS_OPTIONS,
     RegionEngine,
-    _closed_loop_metrics,
     _LMIProblem,
     _Outcome,
+    solve_once,
 )
+from .region_check import _closed_loop_metrics, region_violations
 
 __all__ = [
     "EPS_GRID",
@@ -199,37 +196,10 @@ class _ExtendedProblem:
         self.homogeneous = True  # no initial set: the min_gain floor is never lowered
 
     def solve(self, values, solver):
-        import cvxpy as cp
-
-        for key, val in values.items():
-            if key in self.par:
-                self.par[key].value = val
-        opts = dict(_SCS_OPTIONS) if solver == "SCS" else {}
-        t0 = time.perf_counter()
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", UserWarning)  # inaccurate: judged by check()
-                self.problem.solve(solver=solver, **opts)
-            status = self.problem.status
-        except cp.error.SolverError:
-            status = "solver_error"
-        wall = time.perf_counter() - t0
-        stats = self.problem.solver_stats if status != "solver_error" else None
-        ok = status in ("optimal", "optimal_inaccurate") and self.g.value is not None
+        fields = solve_once(self.problem, self.par, values, solver, self.g, self.y)
         lyap = tuple(tuple(np.array(x.value) for x in self.xs[r]) for r in self.regions) \
-            if ok else ()
-        return _ExtendedOutcome(
-            status=status,
-            x=np.array(self.g.value) if ok else None,
-            y=np.array(self.y.value) if ok else None,
-            value=float(self.problem.value) if ok else None,
-            solver=solver,
-            solve_time=float(stats.solve_time) if stats and stats.solve_time else float("nan"),
-            compile_time=float(self.problem.compilation_time or 0.0),
-            wall_time=wall,
-            iterations=int(stats.num_iters) if stats and stats.num_iters is not None else None,
-            lyapunov=lyap, eps=float(values["eps"]),
-        )
+            if fields["x"] is not None else ()
+        return _ExtendedOutcome(**fields, lyapunov=lyap, eps=float(values["eps"]))
 
 
 def _negative_definite(mat, what, bad):
@@ -322,21 +292,7 @@ class VertexRegionEngine(RegionEngine):
                "max_frequency": max(m["max_frequency"] for m in metrics),
                "nominal": dict(metrics[0]), "n_models": len(pairs), "lyapunov": "vertex",
                "eps": out.eps}
-        bad = []
-        tol_f = _CHECK_RTOL * max(s.omega, ach["max_frequency"])
-        if spec.get("decay_rate") is not None and ach["decay_rate"] < spec["decay_rate"] - tol_f:
-            bad.append(f"decay rate {ach['decay_rate']:.6g} < {spec['decay_rate']:.6g}")
-        if ach["decay_rate"] <= 0:
-            bad.append(f"closed loop not stable (decay rate {ach['decay_rate']:.3g})")
-        if spec.get("min_damping") is not None and \
-                ach["min_damping"] < spec["min_damping"] - _CHECK_RTOL:
-            bad.append(f"damping {ach['min_damping']:.6g} < {spec['min_damping']:.6g}")
-        if spec.get("max_frequency") is not None and \
-                ach["max_frequency"] > spec["max_frequency"] + tol_f:
-            bad.append(f"|pole| {ach['max_frequency']:.6g} > {spec['max_frequency']:.6g}")
-        ach["gain_norm"] = float(np.linalg.norm(k, 2))
-        if spec.get("max_gain") is not None and ach["gain_norm"] > spec["max_gain"] * (1 + 1e-7):
-            bad.append(f"gain norm {ach['gain_norm']:.6g} > {spec['max_gain']:.6g}")
+        bad = region_violations(spec, ach, k, s.omega)
         # the extended LMIs themselves, at the returned numbers (scaled coordinates)
         g, y, eps = out.x, out.y, out.eps
         alpha = (spec.get("decay_rate") or 0.0) / s.omega

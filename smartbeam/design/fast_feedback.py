@@ -157,6 +157,19 @@ VOLTAGE_BOUNDS = ("maneuver", "peak", "ellipsoid")
 FastFeedbackDesign = FastFeedback
 
 
+def _voltage_infeasible(best, free, v_max, lead, fix):
+    """The DesignInfeasibleError of an exact peak ``best = (peak, certificate kind)`` above
+    ``v_max``: the message suggests 2 % more, ``relaxations`` holds the peak itself."""
+    peak, kind = best
+    region = ", ".join(f"{k}={v:.4g}" for k, v in free.items() if v is not None)
+    what = ("over the design maneuver" if kind == "maneuver_peak"
+            else "from the initial set's vertices")
+    text = lead.format(region=region, peak=f"{peak:.4g}", what=what)
+    return DesignInfeasibleError(
+        f"{text}, above v_max = {v_max:.4g} V; raise v_max to at least {1.02 * peak:.4g} V "
+        f"or {fix}", requirement="v_max", status="peak_voltage", relaxations={"v_max": peak})
+
+
 class FastFeedbackProblem:
     """Reusable LMI design of the fast-loop PZT feedback.
 
@@ -274,16 +287,9 @@ class FastFeedbackProblem:
                     return out, ach, report, dict(used, v_max=v_max), kind
                 if best is None or peak < best[0]:
                     best = (peak, kind)
-        peak, kind = best
-        region = ", ".join(f"{k}={v:.4g}" for k, v in free.items() if v is not None)
-        what = ("over the design maneuver" if kind == "maneuver_peak"
-                else "from the initial set's vertices")
-        raise DesignInfeasibleError(
-            f"fast-loop feedback: the pole region {region} needs a peak PZT "
-            f"voltage of at least {peak:.4g} V {what} (certified), above v_max = "
-            f"{v_max:.4g} V; raise v_max to at least {1.02 * peak:.4g} V or relax the pole "
-            "region", requirement="v_max", status="peak_voltage",
-            relaxations={"v_max": peak})
+        raise _voltage_infeasible(best, free, v_max, "fast-loop feedback: the pole region "
+                                  "{region} needs a peak PZT voltage of at least {peak} V "
+                                  "{what} (certified)", "relax the pole region")
 
     def _vertex_design(self, spec, objective, solver, voltage_bound):
         """Design with one Lyapunov matrix per model (no voltage LMI) and certify v_max by
@@ -312,16 +318,10 @@ class FastFeedbackProblem:
                 return out, ach, report, dict(used, v_max=v_max), kind
             if best is None or res["peak"] < best[0]:
                 best = (res["peak"], kind)
-        peak, kind = best
-        region = ", ".join(f"{k}={v:.4g}" for k, v in free.items() if v is not None)
-        what = ("over the design maneuver" if kind == "maneuver_peak"
-                else "from the initial set's vertices")
-        raise DesignInfeasibleError(
-            f"fast-loop feedback (lyapunov='vertex'): the gain for {region} needs a peak "
-            f"PZT voltage of {peak:.4g} V {what} on some model of the box (certified), above "
-            f"v_max = {v_max:.4g} V; raise v_max to at least {1.02 * peak:.4g} V, add "
-            "max_gain, or relax the pole region", requirement="v_max",
-            status="peak_voltage", relaxations={"v_max": 1.02 * peak})
+        raise _voltage_infeasible(best, free, v_max, "fast-loop feedback (lyapunov='vertex'): "
+                                  "the gain for {region} needs a peak PZT voltage of {peak} V "
+                                  "{what} on some model of the box (certified)",
+                                  "add max_gain, or relax the pole region")
 
     def _models(self):
         """(A, B_v, quasi-steady gain, inertia) of the nominal and every polytope model."""

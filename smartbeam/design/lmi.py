@@ -66,6 +66,7 @@ import numpy as np
 
 from ..exceptions import DesignInfeasibleError
 from .inputs import damping_ratio, positive
+from .region_check import _closed_loop_metrics, region_violations
 
 __all__ = [
     "OBJECTIVES",
@@ -95,7 +96,6 @@ _REQUIREMENT_ORDER = ("v_max", "max_gain", "max_frequency", "min_damping", "deca
 _TIGHTEN = {"CLARABEL": 1e-6, "SCS": 1e-4}
 _MARGIN = {"CLARABEL": 1e-7, "SCS": 1e-5}
 _SCS_OPTIONS = {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iters": 5000}
-_CHECK_RTOL = 1e-9
 
 
 def check_solver(solver):
@@ -401,46 +401,37 @@ class _LMIProblem:
         return float(np.linalg.norm(scaled.gain_map @ scaled.gain_map.T, 2))
 
     def solve(self, values, solver):
-        import cvxpy as cp
-
-        for key, val in values.items():
-            if key in self.par:
-                self.par[key].value = val
-        opts = dict(_SCS_OPTIONS) if solver == "SCS" else {}
-        t0 = time.perf_counter()
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", UserWarning)  # inaccurate: judged by check()
-                self.problem.solve(solver=solver, **opts)
-            status = self.problem.status
-        except cp.error.SolverError:
-            status = "solver_error"
-        wall = time.perf_counter() - t0
-        stats = self.problem.solver_stats if status != "solver_error" else None
-        ok = status in ("optimal", "optimal_inaccurate") and self.x.value is not None
-        return _Outcome(
-            status=status,
-            x=np.array(self.x.value) if ok else None,
-            y=np.array(self.y.value) if ok else None,
-            value=float(self.problem.value) if ok else None,
-            solver=solver,
-            solve_time=float(stats.solve_time) if stats and stats.solve_time else float("nan"),
-            compile_time=float(self.problem.compilation_time or 0.0),
-            wall_time=wall,
-            iterations=int(stats.num_iters) if stats and stats.num_iters is not None else None,
-        )
+        return _Outcome(**solve_once(self.problem, self.par, values, solver, self.x, self.y))
 
 
-def _closed_loop_metrics(poles):
-    poles = np.asarray(poles, dtype=complex)
-    mod = np.abs(poles)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        zeta = np.where(mod > 0, -poles.real / np.where(mod > 0, mod, 1.0), 1.0)
-    return {
-        "decay_rate": float(-np.max(poles.real)),
-        "min_damping": float(np.min(zeta)),
-        "max_frequency": float(np.max(mod)),
-    }
+def solve_once(problem, parameters, values, solver, x, y):
+    """Set the cvxpy Parameters, solve ``problem`` once (SCS with its options) and return
+    the fields of an outcome: status, ``x`` and ``y`` (None unless solved), the value, the
+    solver's times and iterations."""
+    import cvxpy as cp
+
+    for key, val in values.items():
+        if key in parameters:
+            parameters[key].value = val
+    opts = dict(_SCS_OPTIONS) if solver == "SCS" else {}
+    t0 = time.perf_counter()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # inaccurate: judged by check()
+            problem.solve(solver=solver, **opts)
+        status = problem.status
+    except cp.error.SolverError:
+        status = "solver_error"
+    wall = time.perf_counter() - t0
+    stats = problem.solver_stats if status != "solver_error" else None
+    ok = status in ("optimal", "optimal_inaccurate") and x.value is not None
+    return dict(
+        status=status, x=np.array(x.value) if ok else None,
+        y=np.array(y.value) if ok else None, value=float(problem.value) if ok else None,
+        solver=solver,
+        solve_time=float(stats.solve_time) if stats and stats.solve_time else float("nan"),
+        compile_time=float(problem.compilation_time or 0.0), wall_time=wall,
+        iterations=int(stats.num_iters) if stats and stats.num_iters is not None else None)
 
 
 class RegionEngine:
@@ -591,22 +582,7 @@ class RegionEngine:
                        "max_frequency": max(ach["max_frequency"], m["max_frequency"])}
             ach["nominal"] = nominal
             ach["n_models"] = 1 + len(self.models_phys)
-        bad = []
-        tol_f = _CHECK_RTOL * max(s.omega, ach["max_frequency"])
-        if spec.get("decay_rate") is not None and ach["decay_rate"] < spec["decay_rate"] - tol_f:
-            bad.append(f"decay rate {ach['decay_rate']:.6g} < {spec['decay_rate']:.6g}")
-        if ach["decay_rate"] <= 0:
-            bad.append(f"closed loop not stable (decay rate {ach['decay_rate']:.3g})")
-        if spec.get("min_damping") is not None and \
-                ach["min_damping"] < spec["min_damping"] - _CHECK_RTOL:
-            bad.append(f"damping {ach['min_damping']:.6g} < {spec['min_damping']:.6g}")
-        if spec.get("max_frequency") is not None and \
-                ach["max_frequency"] > spec["max_frequency"] + tol_f:
-            bad.append(f"|pole| {ach['max_frequency']:.6g} > {spec['max_frequency']:.6g}")
-        ach["gain_norm"] = float(np.linalg.norm(k, 2))
-        if spec.get("max_gain") is not None and \
-                ach["gain_norm"] > spec["max_gain"] * (1 + 1e-7):
-            bad.append(f"gain norm {ach['gain_norm']:.6g} > {spec['max_gain']:.6g}")
+        bad = region_violations(spec, ach, k, s.omega)
         x = 0.5 * (out.x + out.x.T)
         if np.min(np.linalg.eigvalsh(x)) <= 0:
             bad.append("certificate X is not positive definite")
