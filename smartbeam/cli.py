@@ -22,7 +22,7 @@ import warnings
 import numpy as np
 
 from . import _json
-from ._cli_checks import _NUMBER_OPTIONS, _check_args  # noqa: F401 (tests read the table)
+from ._cli_checks import _check_args
 from ._cli_format import format_frequencies, format_metrics, format_parameters
 from .design import DEFAULT_REQUIREMENTS
 from .exceptions import SmartbeamError, UnstableLoopError

@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 import smartbeam
-from smartbeam import cli
+from smartbeam import _cli_checks, cli
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -60,7 +60,7 @@ def _number_dests(command):
     sub = _subparser(command)
     out = {}
     for action in sub._actions:
-        if action.dest in cli._NUMBER_OPTIONS and action.option_strings:
+        if action.dest in _cli_checks._NUMBER_OPTIONS and action.option_strings:
             if action.help == "==SUPPRESS==":  # a deprecated alias: same dest as its option
                 continue
             out.setdefault(action.dest, action.option_strings[0])
@@ -69,7 +69,7 @@ def _number_dests(command):
 
 def _bad_values(dest):
     """Values outside the option's range (as command-line text)."""
-    kind, low, high, low_open, high_open = cli._NUMBER_OPTIONS[dest]
+    kind, low, high, low_open, high_open = _cli_checks._NUMBER_OPTIONS[dest]
     values = []
     if low is not None:
         values.append(str(low if low_open else (low - 1)))

@@ -7,29 +7,16 @@ the voltage limit."""
 import numpy as np
 import pytest
 import scipy.linalg
+from box_models import SMALL_BOX, P, interior_models, region
 
 import smartbeam
-from smartbeam import ArmParameters, FlexibleArm, split
-from smartbeam.design.robust_models import fast_model_in, vertex_models
-from smartbeam.design.uncertainty import apply_plant_values, uncertainty_box
-
-P = ArmParameters.paper()
-SMALL_BOX = {"tip_mass": (0.0, 0.1), "hub_inertia": (0.08, 0.15)}
+from smartbeam import FlexibleArm, split
+from smartbeam.design.robust_models import vertex_models
 
 
 @pytest.fixture(scope="module")
 def model():
     return split(FlexibleArm(P, 2))
-
-
-def _interior_models(model, box, n, seed):
-    box = uncertainty_box(box, P)
-    return [fast_model_in(model, apply_plant_values(P, v), v) for v in box.sample(n, seed)]
-
-
-def _region(poles):
-    mod = np.abs(poles)
-    return float(-np.max(poles.real)), float(np.min(-poles.real / mod)), float(np.max(mod))
 
 
 def test_vertex_design_is_feasible_where_the_common_one_is_not(model):
@@ -46,8 +33,8 @@ def test_vertex_design_is_feasible_where_the_common_one_is_not(model):
     k = d.gain
     vms = vertex_models(model, box)
     assert len(vms) == 1 + 8
-    for vm in vms + _interior_models(model, box, 40, 11):
-        decay, zeta, _ = _region(np.linalg.eigvals(vm.A - vm.B_v @ k))
+    for vm in vms + interior_models(model, box, 40, 11):
+        decay, zeta, _ = region(np.linalg.eigvals(vm.A - vm.B_v @ k))
         assert decay >= 1.0 * (1 - 1e-6) and zeta >= 0.05 - 1e-6, vm.values
     # the certificate of the nominal model: a Lyapunov matrix of its closed loop
     a_cl = model.fast.A - model.fast.B[:, :1] @ k
@@ -66,15 +53,15 @@ def test_vertex_design_reaches_the_common_designs_largest_decay(model):
     assert best > 2.0
     vertex = smartbeam.design_fast_feedback(model, decay_rate=best, **spec,
                                             uncertainty=SMALL_BOX, lyapunov="vertex")
-    for vm in vertex_models(model, SMALL_BOX) + _interior_models(model, SMALL_BOX, 24, 5):
-        decay, zeta, freq = _region(np.linalg.eigvals(vm.A - vm.B_v @ vertex.gain))
+    for vm in vertex_models(model, SMALL_BOX) + interior_models(model, SMALL_BOX, 24, 5):
+        decay, zeta, freq = region(np.linalg.eigvals(vm.A - vm.B_v @ vertex.gain))
         assert decay >= best * (1 - 1e-6) and zeta >= 0.05 - 1e-6, vm.values
         assert freq <= 60.0 * (1 + 1e-6), vm.values
     obs = smartbeam.design_fast_observer(model, decay_rate=8.0, min_damping=0.05,
                                          uncertainty=SMALL_BOX, lyapunov="vertex")
     assert obs.requirements["lyapunov"] == "vertex"
-    for vm in vertex_models(model, SMALL_BOX) + _interior_models(model, SMALL_BOX, 24, 3):
-        decay, zeta, _ = _region(np.linalg.eigvals(vm.A - obs.gain @ vm.C))
+    for vm in vertex_models(model, SMALL_BOX) + interior_models(model, SMALL_BOX, 24, 3):
+        decay, zeta, _ = region(np.linalg.eigvals(vm.A - obs.gain @ vm.C))
         assert decay >= 8.0 * (1 - 1e-6) and zeta >= 0.05 - 1e-6, vm.values
 
 

@@ -8,9 +8,10 @@ import math
 
 import numpy as np
 import pytest
+from box_models import SMALL_BOX, P, interior_models, region
 
 import smartbeam
-from smartbeam import ArmParameters, FlexibleArm, split
+from smartbeam import FlexibleArm, split
 from smartbeam.design import DesignSet, robust_models
 from smartbeam.design.robust import check_interior, robust_polytope
 from smartbeam.design.robust_models import (
@@ -21,23 +22,10 @@ from smartbeam.design.robust_models import (
 )
 from smartbeam.design.uncertainty import apply_plant_values, uncertainty_box
 
-P = ArmParameters.paper()
-SMALL_BOX = {"tip_mass": (0.0, 0.1), "hub_inertia": (0.08, 0.15)}
-
 
 @pytest.fixture(scope="module")
 def model():
     return split(FlexibleArm(P, 2))
-
-
-def _interior_models(model, box, n, seed):
-    box = uncertainty_box(box, P)
-    return [fast_model_in(model, apply_plant_values(P, v), v) for v in box.sample(n, seed)]
-
-
-def _region(poles):
-    mod = np.abs(poles)
-    return (float(-np.max(poles.real)), float(np.min(-poles.real / mod)))
 
 
 # --------------------------------------------------------------- the polytope
@@ -94,14 +82,14 @@ def test_robust_fast_feedback_keeps_its_promise_inside_the_box(model):
     assert robust.requirements["uncertainty"] == {"hub_inertia": [0.08, 0.15],
                                                   "tip_mass": [0.0, 0.1]}
     k = robust.gain
-    for vm in vertex_models(model, SMALL_BOX) + _interior_models(model, SMALL_BOX, 40, 7):
-        decay, zeta = _region(np.linalg.eigvals(vm.A - vm.B_v @ k))
+    for vm in vertex_models(model, SMALL_BOX) + interior_models(model, SMALL_BOX, 40, 7):
+        decay, zeta, _ = region(np.linalg.eigvals(vm.A - vm.B_v @ k))
         assert decay >= 2.0 * (1 - 1e-6) and zeta >= 0.05 - 1e-6, vm.values
     assert robust.achieved["decay_rate"] >= 2.0 * (1 - 1e-6)
     # the price: the nominal-only gain misses the region somewhere in the box ...
-    misses = [_region(np.linalg.eigvals(vm.A - vm.B_v @ nominal.gain))
+    misses = [region(np.linalg.eigvals(vm.A - vm.B_v @ nominal.gain))
               for vm in vertex_models(model, SMALL_BOX)[1:]]
-    assert min(d for d, _ in misses) < 2.0 or min(z for _, z in misses) < 0.05
+    assert min(d for d, _, _ in misses) < 2.0 or min(z for _, z, _ in misses) < 0.05
     # ... and the robust one needs more gain (its nominal decay is reported)
     assert robust.achieved["gain_norm"] > nominal.achieved["gain_norm"]
     assert robust.achieved["nominal"]["decay_rate"] >= 2.0 * (1 - 1e-6)
@@ -111,8 +99,8 @@ def test_robust_fast_observer_keeps_its_promise_inside_the_box(model):
     obs = smartbeam.design_fast_observer(model, decay_rate=8.0, min_damping=0.05,
                                          uncertainty=SMALL_BOX)
     assert obs.requirements["uncertainty"]["tip_mass"] == [0.0, 0.1]
-    for vm in _interior_models(model, SMALL_BOX, 40, 3):
-        decay, zeta = _region(np.linalg.eigvals(vm.A - obs.gain @ vm.C))
+    for vm in interior_models(model, SMALL_BOX, 40, 3):
+        decay, zeta, _ = region(np.linalg.eigvals(vm.A - obs.gain @ vm.C))
         assert decay >= 8.0 * (1 - 1e-6) and zeta >= 0.05 - 1e-6, vm.values
     slow = smartbeam.design_slow_observer(model, decay_rate=10.0, uncertainty=SMALL_BOX)
     assert np.allclose(slow.gain, smartbeam.design_slow_observer(model, decay_rate=10.0).gain)
