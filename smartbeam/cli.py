@@ -440,22 +440,31 @@ def _cmd_study(args):
     """``montecarlo`` and ``sweep``: the same loop, executor, files and summary."""
     from .loop import build_loop
     from .studies import monte_carlo, sweep, write_study_figures
+    from .studies.executors import open_executor
 
     grid = _parse_grid(args.grid) if args.command == "sweep" else None
-    params, design, trajectory = _loop_gains(args)
-    build_loop(design, params, plant_modes=args.plant_modes, sample_rate=args.rate)  # certify
-    _maneuver_check(design, trajectory)
     executor = "dask" if args.executor == "dask" else ("process" if args.jobs > 1 else None)
-    settings = dict(
-        seed=args.seed, executor=executor, jobs=args.jobs,
-        scheduler=args.scheduler, chunk_size=args.chunk_size, out=args.out,
-        progress=None if args.no_progress else _progress, plant_modes=args.plant_modes,
-        sample_rate=args.rate, t_end=trajectory.t_f + 3.0 if args.t_end is None else args.t_end,
-        traces=True, params=params, design=design, design_modes=design.fast_feedback.n_modes,
-        theta_f_deg=math.degrees(trajectory.theta_f), t_f=trajectory.t_f,
-    )
-    result = sweep(grid, **settings) if grid is not None else monte_carlo(args.runs, **settings)
-    figures = write_study_figures(result, args.out)
+    # the pool first: its workers import smartbeam while this process designs and
+    # certifies the loop; after the study they draw the figures
+    with open_executor(executor, args.jobs, args.scheduler, warm_up=True) as pool:
+        params, design, trajectory = _loop_gains(args)
+        build_loop(design, params, plant_modes=args.plant_modes, sample_rate=args.rate)
+        _maneuver_check(design, trajectory)
+        settings = dict(
+            seed=args.seed, executor=pool, jobs=args.jobs, chunk_size=args.chunk_size,
+            out=args.out, progress=None if args.no_progress else _progress,
+            plant_modes=args.plant_modes, sample_rate=args.rate,
+            t_end=trajectory.t_f + 3.0 if args.t_end is None else args.t_end,
+            traces=True, params=params, design=design,
+            design_modes=design.fast_feedback.n_modes,
+            theta_f_deg=math.degrees(trajectory.theta_f), t_f=trajectory.t_f,
+        )
+        result = sweep(grid, **settings) if grid is not None else monte_carlo(args.runs,
+                                                                               **settings)
+        # figures are files of this machine: drawn by a Dask cluster's workers they could
+        # land on other machines
+        figures = write_study_figures(result, args.out,
+                                      executor=pool if executor == "process" else None)
     summary = result.summary()
     print(f"smartbeam {args.command}: {summary['n_runs']} runs, {summary['n_diverged']} "
           f"diverged, {summary['n_failed']} failed (seed {args.seed})")

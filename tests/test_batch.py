@@ -174,12 +174,16 @@ def test_relative_bands_across_block_boundaries(cases, singles):
 def test_compiled_engine_equals_numpy_engine(cases):
     """The compiled steps against the numpy steps (the same arithmetic; only the sums of the
     observer product and of the output rows add in another order): equal to round-off,
-    with per-run observers (two PPF compensators), quantisation, noise and a diverging run."""
+    with per-run observers (two PPF compensators), quantisation, noise, a diverging run and
+    a batch of ten runs."""
     traj = QuinticTrajectory.paper()
     loops, dists = cases
     ppf = controller_loops(plant_modes=10, sample_rate=10_000.0, controllers=("ppf",))[0]["ppf"]
     other = ppf.replace(compensator=ppf_compensator(45.0, 0.25, 15.0))
-    groups = [(loops, dists, None), ([ppf, other, ppf], dists, None)]
+    # up to 8 runs the compiled observer product sums run by run, beyond over the runs at
+    # once (a shared observer): both paths
+    groups = [(loops, dists, None), ([ppf, other, ppf], dists, None),
+              ([loops[0], loops[1]] * 5, [dists[0], dists[1]] * 5, None)]
     start = np.zeros(loops[0].step_layout.n_plant)
     start[0] = 2.5
     rest = np.zeros_like(start)

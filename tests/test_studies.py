@@ -28,7 +28,9 @@ from smartbeam.studies import (
     sliding_mode_study,
     summarize,
     sweep,
+    write_study_figures,
 )
+from smartbeam.studies.executors import open_executor
 from smartbeam.studies.runner import STUDY_FORMAT
 from smartbeam.studies.scenario import distribution_from_dict
 
@@ -212,6 +214,21 @@ def test_sweep_grid_order_traces_and_figures(design):
     fig = plot_metric_vs_parameter(res, "tip_peak_mm", "tip_mass")
     lines = fig.axes[0].get_lines()
     assert len(lines) == 2 and np.allclose(lines[0].get_ydata(), peak[[0, 2]])
+
+
+def test_figures_drawn_in_a_process_pool_are_the_same_files(design, tmp_path):
+    """write_study_figures(executor=) shares the figures out among the workers: the same
+    names and the same PNG bytes as drawn here."""
+    res = sweep({"tip_mass": [0.0, 0.1], "hub_inertia": [0.1, 0.2]}, design=design,
+                traces=True, trace_rate=50.0, **FAST)
+    here = write_study_figures(res, tmp_path / "here")
+    with open_executor("process", 2) as pool:
+        there = write_study_figures(res, tmp_path / "pool", executor=pool)
+    assert list(there) == list(here) == [
+        "tip_envelope", "histograms", "tip_rms_after_tf_mm_vs_tip_mass",
+        "tip_rms_after_tf_mm_vs_hub_inertia"]
+    for name, path in here.items():
+        assert there[name].read_bytes() == path.read_bytes(), name
 
 
 def test_failed_draws_are_recorded_not_fatal(design):

@@ -50,7 +50,7 @@ from .base import SampledLoop, check_history
 from .batch_compiled import COMPILED_AVAILABLE
 from .batch_metrics import MetricAccumulator
 from .batch_plant import DensePlant, ModalPlant, modal_data
-from .disturbances import Disturbances
+from .disturbances import Disturbances, step_and_ramp
 from .metrics import METRIC_NAMES
 
 __all__ = [
@@ -61,6 +61,10 @@ __all__ = [
 _TRACE_NAMES = ("theta", "tip", "tau", "v_pa", "sigma", "theta_hat", "theta_dot_hat")
 _METHODS = ("auto", "modal", "dense")
 _ENGINES = ("auto", "numpy", "compiled")
+# the compiled engine's batch and block: runs simulated together, and run-steps between
+# reductions (with the numpy engine the Python cost of a step favours large batches)
+_COMPILED_CHUNK = 100
+_COMPILED_BLOCK = 25_000
 
 
 # --------------------------------------------------------------------------- result
@@ -199,6 +203,7 @@ class _NoiseStreams:
         self.sensor = np.array([d.sensor_noise for d in dists])
         self.torque = np.array([d.torque for d in dists])
         self.start = np.array([d.torque_start for d in dists])
+        self.rate = np.array([d.torque_rate for d in dists])
         self.torque_noise = np.array([d.torque_noise for d in dists])
         self.gen_sensor = [np.random.default_rng(d.seed) if d.sensor_noise > 0 else None
                            for d in dists]
@@ -247,7 +252,8 @@ class _NoiseStreams:
         nb = t_block.size
         noise = self._sensor_draws(nb)
         noise *= self.sensor[:, None]
-        torque = np.vstack([d.deterministic_torque(t_block) for d in self.dists])
+        torque = step_and_ramp(t_block[None, :], self.torque[:, None], self.start[:, None],
+                               self.rate[:, None])
         for b, g in enumerate(self.gen_torque):
             if g is not None:
                 torque[b] += self.torque_noise[b] * g.standard_normal(nb)
@@ -311,7 +317,9 @@ def simulate_batch(loops, trajectory: QuinticTrajectory, t_end=None, disturbance
         Runs simulated together (default 500: large enough to spread the Python cost
         of a step, small enough for the step's arrays to stay in cache).
     block_steps : int, optional
-        Steps between metric reductions (default: about 2e5 / chunk_size).
+        Steps between metric reductions (default: about 2e5 / chunk_size; with the
+        compiled engine, at most 100 runs together and about 2.5e4 / runs steps, so
+        that a block stays in cache).
     settle_threshold, fine_threshold, late_window : float, optional
         Metric settings, as in :func:`run_metrics`.
     engine : {'auto', 'numpy', 'compiled'}, optional
@@ -402,6 +410,11 @@ def simulate_batch(loops, trajectory: QuinticTrajectory, t_end=None, disturbance
     compiled = used == "modal" and (engine == "compiled"
                                     or (engine == "auto" and COMPILED_AVAILABLE))
 
+    if compiled:
+        # the compiled steps are cheap enough that memory traffic decides: a block of
+        # about _COMPILED_BLOCK run-steps stays in a core's cache (measured in
+        # benchmarks/bench_batch.py: 0.5x the time of blocks of 2e5 run-steps)
+        chunk_size = min(chunk_size, _COMPILED_CHUNK)
     results = []
     for start in range(0, n_b, chunk_size):
         stop = min(start + chunk_size, n_b)
@@ -581,7 +594,8 @@ def _simulate_chunk(loops, modal, trajectory, t_end, dists, initial_states, dive
         x0[:] = initial_states
 
     if block_steps is None:
-        block_steps = max(16, min(2000, 200_000 // n_b))
+        block_steps = (max(16, min(5000, _COMPILED_BLOCK // n_b)) if compiled
+                       else max(16, min(2000, 200_000 // n_b)))
     nblk = int(block_steps)
     rblk = np.zeros((nblk + 1, lay.n_rows, n_b))
     raw = np.zeros((nblk + 1, 6, plant.raw_width * n_b))
@@ -596,9 +610,9 @@ def _simulate_chunk(loops, modal, trajectory, t_end, dists, initial_states, dive
     plant.set_state(x0)
     plant.outputs_raw(raw[0])
     plant.first_two(raw[0], rblk[0, i_thm:i_vpsm + 1])
-    # views of every row of the block buffers, made once
+    # views of every row of the block buffers, made once (the numpy engine's steps)
     views = []
-    for j in range(nblk + 1):
+    for j in range(0 if compiled else nblk + 1):
         r = rblk[j]
         nxt = rblk[min(j + 1, nblk)]
         views.append((
@@ -618,7 +632,8 @@ def _simulate_chunk(loops, modal, trajectory, t_end, dists, initial_states, dive
     e, e_dot, tmp, utau = (np.empty(n_b) for _ in range(4))
     mul, add, sub, div = np.multiply, np.add, np.subtract, np.divide
     mini, maxi, copyto, rnd = np.minimum, np.maximum, np.copyto, np.round
-    td_l, tdd_l, tddd_l = theta_d.tolist(), theta_d_dot.tolist(), theta_d_ddot.tolist()
+    td_l, tdd_l, tddd_l = ((), (), ()) if compiled else (
+        theta_d.tolist(), theta_d_dot.tolist(), theta_d_ddot.tolist())
     dense = method == "dense"
     neg_tau_max, neg_v_max = -tau_max, -v_max
     ones = 1.0

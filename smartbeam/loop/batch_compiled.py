@@ -100,7 +100,7 @@ def _block_steps(k0, nb, n_steps, rows, flags, R, Y, noise, z, lam, beta, rigid,
             return j + 1
         # the observers: R[j + 1][:n_gemm] = mo @ R[j] (one matrix for all, or one per run)
         nxt = R[j + 1]
-        if shared:
+        if shared and n_b > 8:  # one run or a few: the per-run sums below cost less
             for i in range(n_gemm):
                 for b in range(n_b):
                     tmp_a[b] = 0.0

@@ -10,7 +10,7 @@ import numpy as np
 from .._validate import real
 from .._validate import seed as seed_value
 
-__all__ = ["MAX_ENCODER_RESOLUTION", "Disturbances"]
+__all__ = ["MAX_ENCODER_RESOLUTION", "Disturbances", "step_and_ramp"]
 
 #: Coarsest encoder step :class:`Disturbances` accepts [rad]: a quarter turn (2 bits per
 #: turn); a coarser "encoder" cannot measure the hub angle at all.
@@ -83,9 +83,7 @@ class Disturbances:
 
     def deterministic_torque(self, t):
         """The disturbance torque without its noise [N m]: the step and the ramp."""
-        t = np.asarray(t, dtype=float)
-        return np.where(t >= self.torque_start,
-                        self.torque + self.torque_rate * (t - self.torque_start), 0.0)
+        return step_and_ramp(t, self.torque, self.torque_start, self.torque_rate)
     def sample_blocks(self, t, block):
         """(sensor noise, disturbance torque) on the grid ``t``, ``block`` samples at a time:
         the same numbers as :meth:`sample` (the same random streams), in pieces, so a long
@@ -125,3 +123,18 @@ class Disturbances:
         if self.encoder_resolution == 0:
             return theta
         return np.round(np.asarray(theta) / self.encoder_resolution) * self.encoder_resolution
+
+
+def step_and_ramp(t, torque, start, rate):
+    """``torque + rate (t - start)`` from ``t = start`` on, zero before [N m].
+
+    The deterministic part of :class:`Disturbances`; the arguments broadcast, so that
+    one call gives the torque of many runs (one row each) on a grid of times.
+
+    Examples
+    --------
+    >>> step_and_ramp(np.array([0.0, 1.0, 2.0]), 0.5, 1.0, 0.25).tolist()
+    [0.0, 0.5, 0.75]
+    """
+    t = np.asarray(t, dtype=float)
+    return np.where(t >= start, torque + rate * (t - start), 0.0)

@@ -252,11 +252,25 @@ def plot_observer_comparison(result: ObserverComparison, *, cases=None):
     return fig
 
 
-def write_study_figures(result: StudyResult, out, *, metric="tip_rms_after_tf_mm", dpi=150):
+def write_study_figures(result: StudyResult, out, *, metric="tip_rms_after_tf_mm", dpi=150,
+                        executor=None):
     """Write the study's figures as PNG files into ``out``; returns ``{name: path}``.
 
     ``tip_envelope.png`` (if the study kept traces), ``histograms.png`` and one
     ``<metric>_vs_<parameter>.png`` per varied parameter.
+
+    Parameters
+    ----------
+    result : StudyResult
+    out : str or path-like
+        Folder (created if missing).
+    metric : str, optional
+        Metric of the per-parameter figures (default ``tip_rms_after_tf_mm``).
+    dpi : float, optional
+        Resolution of the PNG files (default 150).
+    executor : concurrent.futures.Executor, optional
+        Draw the figures in its workers, shared out among them (the study's process pool,
+        for example: drawing is most of the time after a study). The files are the same.
 
     Examples
     --------
@@ -269,14 +283,33 @@ def write_study_figures(result: StudyResult, out, *, metric="tip_rms_after_tf_mm
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    paths = {}
-    figures = {}
+    names = []
     if result.tip_traces is not None:
-        figures["tip_envelope"] = plot_tip_envelope(result)
-    figures["histograms"] = plot_histograms(result)
-    for name in result.parameter_names:
-        figures[f"{metric}_vs_{name}"] = plot_metric_vs_parameter(result, metric, name)
-    for name, fig in figures.items():
-        paths[name] = out / f"{name}.png"
-        fig.savefig(paths[name], dpi=dpi)
+        names.append("tip_envelope")
+    names.append("histograms")
+    names += [f"{metric}_vs_{name}" for name in result.parameter_names]
+    paths = {name: out / f"{name}.png" for name in names}
+    if executor is None:
+        _write_figures(result, metric, [(name, paths[name]) for name in names], dpi)
+        return paths
+    # as many groups as workers (each group pickles the result once); unknown: two
+    workers = getattr(executor, "_max_workers", 2)
+    groups = [names[i::workers] for i in range(workers)]
+    futures = [executor.submit(_write_figures, result, metric,
+                               [(name, paths[name]) for name in group], dpi)
+               for group in groups if group]
+    for future in futures:
+        future.result()
     return paths
+
+
+def _write_figures(result, metric, targets, dpi):
+    """Draw and save the named study figures (top level, so that process pools can run it)."""
+    for name, path in targets:
+        if name == "tip_envelope":
+            fig = plot_tip_envelope(result)
+        elif name == "histograms":
+            fig = plot_histograms(result)
+        else:
+            fig = plot_metric_vs_parameter(result, metric, name[len(metric) + len("_vs_"):])
+        fig.savefig(path, dpi=dpi)
