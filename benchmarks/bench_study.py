@@ -311,6 +311,11 @@ def measure(args):
     import numpy
     import scipy
     doc["machine"].update(numpy=numpy.__version__, scipy=scipy.__version__)
+    # what changes start-up and the kernel: Python's bytecode cache (on unless
+    # PYTHONDONTWRITEBYTECODE is set) and numba (the fast extra: the compiled engine)
+    from smartbeam.loop.batch_compiled import COMPILED_AVAILABLE
+    doc["machine"].update(bytecode_cache=not os.environ.get("PYTHONDONTWRITEBYTECODE"),
+                          numba=COMPILED_AVAILABLE)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         # a new folder for every command: the same folder again would resume the study
@@ -405,7 +410,8 @@ def render(doc):
         f"average {machine['load_before']:.1f} before and {machine['load_after']:.1f} after "
         f"(other work on the machine slows every absolute time: read the ratios). A is this "
         f"checkout (``{doc['checkouts']['A']['commit']}``), B the baseline "
-        f"(``{doc['checkouts']['B']['commit']}``), run in turn, {len(pairs)} pairs.\n")
+        f"(``{doc['checkouts']['B']['commit']}``), run in turn, {len(pairs)} pairs."
+        + _environment(machine) + "\n")
     rows = []
     for key, label, unit in (("wall_s", "wall time", "s"), ("cpu_s", "CPU time (all processes)",
                                                              "s"),
@@ -610,6 +616,16 @@ def write_outputs(doc, results=RESULTS, include=INCLUDE, figure=FIGURE):
     include.parent.mkdir(parents=True, exist_ok=True)
     include.write_text(render(doc))
     draw(doc, figure)
+
+
+def _environment(machine):
+    """The sentence on the bytecode cache and numba (absent from older results files)."""
+    if "numba" not in machine:
+        return ""
+    cache = "on" if machine["bytecode_cache"] else "off (PYTHONDONTWRITEBYTECODE)"
+    numba = ("installed: A's studies use the compiled engine" if machine["numba"]
+             else "not installed")
+    return f" Python's bytecode cache {cache}; numba {numba}."
 
 
 def main():
