@@ -162,6 +162,29 @@ def test_design_all_records_the_box_and_round_trips(model):
     assert rep.uncertainty.as_mapping() == {"hub_inertia": (0.08, 0.15), "tip_mass": (0.0, 0.1)}
 
 
+def test_sliding_decay_rate_sets_the_robust_surface_and_is_checked(model):
+    kw = dict(decay_rate=2.0, min_damping=0.05, bandwidth=6.0, uncertainty=SMALL_BOX)
+    default = smartbeam.design_all(model, **kw)
+    assert default.metadata["sliding_decay_rate"] == pytest.approx(min(4.0 * 2.0 / 3.0, 4.5))
+    same = smartbeam.design_all(model, sliding_decay_rate=8.0 / 3.0, **kw)
+    assert same.sliding_mode.boundary_layer == pytest.approx(default.sliding_mode.boundary_layer)
+    # a stiffer surface: the in-layer polynomial M s^2 + (M0 lam + c) s + c lam, c = k /
+    # alpha, keeps its roots left of -a at both ends of the inertia range (numpy roots)
+    stiff = smartbeam.design_all(model, sliding_decay_rate=5.0, **kw)
+    smc = stiff.sliding_mode
+    c = smc.switching_gain / smc.boundary_layer
+    assert c > default.sliding_mode.switching_gain / default.sliding_mode.boundary_layer
+    for m in rigid_inertia_range(P, SMALL_BOX):
+        roots = np.roots([m, smc.inertia * smc.slope + c, c * smc.slope])
+        assert np.max(roots.real) <= -5.0 * (1 - 1e-6)
+    assert stiff.metadata["sliding_decay_rate"] == 5.0
+    for bad, match in ((0.0, "sliding_decay_rate"), (6.0, "sliding_decay_rate.*bandwidth")):
+        with pytest.raises(ValueError, match=match):
+            smartbeam.design_all(model, sliding_decay_rate=bad, **kw)
+    with pytest.raises(ValueError, match="sliding_decay_rate applies"):
+        smartbeam.design_all(model, decay_rate=2.0, sliding_decay_rate=1.5)
+
+
 def test_wide_box_fast_feedback_failure_says_what_to_do(model):
     wide = {"tip_mass": (0.0, 0.5), "hub_inertia": (0.05, 0.5),
             "youngs_modulus": (0.8 * 76e9, 1.2 * 76e9)}
@@ -199,3 +222,42 @@ def test_issue_target_robust_loop_decays_at_2_per_s_over_the_box():
                                         margin=False, spillover_modes=(), maneuver=False)
     assert nominal.decay_upper_bound < 2.0
     assert robust_models  # the module is public
+
+
+def _settling_05pct(resp, t_f):
+    """Time after t_f from which |tip| stays inside 0.5 % of its peak before t_f (numpy)."""
+    t, tip = resp.time, np.abs(resp.outputs["tip"])
+    band = 0.005 * np.max(tip[t < t_f])
+    after = t >= t_f
+    above = np.nonzero(tip[after] >= band)[0]
+    return 0.0 if above.size == 0 else float(t[after][above[-1] + 1] - t_f)
+
+
+@pytest.mark.slow
+def test_issue_target_ratio_conflicts_with_the_decay_over_the_box():
+    """Issue 12's second half is not met, as the theory page says: the target's robust
+    design keeps 2 1/s on the box's corners but its nominal arm settles no faster with
+    PZT than without; the variant with a 17 1/s slow observer settles more than twice as
+    fast with PZT, within 200 V, but its heavy corner decays at less than 2 1/s. Settling
+    from two simulations, decay from numpy eigenvalues of the linearised loops."""
+    model3 = split(FlexibleArm(P, 3))
+    box = smartbeam.default_uncertainty(P)
+    req = smartbeam.design.ROBUST_REQUIREMENTS
+    traj = smartbeam.QuinticTrajectory.paper()
+    out = {}
+    for name, extra in (("target", {}), ("slow observer 17", {"slow_observer_decay_rate": 17.0})):
+        d = smartbeam.design_all(model3, uncertainty=box, v_max=200.0, **req, **extra)
+        loop = smartbeam.build_loop(d, P, plant_modes=10, certify="off")
+        with_pzt = loop.simulate(traj, 5.0)
+        without = smartbeam.build_loop(d, P, plant_modes=10, certify="off",
+                                       pzt=False).simulate(traj, 5.0)
+        assert np.max(np.abs(with_pzt.outputs["v_pa"])) <= 200.0
+        ratio = _settling_05pct(without, traj.t_f) / _settling_05pct(with_pzt, traj.t_f)
+        decay = []
+        for u in itertools.product((0.0, 1.0), repeat=box.dim):
+            lin = loop.replace(plant=FlexibleArm(apply_plant_values(P, box.point(u)), 10))
+            z = np.linalg.eigvals(lin.linearized_system().A)
+            decay.append(-math.log(np.max(np.abs(z))) / lin.dt)
+        out[name] = (ratio, min(decay))
+    assert out["target"][1] >= 2.0 and out["target"][0] < 1.5
+    assert out["slow observer 17"][0] >= 2.0 and out["slow observer 17"][1] < 1.6

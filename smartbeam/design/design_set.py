@@ -270,7 +270,8 @@ def _maneuver_relaxation(err, trajectory, needed_voltage, v_max, model):
 def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth=4.0,
                disturbance_bound=0.0, inertia_uncertainty=0.0, slow_observer_decay_rate=None,
                fast_observer_decay_rate=None, trajectory=None, solver="CLARABEL",
-               uncertainty=None, robust_parts=DEFAULT_ROBUST_PARTS, lyapunov="common"):
+               uncertainty=None, robust_parts=DEFAULT_ROBUST_PARTS, lyapunov="common",
+               sliding_decay_rate=None):
     """Design the fast feedback, both observers and the sliding surface in one call.
 
     Parameters
@@ -312,7 +313,7 @@ def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth
         the whole box: the fast observer (and the fast feedback) meet their regions
         on the nominal and every vertex model with a common Lyapunov matrix; the
         sliding surface's in-layer dynamics decay at
-        ``min(4/3 decay_rate, 3/4 bandwidth)`` over the box's range of rigid inertia
+        ``sliding_decay_rate`` over the box's range of rigid inertia
         ``[M_lo, M_hi]``, and the slow observer's default decay rate becomes
         ``2 bandwidth M_hi / M_tt`` (its rigid model has the nominal inertia: a faster
         observer keeps the rate estimate of a heavier arm from lagging).
@@ -330,6 +331,14 @@ def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth
         per vertex model (``'vertex'``: the extended LMIs, less conservative; the
         voltage limit is then certified by exact peaks), see
         :func:`design_fast_feedback`. ``metadata['lyapunov']`` records it.
+    sliding_decay_rate : float, optional
+        Only with ``uncertainty`` and a robust sliding surface: the decay rate [1/s] its
+        in-layer dynamics keep over the box's range of rigid inertia (default
+        ``min(4/3 decay_rate, 3/4 bandwidth)``; below ``bandwidth``). It sets how stiff
+        the hub loop is: the heaviest arm's slow loop needs it, and on the nominal arm
+        the same stiffness damps the first flexible mode through the hub, leaving the
+        PZT loop less to add (the trade-off of the theory page's robust section).
+        ``metadata['sliding_decay_rate']`` records it.
 
     Returns
     -------
@@ -343,7 +352,8 @@ def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth
     Raises
     ------
     ValueError, SplitError
-        From the individual designs.
+        From the individual designs; a ValueError also if ``sliding_decay_rate`` is given
+        without a robust sliding surface or is not in ``(0, bandwidth)``.
     DesignInfeasibleError
         From the individual designs; when the voltage or the torque limit is what
         fails, the message also names the maneuver as a relaxation (the shortest
@@ -389,6 +399,18 @@ def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth
         polytope = robust_polytope(model, uncertainty)
         inertia_range = rigid_inertia_range(model.arm.params, polytope.box)
     robust_smc = polytope is not None and "sliding_mode" in parts
+    if sliding_decay_rate is not None:
+        if not robust_smc:
+            raise ValueError("sliding_decay_rate applies to a robust sliding surface only: "
+                             "give uncertainty= with 'sliding_mode' in robust_parts")
+        sliding_decay_rate = positive("sliding_decay_rate", sliding_decay_rate,
+                                      allow_none=False)
+        if sliding_decay_rate >= bandwidth:
+            raise ValueError(f"sliding_decay_rate={sliding_decay_rate:.4g} 1/s must be below "
+                             f"bandwidth = {bandwidth:.4g} rad/s (the sliding dynamics "
+                             "e' = -bandwidth e)")
+    elif robust_smc:
+        sliding_decay_rate = min(4.0 * decay_rate / 3.0, 0.75 * bandwidth)
     if slow_observer_decay_rate is None:
         slow_observer_decay_rate = 2.0 * bandwidth * (
             max(1.0, inertia_range[1] / model.slow_inertia) if robust_smc else 1.0)
@@ -427,8 +449,7 @@ def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth
                                      inertia_uncertainty=inertia_uncertainty,
                                      max_reference_acceleration=acceleration,
                                      inertia_range=inertia_range if robust_smc else None,
-                                     decay_rate=min(4.0 * decay_rate / 3.0, 0.75 * bandwidth)
-                                     if robust_smc else None)
+                                     decay_rate=sliding_decay_rate)
     except DesignInfeasibleError as err:
         raise _maneuver_relaxation(err, trajectory, None, None, model) from None
     with warnings.catch_warnings():
@@ -462,6 +483,8 @@ def design_all(model, *, decay_rate=1.0, min_damping=0.02, v_max=None, bandwidth
         metadata["robust_parts"] = [p for p in ROBUST_PARTS if p in parts]
         metadata["lyapunov"] = lyapunov
         metadata["inertia_range"] = list(inertia_range)
+        if robust_smc:
+            metadata["sliding_decay_rate"] = sliding_decay_rate
     return DesignSet(fast_feedback=fast, slow_observer=slow_obs, fast_observer=fast_obs,
                      sliding_mode=smc, metadata=metadata)
 
@@ -497,7 +520,12 @@ DEFAULT_REQUIREMENTS = {
 #: theory page). Slower fast-loop and observer requirements than
 #: :data:`DEFAULT_REQUIREMENTS`: a robust fast observer of 20 1/s destabilises the
 #: loop on the heavy arms, and the robust sliding surface already damps what the
-#: faster PZT loop would.
+#: faster PZT loop would. The target's second half -- the nominal paper case settling to
+#: 0.5 % of its peak twice as fast with PZT as without -- is not met with these (ratio
+#: 0.96): no configuration of :func:`design_all` found has both, because the stiff hub
+#: loop the heavy arms need damps the nominal arm's first mode by itself
+#: (``benchmarks/bench_robust.py`` prints the trade-off; the theory page says what
+#: limits it).
 ROBUST_REQUIREMENTS = {"decay_rate": 3.0, "min_damping": 0.05, "bandwidth": 6.0}
 
 
