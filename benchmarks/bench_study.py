@@ -12,7 +12,7 @@ Measured, every number of the section "Monte Carlo end to end" of docs/benchmark
 * the results of A and B compared run by run: the largest relative difference of each
   metric and of the tip traces; and this checkout with the baseline's batching
   (``batch_size=100``: one batch per 100-run chunk), which splits the difference into the
-  model's share and the batching's;
+  batching's share and the rest (the model and the loop's deliberate changes since B);
 * the model of both checkouts (``FlexibleArm`` for 1 to 40 modes, paper arm and perturbed
   arms): the largest difference of the frequencies and of M, K, D, B_pa, C_ps, the tip row
   and the truncation residual;
@@ -233,7 +233,10 @@ def compare_studies(a, b):
         raise RuntimeError(f"{a} and {b} hold different runs")
     metrics = {}
     identical = np.ones(len(recs_a), dtype=bool)
-    for name in METRIC_NAMES:
+    # a baseline from before a metric existed lacks it: compare the metrics both have
+    shared = [name for name in METRIC_NAMES
+              if all(name in r["metrics"] for r in (recs_a[0], recs_b[0]))]
+    for name in shared:
         x = np.array([r["metrics"][name] for r in recs_a], dtype=float)
         y = np.array([r["metrics"][name] for r in recs_b], dtype=float)
         same = (x == y) | (np.isnan(x) & np.isnan(y))
@@ -251,6 +254,7 @@ def compare_studies(a, b):
     scale = float(np.nanmax(np.abs(ta))) if ta is not None else math.nan
     diverged = sum(x["diverged"] != y["diverged"] for x, y in zip(recs_a, recs_b, strict=True))
     return {"runs": len(recs_a), "identical_runs": int(identical.sum()), "metrics": metrics,
+            "metrics_not_compared": [name for name in METRIC_NAMES if name not in shared],
             "tip_trace_max_abs_m": trace, "tip_trace_max_m": scale, "diverged_differ": diverged}
 
 
@@ -455,7 +459,7 @@ def render(doc):
     study = acc["study"]
     worst = max(study["metrics"].items(), key=lambda kv: kv[1]["max_relative"])
     rows = []
-    for label, part in (("A against B", study), ("model share: A with B's batching against B",
+    for label, part in (("A against B", study), ("model and loop: A with B's batching against B",
                                                  acc["model_share"]),
                         ("batching share: A against A with B's batching",
                          acc["batching_share"]),
@@ -470,6 +474,10 @@ def render(doc):
                        "largest relative metric difference",
                        "largest tip-trace difference", "runs whose divergence differs"],
                       rows, widths=[34, 14, 26, 14, 12]))
+    missing = study.get("metrics_not_compared")
+    if missing:
+        out.append(f"Metrics B does not compute (added since), not compared: "
+                   f"{', '.join(f'``{name}``' for name in missing)}.\n")
     model = acc["model"]
     labels = {"free": "free-hub frequencies", "clamped": "hub-locked frequencies",
               "M": "M", "K": "K", "D": "D (modal damping)", "B_pa": "B_pa", "C_ps": "C_ps",
@@ -493,7 +501,10 @@ def render(doc):
         f"corrects. The largest metric difference, {_fmt(worst[1]['max_relative'], 2)} "
         f"(``{worst[0]}``), and the tip traces' "
         f"{_fmt(study['tip_trace_max_abs_m'], 2)} m on a largest tip deflection of "
-        f"{_fmt(study['tip_trace_max_m'], 2)} m, are the model's share.\n")
+        f"{_fmt(study['tip_trace_max_m'], 2)} m, are not the batching's (its row is zero): "
+        f"they are the model's share and the deliberate changes of the loop between the two "
+        f"commits, which change what a run computes (the sensors' feedthrough of the held "
+        f"plant inputs among them).\n")
 
     scaling = doc["scaling"]
 
