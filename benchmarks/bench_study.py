@@ -503,8 +503,8 @@ def render(doc):
         f"{_fmt(study['tip_trace_max_abs_m'], 2)} m on a largest tip deflection of "
         f"{_fmt(study['tip_trace_max_m'], 2)} m, are not the batching's (its row is zero): "
         f"they are the model's share and the deliberate changes of the loop between the two "
-        f"commits, which change what a run computes (the sensors' feedthrough of the held "
-        f"plant inputs among them).\n")
+        f"commits, which change what a run computes (for example, the slow observer now "
+        f"starts at the first encoder reading; the commit log lists them).\n")
 
     scaling = doc["scaling"]
 

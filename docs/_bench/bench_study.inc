@@ -133,7 +133,7 @@ Metrics B does not compute (added since), not compared: ``tip_settling_time_2pct
    * - B (before: ARPACK through a sparse LU)
      - 6.7e-08
 
-Frequencies are compared relative to themselves, matrices relative to their largest entry, the truncation residual ``D_residual`` relative to the static gains it corrects. The largest metric difference, 0.85 (``tip_settling_time_fine_s``), and the tip traces' 7.3e-05 m on a largest tip deflection of 0.0046 m, are not the batching's (its row is zero): they are the model's share and the deliberate changes of the loop between the two commits, which change what a run computes (the sensors' feedthrough of the held plant inputs among them).
+Frequencies are compared relative to themselves, matrices relative to their largest entry, the truncation residual ``D_residual`` relative to the static gains it corrects. The largest metric difference, 0.85 (``tip_settling_time_fine_s``), and the tip traces' 7.3e-05 m on a largest tip deflection of 0.0046 m, are not the batching's (its row is zero): they are the model's share and the deliberate changes of the loop between the two commits, which change what a run computes (for example, the slow observer now starts at the first encoder reading; the commit log lists them).
 
 .. list-table:: Scaling of ``smartbeam montecarlo`` (this checkout), one command each (script: ``benchmarks/bench_study.py``)
    :header-rows: 1
