@@ -244,6 +244,21 @@ def test_dask_study_interrupted_and_resumed(cluster, design, process_reference, 
     assert_identical(process_reference, res)
 
 
+def test_cli_process_pool_equals_one_process(tmp_path, capsys):
+    """``--jobs 2``: the command's pool runs the study and draws the figures; the same
+    study and the same figure files as with one process."""
+    args = ["montecarlo", "--runs", "3", "--t-end", "2.5", "--plant-modes", "4", "--rate",
+            "2000", "--no-progress", "--out"]
+    assert main([*args, str(tmp_path / "pool"), "--jobs", "2"]) == 0
+    assert main([*args, str(tmp_path / "one")]) == 0
+    capsys.readouterr()
+    assert_identical(StudyResult.load(tmp_path / "pool"), StudyResult.load(tmp_path / "one"))
+    figures = sorted(p.name for p in (tmp_path / "one").glob("*.png"))
+    assert figures and figures == sorted(p.name for p in (tmp_path / "pool").glob("*.png"))
+    for name in figures:
+        assert (tmp_path / "pool" / name).read_bytes() == (tmp_path / "one" / name).read_bytes()
+
+
 def test_cli_dask_local_cluster(tmp_path, capsys):
     """``--executor dask`` without a scheduler: a local cluster of --jobs workers."""
     pytest.importorskip("distributed")

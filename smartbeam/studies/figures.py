@@ -295,8 +295,9 @@ def write_study_figures(result: StudyResult, out, *, metric="tip_rms_after_tf_mm
     # as many groups as workers (each group pickles the result once); unknown: two
     workers = getattr(executor, "_max_workers", 2)
     groups = [names[i::workers] for i in range(workers)]
+    # absolute paths: a worker's working directory need not be this process's
     futures = [executor.submit(_write_figures, result, metric,
-                               [(name, paths[name]) for name in group], dpi)
+                               [(name, paths[name].resolve()) for name in group], dpi)
                for group in groups if group]
     for future in futures:
         future.result()
