@@ -65,6 +65,7 @@ _ENGINES = ("auto", "numpy", "compiled")
 # reductions (with the numpy engine the Python cost of a step favours large batches)
 _COMPILED_CHUNK = 100
 _COMPILED_BLOCK = 25_000
+_COMPILED_MAX_BLOCK_STEPS = 5000  # a batch of one: longer blocks gain nothing
 
 
 # --------------------------------------------------------------------------- result
@@ -594,7 +595,8 @@ def _simulate_chunk(loops, modal, trajectory, t_end, dists, initial_states, dive
         x0[:] = initial_states
 
     if block_steps is None:
-        block_steps = (max(16, min(5000, _COMPILED_BLOCK // n_b)) if compiled
+        block_steps = (max(16, min(_COMPILED_MAX_BLOCK_STEPS, _COMPILED_BLOCK // n_b))
+                       if compiled
                        else max(16, min(2000, 200_000 // n_b)))
     nblk = int(block_steps)
     rblk = np.zeros((nblk + 1, lay.n_rows, n_b))

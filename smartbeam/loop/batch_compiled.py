@@ -30,6 +30,10 @@ except ImportError:  # pragma: no cover - depends on the environment
 #: Whether numba is installed, so that ``engine='compiled'`` is available.
 COMPILED_AVAILABLE = numba is not None
 
+# up to this many runs the observer product sums run by run even when the runs share
+# one observer: its loops over the runs cost more than they save
+_FEW_RUNS = 8
+
 
 def _clip_unit(x):
     # np.minimum / np.maximum semantics: NaN stays NaN
@@ -100,7 +104,7 @@ def _block_steps(k0, nb, n_steps, rows, flags, R, Y, noise, z, lam, beta, rigid,
             return j + 1
         # the observers: R[j + 1][:n_gemm] = mo @ R[j] (one matrix for all, or one per run)
         nxt = R[j + 1]
-        if shared and n_b > 8:  # one run or a few: the per-run sums below cost less
+        if shared and n_b > _FEW_RUNS:
             for i in range(n_gemm):
                 for b in range(n_b):
                     tmp_a[b] = 0.0

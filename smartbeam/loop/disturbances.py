@@ -84,6 +84,7 @@ class Disturbances:
     def deterministic_torque(self, t):
         """The disturbance torque without its noise [N m]: the step and the ramp."""
         return step_and_ramp(t, self.torque, self.torque_start, self.torque_rate)
+
     def sample_blocks(self, t, block):
         """(sensor noise, disturbance torque) on the grid ``t``, ``block`` samples at a time:
         the same numbers as :meth:`sample` (the same random streams), in pieces, so a long

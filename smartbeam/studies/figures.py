@@ -292,13 +292,11 @@ def write_study_figures(result: StudyResult, out, *, metric="tip_rms_after_tf_mm
     if executor is None:
         _write_figures(result, metric, [(name, paths[name]) for name in names], dpi)
         return paths
-    # as many groups as workers (each group pickles the result once); unknown: two
-    workers = getattr(executor, "_max_workers", 2)
-    groups = [names[i::workers] for i in range(workers)]
-    # absolute paths: a worker's working directory need not be this process's
-    futures = [executor.submit(_write_figures, result, metric,
-                               [(name, paths[name].resolve()) for name in group], dpi)
-               for group in groups if group]
+    # a task per figure, the pool shares them out; absolute paths: a worker's working
+    # directory need not be this process's
+    futures = [executor.submit(_write_figures, result, metric, [(name, paths[name].resolve())],
+                               dpi)
+               for name in names]
     for future in futures:
         future.result()
     return paths
