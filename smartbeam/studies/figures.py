@@ -11,6 +11,7 @@ numbers behind every figure are the result's.
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -292,11 +293,14 @@ def write_study_figures(result: StudyResult, out, *, metric="tip_rms_after_tf_mm
     if executor is None:
         _write_figures(result, metric, [(name, paths[name]) for name in names], dpi)
         return paths
-    # a task per figure, the pool shares them out; absolute paths: a worker's working
-    # directory need not be this process's
-    futures = [executor.submit(_write_figures, result, metric, [(name, paths[name].resolve())],
+    # a group of figures per core (a task per figure costs more: each one sends the
+    # result and starts a figure afresh); absolute paths: a worker's working directory
+    # need not be this process's
+    groups = min(len(names), os.cpu_count() or 1)
+    futures = [executor.submit(_write_figures, result, metric,
+                               [(name, paths[name].resolve()) for name in names[i::groups]],
                                dpi)
-               for name in names]
+               for i in range(groups)]
     for future in futures:
         future.result()
     return paths
