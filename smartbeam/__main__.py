@@ -1,8 +1,6 @@
-"""``python -m smartbeam``: the ``smartbeam`` command (:func:`smartbeam.cli.main`)."""
+"""``python -m smartbeam``: the ``smartbeam`` command (:func:`smartbeam.cli.run`)."""
 
-import sys
-
-from .cli import main
+from .cli import run
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

@@ -269,3 +269,19 @@ def test_the_process_fails_fast_with_one_line(tmp_path):
     assert proc2.returncode == 2 and "--jobs must be an integer >= 1" in proc2.stderr
     assert not (tmp_path / "mc").exists()
     assert elapsed < 20.0
+
+
+def test_the_process_output_is_complete_after_its_quick_exit(tmp_path, capsys):
+    """The console script ends with os._exit (no interpreter teardown): what it printed into a
+    pipe must still arrive whole, and its exit status must be main's."""
+    assert cli.main(["model", "--modes", "2"]) == 0
+    expected = capsys.readouterr().out
+    proc, _ = _run("model", "--modes", "2", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout == expected and len(expected) > 100
+    # argparse's own exits (--help: 0, a usage error: 2) pass through as well
+    helped, _ = _run("model", "--help", cwd=tmp_path)
+    assert helped.returncode == 0 and helped.stdout.startswith("usage: smartbeam model")
+    assert helped.stdout.rstrip().endswith("interrupted")
+    wrong, _ = _run("model", "--no-such-option", cwd=tmp_path)
+    assert wrong.returncode == 2 and wrong.stderr.count("\n") == 1

@@ -482,8 +482,8 @@ class _CompiledSteps:
         def runs(x):
             return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (n_b,)))
 
-        def split(x):  # complex (modes, runs) -> (runs, modes, 2)
-            return np.ascontiguousarray(np.stack([x.real.T, x.imag.T], axis=-1))
+        def split(x):  # complex (modes, runs) -> (modes, 2, runs)
+            return np.ascontiguousarray(np.stack([x.real, x.imag], axis=1))
 
         self.plant = plant
         self.rows = (lay.thm, lay.vpsm, lay.s, lay.sws, lay.swf, lay.tau, lay.v, lay.d,
@@ -497,16 +497,17 @@ class _CompiledSteps:
         self.mo = np.ascontiguousarray(mo_shared[None] if mo_shared is not None else mo_batch)
         self.lam = split(plant.lam)
         self.beta = np.ascontiguousarray(np.stack([split(plant.beta_tau),
-                                                   split(plant.beta_v)], axis=2))
+                                                   split(plant.beta_v)], axis=1))
         self.rigid = np.stack([runs(plant.rp_tau), runs(plant.rv_tau), runs(plant.rp_v),
                                runs(plant.rv_v)])
-        # output rows (6, modes + 1, 2B) interleaved -> (B, modes + 1, 6, 2)
+        # output rows (6, modes + 1, 2B) interleaved -> (modes + 1, 6, 2, B)
         n_out, n_q = plant.g.shape[:2]
         self.g = np.ascontiguousarray(
-            plant.g.reshape(n_out, n_q, n_b, 2).transpose(2, 1, 0, 3))
+            plant.g.reshape(n_out, n_q, n_b, 2).transpose(1, 0, 3, 2))
         self.reference = tuple(np.ascontiguousarray(x, dtype=float) for x in reference)
         self.tmp = np.empty(n_b)
-        self.z = np.empty((n_b, n_q, 2))
+        self.work = np.empty((7, n_b))
+        self.z = np.empty((n_q, 2, n_b))
         #: the plant's output rows of the block, (steps + 1, 6, runs): row 0 carried over
         self.y = np.zeros((n_block + 1, n_out, n_b))
 
@@ -517,17 +518,18 @@ class _CompiledSteps:
 
     def __call__(self, k0, nb, n_steps, rblk, noise_blk):
         p = self.plant
-        n_q = self.z.shape[1]
-        self.z[:] = p.zr.reshape(n_q, -1, 2).transpose(1, 0, 2)
+        n_q = self.z.shape[0]
+        self.z[:] = p.zr.reshape(n_q, -1, 2).transpose(0, 2, 1)
         batch_compiled.block_steps(
             k0, nb, n_steps, self.rows, self.flags, rblk, self.y, noise_blk, self.z,
             self.lam, self.beta, self.rigid, float(p.dt), self.g, self.mo, *self.reference,
-            self.law, self.divisor, self.res_safe, self.has_res, self.tmp)
-        p.zr[:] = self.z.transpose(1, 0, 2).reshape(n_q, -1)
+            self.law, self.divisor, self.res_safe, self.has_res, self.tmp, self.work)
+        p.zr[:] = self.z.transpose(0, 2, 1).reshape(n_q, -1)
 
     def finish(self, nb):
-        """The block's output rows, a copy (the caller adds to them)."""
-        return self.y[:nb].copy()
+        """The block's output rows, a view: the caller corrects them in place (row ``nb``,
+        the next block's row 0, is not among them)."""
+        return self.y[:nb]
 
     def carry(self, nb, diverged):
         """Row ``nb`` of the outputs becomes row 0 of the next block."""
@@ -649,6 +651,18 @@ def _simulate_chunk(loops, modal, trajectory, t_end, dists, initial_states, dive
                                 (theta_d, theta_d_dot, theta_d_ddot))
         kernel.start(raw[0])
 
+    # the compiled engine reduces a block in one compiled pass as well
+    fused = metrics.compiled_arguments() if compiled else None
+    if fused is not None:
+        def runs(x):
+            return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (n_b,)))
+
+        fused_rows = (i_tau, i_v, held_tau, held_d, held_v, 2, 2 + n_design)
+        fused_feed = np.stack([runs(d_tip_tau), runs(d_tip_v)])
+        fused_limits = np.stack([runs(divergence_angle), runs(tip_limit)])
+        fused_g0 = runs(g0)
+        first_bad = np.full(n_b, -1, dtype=np.int64)
+
     with np.errstate(all="ignore"):
         k0 = 0
         while k0 <= n_steps:
@@ -717,27 +731,37 @@ def _simulate_chunk(loops, modal, trajectory, t_end, dists, initial_states, dive
             # ---- reduce the block
             rsl = rblk[:nb]
             ysl = kernel.finish(nb) if compiled else plant.finish(raw[:nb])
-            if use_feed:  # the recorded tip is what a sampler sees, as in simulate
-                ysl[:, 2] += d_tip_tau * (rsl[:, held_tau] + rsl[:, held_d]) \
-                    + d_tip_v * rsl[:, held_v]
             j0 = 1 if k0 == 0 else 0  # the initial state is not checked (as in simulate)
-            th_b, tip_b = ysl[j0:, 0], ysl[j0:, 2]
-            # comparisons with NaN are false: a non-finite state fails them too (within a
-            # step it reaches theta or the tip)
-            # (the block's largest |theta|, |tip|, |tau|, |v_pa| per run first: NaN wins the
-            # max and fails the test; the step-by-step test only for a run that fails)
-            ok = ((np.abs(th_b).max(axis=0, initial=0.0) < divergence_angle)
-                  & (np.abs(tip_b).max(axis=0, initial=0.0) < tip_limit)
-                  & (np.abs(rsl[j0:, i_tau]).max(axis=0, initial=0.0) < np.inf)
-                  & (np.abs(rsl[j0:, i_v]).max(axis=0, initial=0.0) < np.inf))
-            new_bad = ~ok & ~diverged
-            if np.any(new_bad):
-                bad = ~((th_b > -divergence_angle) & (th_b < divergence_angle)
-                        & (tip_b > -tip_limit) & (tip_b < tip_limit))
-                bad |= ~np.isfinite(rsl[j0:, i_tau]) | ~np.isfinite(rsl[j0:, i_v])
-                first = np.argmax(bad, axis=0)
-                diverged_at[new_bad] = t[k0 + j0 + first[new_bad]]
-                diverged |= new_bad
+            if fused is not None:
+                # the tip's correction, the divergence test and the metrics below, in one
+                # compiled pass (batch_compiled.reduce_block)
+                if batch_compiled.reduce_block(
+                        k0, nb, j0, rsl, ysl, fused_rows, theta_d, fused_feed, use_feed,
+                        fused_limits, diverged, first_bad, *fused, fused_g0, has_fast):
+                    new_bad = first_bad >= 0
+                    diverged_at[new_bad] = t[k0 + first_bad[new_bad]]
+                    first_bad[new_bad] = -1
+            else:
+                if use_feed:  # the recorded tip is what a sampler sees, as in simulate
+                    ysl[:, 2] += d_tip_tau * (rsl[:, held_tau] + rsl[:, held_d]) \
+                        + d_tip_v * rsl[:, held_v]
+                th_b, tip_b = ysl[j0:, 0], ysl[j0:, 2]
+                # comparisons with NaN are false: a non-finite state fails them too (within
+                # a step it reaches theta or the tip)
+                # (the block's largest |theta|, |tip|, |tau|, |v_pa| per run first: NaN wins
+                # the max and fails the test; the step-by-step test only for a run that fails)
+                ok = ((np.abs(th_b).max(axis=0, initial=0.0) < divergence_angle)
+                      & (np.abs(tip_b).max(axis=0, initial=0.0) < tip_limit)
+                      & (np.abs(rsl[j0:, i_tau]).max(axis=0, initial=0.0) < np.inf)
+                      & (np.abs(rsl[j0:, i_v]).max(axis=0, initial=0.0) < np.inf))
+                new_bad = ~ok & ~diverged
+                if np.any(new_bad):
+                    bad = ~((th_b > -divergence_angle) & (th_b < divergence_angle)
+                            & (tip_b > -tip_limit) & (tip_b < tip_limit))
+                    bad |= ~np.isfinite(rsl[j0:, i_tau]) | ~np.isfinite(rsl[j0:, i_v])
+                    first = np.argmax(bad, axis=0)
+                    diverged_at[new_bad] = t[k0 + j0 + first[new_bad]]
+                    diverged |= new_bad
             if np.any(diverged):
                 ysl[:, :, diverged] = 0.0
                 rsl[:, :, diverged] = 0.0
@@ -747,7 +771,8 @@ def _simulate_chunk(loops, modal, trajectory, t_end, dists, initial_states, dive
             if has_fast:
                 sig_blk.update(z1=ysl[:, 4], w1=ysl[:, 5], z_hat1=rsl[:, 2],
                                w_hat1=rsl[:, 2 + n_design])
-            metrics.update(k0, theta_d[k0:k1], sig_blk)
+            if fused is None:
+                metrics.update(k0, theta_d[k0:k1], sig_blk)
             if trace_out:
                 sel = trace_idx[(trace_idx >= k0) & (trace_idx < k1)]
                 if sel.size:

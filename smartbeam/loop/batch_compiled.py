@@ -9,7 +9,10 @@ terms (the observers' matrix product, the six output rows of the modal plant) ad
 another order than numpy's, so the two engines agree to round-off, not to the bit; the
 tests check them equal to 1e-12 (and the numpy engine against the loop's own
 :meth:`~smartbeam.loop.SampledLoop.simulate` and the laws of
-:mod:`smartbeam.loop.laws`).
+:mod:`smartbeam.loop.laws`). A finished block is reduced by one compiled pass as well
+(:func:`reduce_block`: the divergence test and the metrics' accumulation), which the same
+tests check against the numpy engine's reduction and against
+:func:`~smartbeam.loop.metrics.run_metrics`.
 
 The compiled function is cached on disk (numba's ``cache=True``): a process that finds
 the cache loads it in a fraction of a second; the first ever call compiles it (a few
@@ -20,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["COMPILED_AVAILABLE", "block_steps"]
+__all__ = ["ACCUMULATORS", "COMPILED_AVAILABLE", "block_steps", "reduce_block"]
 
 try:  # the optional extra
     import numba
@@ -29,6 +32,13 @@ except ImportError:  # pragma: no cover - depends on the environment
 
 #: Whether numba is installed, so that ``engine='compiled'`` is available.
 COMPILED_AVAILABLE = numba is not None
+
+#: The rows of the metric accumulators' array (one column per run), in the order
+#: :func:`reduce_block` indexes them; :class:`~smartbeam.loop.batch_metrics.MetricAccumulator`
+#: names its arrays after them.
+ACCUMULATORS = ("max_err", "final_err", "peak_maneuver", "ss_after", "ss_late", "peak_final",
+                "peak_after", "peak", "peak_tau", "peak_v", "ss_obs_theta", "ss_obs_omega",
+                "ss_obs_z", "ss_obs_w", "ss_z")
 
 # up to this many runs the observer product sums run by run even when the runs share
 # one observer: its loops over the runs cost more than they save
@@ -53,25 +63,28 @@ def _clip(x, hi):
 
 
 def _block_steps(k0, nb, n_steps, rows, flags, R, Y, noise, z, lam, beta, rigid, dt, g, mo,
-                 td, tdd, tddd, law, divisor, res_safe, has_res, tmp_a):
+                 td, tdd, tddd, law, divisor, res_safe, has_res, tmp_a, work):
     """Steps ``k0 .. k0 + nb - 1`` of a block, as the numpy loop of ``_simulate_chunk``.
 
     ``R`` is the block record (steps, rows, runs), ``Y`` the plant's six output rows
-    (steps, 6, runs); the plant's arrays are run-major: the modal state ``z`` (runs,
-    modes + 1, 2) (real and imaginary part; the last row is the rigid position and
-    velocity), ``lam`` and ``beta`` (runs, modes, 2) and (runs, modes, 2, 2) (of tau and
-    v_pa), ``g`` (runs, modes + 1, 6, 2) the output rows on ``z``, ``rigid`` (4, runs)
+    (steps, 6, runs); the plant's arrays have the runs last: the modal state ``z``
+    (modes + 1, 2, runs) (real and imaginary part; the last row is the rigid position and
+    velocity), ``lam`` and ``beta`` (modes, 2, runs) and (modes, 2, 2, runs) (of tau and
+    v_pa), ``g`` (modes + 1, 6, 2, runs) the output rows on ``z``, ``rigid`` (4, runs)
     the rigid-body input terms (rp_tau, rv_tau, rp_v, rv_v); ``law`` holds the per-run
     scalars (slope, switching gain, inertia, torque limit, voltage limit, tau gain,
-    measurement gain, v_ps feedthrough of tau and of v). Returns the steps done.
+    measurement gain, v_ps feedthrough of tau and of v); ``work`` (7, runs) is scratch.
+    Returns the steps done.
     """
     (i_thm, i_vpsm, i_s, i_sws, i_swf, i_tau, i_v, i_d, i_kx, i_th2, i_vpsh,
      n_gemm) = rows
     quantise, any_noise, use_dv, use_feed, use_v, rigid_v, shared = flags
     n_b = R.shape[2]
-    m = lam.shape[1]
+    m = lam.shape[0]
     n_rows = R.shape[1]
     n_mo = mo.shape[0]
+    u = work[0]  # tau + d of the step
+    y_im = work[1:7]
     for j in range(nb):
         k = k0 + j
         r = R[j]
@@ -122,74 +135,205 @@ def _block_steps(k0, nb, n_steps, rows, flags, R, Y, noise, z, lam, beta, rigid,
                     for c in range(n_rows):
                         dot += mo[b % n_mo, i, c] * r[c, b]
                     nxt[i, b] = dot
-        # the modal plant, run by run: Z <- lam Z + beta u per flexible mode, the rigid
-        # double integrator, then the six output rows of the new state
-        y = Y[j + 1]
+        # the modal plant: Z <- lam Z + beta u per flexible mode, the rigid double
+        # integrator, then the six output rows of the new state, every loop over the runs
+        # innermost (contiguous arrays: vector instructions) -- but for a few runs the
+        # output sums run by run, in registers. Each run's sums add in the same order
+        # either way (over its modes, real and imaginary parts apart).
+        vv = r[i_v]
         for b in range(n_b):
-            u = r[i_tau, b] + r[i_d, b]
-            vv = r[i_v, b]
-            zb = z[b]
-            for q in range(m):
-                zre = zb[q, 0]
-                zim = zb[q, 1]
-                lre = lam[b, q, 0]
-                lim = lam[b, q, 1]
-                nre = (zre * lre - zim * lim) + beta[b, q, 0, 0] * u
-                nim = (zre * lim + zim * lre) + beta[b, q, 0, 1] * u
+            u[b] = r[i_tau, b] + r[i_d, b]
+        y = Y[j + 1]
+        for q in range(m):
+            zq = z[q]
+            lq = lam[q]
+            bq = beta[q]
+            for b in range(n_b):
+                zre = zq[0, b]
+                zim = zq[1, b]
+                lre = lq[0, b]
+                lim = lq[1, b]
+                nre = (zre * lre - zim * lim) + bq[0, 0, b] * u[b]
+                nim = (zre * lim + zim * lre) + bq[0, 1, b] * u[b]
                 if use_v:
-                    nre = nre + beta[b, q, 1, 0] * vv
-                    nim = nim + beta[b, q, 1, 1] * vv
-                zb[q, 0] = nre
-                zb[q, 1] = nim
-            pos = zb[m, 0]
-            vel = zb[m, 1]
+                    nre = nre + bq[1, 0, b] * vv[b]
+                    nim = nim + bq[1, 1, b] * vv[b]
+                zq[0, b] = nre
+                zq[1, b] = nim
+        zm = z[m]
+        for b in range(n_b):
+            pos = zm[0, b]
+            vel = zm[1, b]
             pos = pos + vel * dt
-            pos = pos + u * rigid[0, b]
-            vel = vel + u * rigid[1, b]
+            pos = pos + u[b] * rigid[0, b]
+            vel = vel + u[b] * rigid[1, b]
             if rigid_v:
-                pos = pos + vv * rigid[2, b]
-                vel = vel + vv * rigid[3, b]
-            zb[m, 0] = pos
-            zb[m, 1] = vel
-            # the six rows at once, in registers: independent sums, no chain of
-            # dependent additions
-            gb = g[b]
-            a0 = a1 = a2 = a3 = a4 = a5 = 0.0
-            c0 = c1 = c2 = c3 = c4 = c5 = 0.0
+                pos = pos + vv[b] * rigid[2, b]
+                vel = vel + vv[b] * rigid[3, b]
+            zm[0, b] = pos
+            zm[1, b] = vel
+        if n_b <= _FEW_RUNS:
+            for b in range(n_b):
+                a0 = a1 = a2 = a3 = a4 = a5 = 0.0
+                c0 = c1 = c2 = c3 = c4 = c5 = 0.0
+                for q in range(m + 1):
+                    zre = z[q, 0, b]
+                    zim = z[q, 1, b]
+                    a0 += g[q, 0, 0, b] * zre
+                    c0 += g[q, 0, 1, b] * zim
+                    a1 += g[q, 1, 0, b] * zre
+                    c1 += g[q, 1, 1, b] * zim
+                    a2 += g[q, 2, 0, b] * zre
+                    c2 += g[q, 2, 1, b] * zim
+                    a3 += g[q, 3, 0, b] * zre
+                    c3 += g[q, 3, 1, b] * zim
+                    a4 += g[q, 4, 0, b] * zre
+                    c4 += g[q, 4, 1, b] * zim
+                    a5 += g[q, 5, 0, b] * zre
+                    c5 += g[q, 5, 1, b] * zim
+                y[0, b] = a0 + c0
+                y[1, b] = a1 + c1
+                y[2, b] = a2 + c2
+                y[3, b] = a3 + c3
+                y[4, b] = a4 + c4
+                y[5, b] = a5 + c5
+        else:
+            # the rows' sums over the real parts in y, over the imaginary parts in y_im
+            for i in range(6):
+                for b in range(n_b):
+                    y[i, b] = 0.0
+                    y_im[i, b] = 0.0
             for q in range(m + 1):
-                zre = zb[q, 0]
-                zim = zb[q, 1]
-                gq = gb[q]
-                a0 += gq[0, 0] * zre
-                c0 += gq[0, 1] * zim
-                a1 += gq[1, 0] * zre
-                c1 += gq[1, 1] * zim
-                a2 += gq[2, 0] * zre
-                c2 += gq[2, 1] * zim
-                a3 += gq[3, 0] * zre
-                c3 += gq[3, 1] * zim
-                a4 += gq[4, 0] * zre
-                c4 += gq[4, 1] * zim
-                a5 += gq[5, 0] * zre
-                c5 += gq[5, 1] * zim
-            y[0, b] = a0 + c0
-            y[1, b] = a1 + c1
-            y[2, b] = a2 + c2
-            y[3, b] = a3 + c3
-            y[4, b] = a4 + c4
-            y[5, b] = a5 + c5
+                zq = z[q]
+                gq = g[q]
+                for i in range(6):
+                    g_re = gq[i, 0]
+                    g_im = gq[i, 1]
+                    y_i = y[i]
+                    y_im_i = y_im[i]
+                    for b in range(n_b):
+                        y_i[b] += g_re[b] * zq[0, b]
+                        y_im_i[b] += g_im[b] * zq[1, b]
+            for i in range(6):
+                for b in range(n_b):
+                    y[i, b] = y[i, b] + y_im[i, b]
+        for b in range(n_b):
             nxt[i_thm, b] = y[0, b]
             vps = y[1, b]
             if use_feed:
-                vps = vps + u * law[7, b]
-                vps = vps + vv * law[8, b]
+                vps = vps + u[b] * law[7, b]
+                vps = vps + vv[b] * law[8, b]
             nxt[i_vpsm, b] = vps
     return nb
+
+
+def _reduce_block(k0, nb, j0, R, Y, rows, theta_d, feed, use_feed, limits, diverged,
+                  first_bad, acc, last_abs, last_rel, win_peak, window_of, thresholds,
+                  fractions, marks, g0, has_fast):
+    """What the numpy engine does with a finished block, in one pass: the sampled tip's
+    feedthrough correction, the divergence test and
+    :meth:`~smartbeam.loop.batch_metrics.MetricAccumulator.update`.
+
+    The second definition of that update (a pass over the block in compiled code costs a
+    fraction of forty numpy passes); the tests check the engines' metrics equal to
+    round-off and both against :func:`~smartbeam.loop.metrics.run_metrics`. ``R`` and ``Y``
+    are the block's record and output rows (steps, rows, runs); the tip row of ``Y`` is
+    corrected in place. ``rows`` = (tau, v_pa, held tau, held d, held v_pa, z_hat_1,
+    eps dz_hat_1/dt) rows of ``R``; ``feed`` (2, runs) the tip's feedthrough of the held
+    tau + d and v_pa; ``limits`` (2, runs) the divergence angle and tip limit; ``marks`` =
+    (samples, first sample after t_f, first of the late window, first of the final
+    window). A run not yet ``diverged`` that fails the test at step ``j >= j0`` gets
+    ``diverged`` and ``first_bad = j``; runs diverged before the block are not
+    accumulated (their metrics are NaN). Returns the number of runs that diverged here.
+    """
+    i_tau, i_v, h_tau, h_d, h_v, i_zh, i_wh = rows
+    n_samples, i_after, i_late, i_final = marks
+    n_b = Y.shape[2]
+    n_thr = thresholds.shape[0]
+    n_frac = fractions.shape[0]
+    was = diverged.copy()
+    n_new = 0
+    for j in range(nb):
+        k = k0 + j
+        ref = theta_d[k]
+        yj = Y[j]
+        rj = R[j]
+        check = j >= j0
+        before = k < i_after
+        late = k >= i_late
+        final = k >= i_final
+        last = k == n_samples - 1
+        w = window_of[k]
+        for b in range(n_b):
+            if was[b]:
+                continue
+            th = yj[0, b]
+            tip = yj[2, b]
+            if use_feed:
+                tip = tip + (feed[0, b] * (rj[h_tau, b] + rj[h_d, b]) + feed[1, b] * rj[h_v, b])
+                yj[2, b] = tip
+            tau = rj[i_tau, b]
+            v = rj[i_v, b]
+            if check and not diverged[b]:
+                a = limits[0, b]
+                lim = limits[1, b]
+                if not (th > -a and th < a and tip > -lim and tip < lim
+                        and np.isfinite(tau) and np.isfinite(v)):
+                    diverged[b] = True
+                    first_bad[b] = j
+                    n_new += 1
+            err = th - ref
+            if last:
+                acc[1, b] = err
+            err = abs(err)
+            if err > acc[0, b]:
+                acc[0, b] = err
+            atip = abs(tip)
+            if atip > acc[7, b]:
+                acc[7, b] = atip
+            if before:
+                if atip > acc[2, b]:
+                    acc[2, b] = atip
+            else:
+                for f in range(n_frac):
+                    if atip >= fractions[f] * acc[2, b]:
+                        last_rel[f, b] = k
+                if atip > acc[6, b]:
+                    acc[6, b] = atip
+                acc[3, b] += tip * tip
+                for i in range(n_thr):
+                    if atip >= thresholds[i]:
+                        last_abs[i, b] = k
+            if late:
+                acc[4, b] += tip * tip
+            if final and atip > acc[5, b]:
+                acc[5, b] = atip
+            if w >= 0 and atip > win_peak[w, b]:
+                win_peak[w, b] = atip
+            if abs(tau) > acc[8, b]:
+                acc[8, b] = abs(tau)
+            if abs(v) > acc[9, b]:
+                acc[9, b] = abs(v)
+            d = th - rj[0, b]
+            acc[10, b] += d * d
+            d = yj[3, b] - rj[1, b]
+            acc[11, b] += d * d
+            if has_fast:
+                # z_f - z_f_hat = (z - tau g) - (z_hat - tau g), as in CompositeLoop._response
+                tau_g = tau * g0[b]
+                d = yj[4, b] - tau_g
+                acc[14, b] += d * d
+                d = d - (rj[i_zh, b] - tau_g)
+                acc[12, b] += d * d
+                d = yj[5, b] - rj[i_wh, b]
+                acc[13, b] += d * d
+    return n_new
 
 
 if numba is not None:
     _clip_unit = numba.njit(cache=True, inline="always")(_clip_unit)
     _clip = numba.njit(cache=True, inline="always")(_clip)
     block_steps = numba.njit(cache=True, fastmath=False)(_block_steps)
+    reduce_block = numba.njit(cache=True, fastmath=False)(_reduce_block)
 else:  # pragma: no cover - depends on the environment
-    block_steps = None
+    block_steps = reduce_block = None

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .batch_compiled import ACCUMULATORS
 from .metrics import RELATIVE_BANDS
 
 __all__ = ["MetricAccumulator"]
@@ -40,27 +41,34 @@ class MetricAccumulator:
                 idx = np.nonzero((ta >= a) & (ta < a + 0.25))[0]
                 self.windows.append((self.i_after + idx[0], self.i_after + idx[-1] + 1))
                 self.mids.append(a + 0.125)
-        z = np.zeros(n_b)
-        self.max_err = z.copy()
-        self.final_err = z.copy()
-        self.last_above = [np.full(n_b, -1, dtype=np.int64) for _ in self.thresholds]
+        # the accumulators: rows of one array (the compiled engine's reduce_block updates
+        # them in place), each also an attribute of its name
+        self.acc = np.zeros((len(ACCUMULATORS), n_b))
+        for row, name in enumerate(ACCUMULATORS):
+            setattr(self, name, self.acc[row])
+        self.last_above = np.full((len(self.thresholds), n_b), -1, dtype=np.int64)
         # relative bands: fractions of the peak over t < t_f, known once t_f is reached
         self.fractions = tuple(RELATIVE_BANDS.values())
-        self.peak_maneuver = z.copy()
-        self.last_above_rel = [np.full(n_b, -1, dtype=np.int64) for _ in self.fractions]
-        self.ss_after = z.copy()
-        self.ss_late = z.copy()
-        self.peak_final = z.copy()
-        self.peak_after = z.copy()
-        self.peak = z.copy()
+        self.last_above_rel = np.full((len(self.fractions), n_b), -1, dtype=np.int64)
         self.win_peak = np.zeros((len(self.windows), n_b))
-        self.peak_tau = z.copy()
-        self.peak_v = z.copy()
-        self.ss_obs_theta = z.copy()
-        self.ss_obs_omega = z.copy()
-        self.ss_obs_z = z.copy()
-        self.ss_obs_w = z.copy()
-        self.ss_z = z.copy()
+        # each sample's window (-1: none); windows whose float edges overlap by a sample
+        # cannot be told this way (compiled_arguments is then None)
+        self.window_of = np.full(self.n, -1, dtype=np.int64)
+        self.windows_disjoint = True
+        for w, (ws, we) in enumerate(self.windows):
+            if np.any(self.window_of[ws:we] >= 0):
+                self.windows_disjoint = False
+            self.window_of[ws:we] = w
+
+    def compiled_arguments(self):
+        """The accumulators and settings that
+        :func:`~smartbeam.loop.batch_compiled.reduce_block` takes, in its order, or None
+        if it cannot take them (decay windows that share a sample)."""
+        if not self.windows_disjoint:
+            return None
+        return (self.acc, self.last_above, self.last_above_rel, self.win_peak, self.window_of,
+                np.asarray(self.thresholds, dtype=float), np.asarray(self.fractions, dtype=float),
+                (self.n, self.i_after, self.i_late, self.i_final))
 
     def update(self, k0, theta_d, sig):
         """Rows k0 .. k0 + len - 1 of the record; sig: dict of (len, B) arrays."""
@@ -69,7 +77,7 @@ class MetricAccumulator:
         theta, tip = sig["theta"], sig["tip"]
         buf = np.subtract(theta, theta_d[:, None])
         if k1 == self.n:
-            self.final_err = buf[-1].copy()
+            self.final_err[:] = buf[-1]
         np.abs(buf, out=buf)
         np.maximum(self.max_err, buf.max(axis=0), out=self.max_err)
         atip = np.abs(tip)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-import scipy.signal
+import scipy.linalg
 
 __all__ = ["zoh"]
 
@@ -33,7 +33,12 @@ def zoh(a, b, dt):
     """
     a = np.atleast_2d(np.asarray(a, dtype=float))
     b = np.asarray(b, dtype=float).reshape(a.shape[0], -1)
-    n = a.shape[0]
-    phi, gamma, *_ = scipy.signal.cont2discrete(
-        (a, b, np.zeros((1, n)), np.zeros((1, b.shape[1]))), dt, method="zoh")
-    return phi, gamma
+    n, m = a.shape[0], b.shape[1]
+    # the exponential of the augmented matrix [[A, B], [0, 0]] dt, built and sliced as
+    # scipy.signal.cont2discrete(method='zoh') does (the same numbers, without its
+    # conversions of a whole state-space system on every call)
+    augmented = np.zeros((n + m, n + m))
+    augmented[:n, :n] = a
+    augmented[:n, n:] = b
+    top = scipy.linalg.expm(dt * augmented)[:n, :]
+    return top[:, :n], top[:, n:]

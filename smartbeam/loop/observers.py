@@ -197,9 +197,18 @@ class SlidingModeObserver:
         Phi : ndarray, shape (n, n)
         Gamma : ndarray, shape (n, m + 2)
         """
-        a_error = self.A - np.outer(self.gain, self.C)
-        b_all = np.column_stack([self.B, self.gain, self.switching])
-        return zoh(a_error, b_all, dt)
+        # kept per sample time: a study's loops share their observers, and each loop
+        # discretises them again (keyed by the matrices' values too, should anyone change
+        # them in place; copies out: the caller may change what it gets)
+        cache = self.__dict__.setdefault("_discretized", {})
+        key = (float(dt), *(x.tobytes() for x in (self.A, self.B, self.C, self.gain,
+                                                   self.switching)))
+        if key not in cache:
+            a_error = self.A - np.outer(self.gain, self.C)
+            b_all = np.column_stack([self.B, self.gain, self.switching])
+            cache[key] = zoh(a_error, b_all, dt)
+        phi, gamma = cache[key]
+        return phi.copy(), gamma.copy()
 
     def io_system(self, *, dt=0, name="observer", measured_label=None):
         """The observer as a ``control.NonlinearIOSystem``.

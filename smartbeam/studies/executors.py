@@ -131,6 +131,30 @@ def _blas_env():
                 os.environ[k] = v
 
 
+def _exit_quickly():
+    """At the exit of a worker: end the process without tearing down its interpreter.
+
+    A spawned worker ends with a normal interpreter exit, and with smartbeam, scipy and
+    matplotlib loaded, tearing all of that down takes about half a second per worker. The
+    pool waits for its workers, so the caller would wait too. By then every result has
+    reached the caller and every figure file is closed. Handlers registered after this one
+    still run first.
+    """
+    import sys
+
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(0)
+
+
+def _worker_started():
+    """The initializer of the workers of a ``'process'`` pool."""
+    import atexit
+
+    atexit.register(_exit_quickly)
+
+
 def _started():
     """A task that does nothing: submitted once per worker, it starts the worker processes
     (their interpreters import smartbeam) while the caller prepares the study."""
@@ -144,7 +168,8 @@ def _process_pool(jobs, warm_up):
     with _blas_env():
         workers = jobs or os.cpu_count() or 1
         pool = concurrent.futures.ProcessPoolExecutor(
-            max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+            max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+            initializer=_worker_started)
         try:
             if warm_up:
                 for _ in range(workers):
