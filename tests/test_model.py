@@ -271,3 +271,44 @@ def test_exact_static_deflection_matches_sparse_solve(paper):
     # by hand: M(x) = L - x, w(L) = int_0^L (L - x)^2 / EI(x) dx over the two segments
     exact = ((1.0**3 - 0.8**3) / 3) / ei[0] + (0.8**3 / 3) / ei[1]
     assert tip == pytest.approx(exact, rel=1e-12)
+
+
+def test_mesh_matrices_are_the_textbook_hermite_assembly(paper):
+    """The assembled mass and stiffness against the textbook Hermite-cubic element matrices
+    (written out here) summed by scipy's own COO assembly, with the payload on the tip
+    DOFs: equal to the last bit (at most two terms meet in an entry)."""
+    for params in (paper, dataclasses.replace(paper, tip_mass=0.0),
+                   dataclasses.replace(paper, tip_mass=0.2, hub_inertia=0.02)):
+        shapes = clamped_shapes(params, 3)
+        nodes, ei = shapes.nodes, shapes.element_stiffness
+        h = np.diff(nodes)
+        n_dof = 2 * nodes.size
+        rows, cols, k_data, m_data = [], [], [], []
+        rho_a = {s.start: s.mass_per_length for s in sections(params)}
+        starts = np.array(sorted(rho_a))
+        for e, (le, eie) in enumerate(zip(h, ei, strict=True)):
+            mid = 0.5 * (nodes[e] + nodes[e + 1])
+            mass_per_length = rho_a[starts[np.searchsorted(starts, mid) - 1]]
+            k_el = eie / le**3 * np.array([[12, 6 * le, -12, 6 * le],
+                                           [6 * le, 4 * le**2, -6 * le, 2 * le**2],
+                                           [-12, -6 * le, 12, -6 * le],
+                                           [6 * le, 2 * le**2, -6 * le, 4 * le**2]])
+            m_el = mass_per_length * le / 420 * np.array(
+                [[156, 22 * le, 54, -13 * le], [22 * le, 4 * le**2, 13 * le, -3 * le**2],
+                 [54, 13 * le, 156, -22 * le], [-13 * le, -3 * le**2, -22 * le, 4 * le**2]])
+            dofs = 2 * e + np.arange(4)
+            rows.append(np.repeat(dofs, 4))
+            cols.append(np.tile(dofs, 4))
+            k_data.append(k_el.ravel())
+            m_data.append(m_el.ravel())
+        rows, cols = np.concatenate(rows), np.concatenate(cols)
+        k_ref = scipy.sparse.coo_matrix((np.concatenate(k_data), (rows, cols)),
+                                        shape=(n_dof, n_dof)).toarray()
+        m_ref = scipy.sparse.coo_matrix((np.concatenate(m_data), (rows, cols)),
+                                        shape=(n_dof, n_dof)).toarray()
+        m_ref[-2, -2] += params.tip_mass
+        m_ref[-1, -1] += params.tip_inertia
+        for got, ref in ((shapes.stiffness, k_ref), (shapes.mass, m_ref)):
+            got = got.toarray()
+            assert np.max(np.abs(got - ref)) <= 4e-16 * np.max(np.abs(ref))
+            assert np.array_equal(got != 0, ref != 0)

@@ -17,6 +17,7 @@ residual of a few round-offs (see :func:`clamped_shapes`).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import math
 from dataclasses import dataclass
@@ -143,36 +144,51 @@ def _element_matrices(h, ei, rho_a):
 
     DOFs per element (w1, w1', w2, w2'); returns arrays of shape (n_el, 4, 4).
     """
-    h = np.asarray(h, dtype=float)[:, None, None]
-    one = np.ones_like(h)
-    k = np.block([
-        [12 * one, 6 * h, -12 * one, 6 * h],
-        [6 * h, 4 * h * h, -6 * h, 2 * h * h],
-        [-12 * one, -6 * h, 12 * one, -6 * h],
-        [6 * h, 2 * h * h, -6 * h, 4 * h * h],
-    ]) * (np.asarray(ei)[:, None, None] / h**3)
-    m = np.block([
-        [156 * one, 22 * h, 54 * one, -13 * h],
-        [22 * h, 4 * h * h, 13 * h, -3 * h * h],
-        [54 * one, 13 * h, 156 * one, -22 * h],
-        [-13 * h, -3 * h * h, -22 * h, 4 * h * h],
-    ]) * (np.asarray(rho_a)[:, None, None] * h / 420.0)
+    h = np.asarray(h, dtype=float)
+    h6, h4, h2 = 6 * h, 4 * h * h, 2 * h * h
+    k = np.empty((h.size, 4, 4))
+    for (i, j), value in {(0, 0): 12.0, (0, 1): h6, (0, 2): -12.0, (0, 3): h6,
+                          (1, 1): h4, (1, 2): -h6, (1, 3): h2,
+                          (2, 2): 12.0, (2, 3): -h6, (3, 3): h4}.items():
+        k[:, i, j] = k[:, j, i] = value
+    k *= (np.asarray(ei, dtype=float) / h**3)[:, None, None]
+    h22, h13, h4, h3 = 22 * h, 13 * h, 4 * h * h, 3 * h * h
+    m = np.empty((h.size, 4, 4))
+    for (i, j), value in {(0, 0): 156.0, (0, 1): h22, (0, 2): 54.0, (0, 3): -h13,
+                          (1, 1): h4, (1, 2): h13, (1, 3): -h3,
+                          (2, 2): 156.0, (2, 3): -h22, (3, 3): h4}.items():
+        m[:, i, j] = m[:, j, i] = value
+    m *= (np.asarray(rho_a, dtype=float) * h / 420.0)[:, None, None]
     return k, m
+
+
+@functools.lru_cache(maxsize=16)
+def _pattern(n_el, n_dof, extra):
+    """The CSC structure of an assembled mesh matrix and where each element-block entry
+    (and each ``extra`` diagonal index) lands in its data: the same for every arm on a
+    mesh of ``n_el`` elements."""
+    dofs = 2 * np.arange(n_el)[:, None] + np.arange(4)[None, :]
+    rows = np.concatenate([np.repeat(dofs, 4, axis=1).ravel(), np.asarray(extra, dtype=int)])
+    cols = np.concatenate([np.tile(dofs, (1, 4)).ravel(), np.asarray(extra, dtype=int)])
+    entries, slot = np.unique(cols * n_dof + rows, return_inverse=True)  # column-major
+    indices = (entries % n_dof).astype(np.int32)
+    indptr = np.searchsorted(entries // n_dof, np.arange(n_dof + 1)).astype(np.int32)
+    for array in (indices, indptr, slot):
+        array.setflags(write=False)
+    return indices, indptr, slot
 
 
 def _assemble(blocks, n_dof, extra_diagonal=None):
     """Sum element blocks (n_el, 4, 4) into a CSC matrix; ``extra_diagonal = (indices,
     values)`` adds point terms on the diagonal."""
-    n_el = blocks.shape[0]
-    dofs = 2 * np.arange(n_el)[:, None] + np.arange(4)[None, :]
-    rows = np.repeat(dofs, 4, axis=1).ravel()
-    cols = np.tile(dofs, (1, 4)).ravel()
-    data = blocks.ravel()
-    if extra_diagonal is not None:
-        index, values = extra_diagonal
-        rows, cols = np.concatenate([rows, index]), np.concatenate([cols, index])
-        data = np.concatenate([data, values])
-    return scipy.sparse.csc_matrix((data, (rows, cols)), shape=(n_dof, n_dof))
+    index, values = extra_diagonal if extra_diagonal is not None else ((), ())
+    indices, indptr, slot = _pattern(blocks.shape[0], n_dof, tuple(int(i) for i in index))
+    # at most two terms meet in an entry (two elements at a node, or one and a point
+    # term): their sum does not depend on the order, so this is scipy's COO sum exactly
+    data = np.bincount(slot, weights=np.concatenate([blocks.ravel(), np.asarray(values,
+                                                                                 dtype=float)]),
+                       minlength=indices.size)
+    return scipy.sparse.csc_matrix((data, indices.copy(), indptr.copy()), shape=(n_dof, n_dof))
 
 
 class _FlexibilityOperator:
