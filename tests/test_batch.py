@@ -1,6 +1,10 @@
 """Batched simulation: every batch row is the single run of the same case."""
 
 import dataclasses
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -285,3 +289,27 @@ def test_bad_arguments(nominal):
         simulate_batch([nominal, small], traj, 0.1)
     with pytest.raises(ValueError, match="initial_states"):
         simulate_batch([nominal], traj, 0.1, initial_states=np.zeros((2, 3)))
+
+
+_LOADED_THEN_RUN = """
+import numpy as np
+import smartbeam.loop.batch_compiled as compiled
+from smartbeam.loop import simulate_batch
+from smartbeam.report.paper import paper_loop
+from smartbeam.trajectory import QuinticTrajectory
+compiled.load_compiled()
+loops = [paper_loop(plant_modes=4, sample_rate=2000.0)] * 3
+simulate_batch(loops, QuinticTrajectory.paper(), 0.2, engine="compiled")
+print(len(compiled.block_steps.signatures), len(compiled.reduce_block.signatures))
+"""
+
+
+@needs_numba
+def test_load_compiled_loads_what_a_batch_runs():
+    """The workers' early load must be of the types a batch passes: a mismatch would
+    compile a second version (seconds) at the first batch instead of saving its load."""
+    root = Path(__file__).resolve().parents[1]
+    proc = subprocess.run([sys.executable, "-c", _LOADED_THEN_RUN], capture_output=True,
+                          text=True, timeout=600, env=dict(os.environ, PYTHONPATH=str(root)))
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["1", "1"]

@@ -225,11 +225,11 @@ class _NoiseStreams:
     #: costs more than the block's steps; the stream is the same however it is cut).
     BUFFER = 4096
 
-    def _sensor_draws(self, nb):
-        """The next ``nb`` standard normal draws of every run's sensor-noise stream, (B, nb)
-        (zeros for runs without sensor noise)."""
+    def _sensor_noise(self, nb):
+        """The next ``nb`` samples of every run's sensor noise, (nb, B): its stream's
+        standard normal draws times its RMS (zeros for runs without sensor noise)."""
         n_b = len(self.dists)
-        out = np.zeros((n_b, nb))
+        out = np.zeros((nb, n_b))
         if not any(g is not None for g in self.gen_sensor):
             return out
         if not hasattr(self, "_buf"):
@@ -243,7 +243,8 @@ class _NoiseStreams:
                         g.standard_normal(out=buf[b])
                 self._pos = 0
             take = min(nb - done, buf.shape[1] - self._pos)
-            out[:, done:done + take] = buf[:, self._pos:self._pos + take]
+            np.multiply(buf[:, self._pos:self._pos + take].T, self.sensor,
+                        out=out[done:done + take])
             self._pos += take
             done += take
         return out
@@ -251,14 +252,15 @@ class _NoiseStreams:
     def block(self, t_block):
         """(sensor noise, disturbance torque), each (len(t_block), B)."""
         nb = t_block.size
-        noise = self._sensor_draws(nb)
-        noise *= self.sensor[:, None]
-        torque = step_and_ramp(t_block[None, :], self.torque[:, None], self.start[:, None],
-                               self.rate[:, None])
+        noise = self._sensor_noise(nb)
+        if np.any(self.torque != 0) or np.any(self.rate != 0):
+            torque = step_and_ramp(t_block[:, None], self.torque, self.start, self.rate)
+        else:  # no step or ramp in any run: zero, as step_and_ramp gives
+            torque = np.zeros((nb, len(self.dists)))
         for b, g in enumerate(self.gen_torque):
             if g is not None:
-                torque[b] += self.torque_noise[b] * g.standard_normal(nb)
-        return noise.T, torque.T
+                torque[:, b] += self.torque_noise[b] * g.standard_normal(nb)
+        return noise, torque
 
 
 def _feedthrough(loop):

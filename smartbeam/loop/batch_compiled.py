@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["ACCUMULATORS", "COMPILED_AVAILABLE", "block_steps", "reduce_block"]
+__all__ = ["ACCUMULATORS", "COMPILED_AVAILABLE", "block_steps", "load_compiled", "reduce_block"]
 
 try:  # the optional extra
     import numba
@@ -337,3 +337,30 @@ if numba is not None:
     reduce_block = numba.njit(cache=True, fastmath=False)(_reduce_block)
 else:  # pragma: no cover - depends on the environment
     block_steps = reduce_block = None
+
+
+def load_compiled():
+    """Load the compiled functions now rather than at their first block.
+
+    A call on empty arrays of the types :func:`~smartbeam.loop.simulate_batch` passes
+    makes numba load them from its cache (about a quarter of a second); a study's worker
+    processes do it while they wait for their first batch. Returns whether the compiled
+    engine is available.
+    """
+    if numba is None:  # pragma: no cover - depends on the environment
+        return False
+    real = np.zeros
+    ints = np.zeros(0, dtype=np.int64)
+    flags = np.zeros(0, dtype=np.bool_)
+    readonly = real(0)
+    readonly.setflags(write=False)
+    block = real((0, 0, 0))
+    block_steps(0, 0, 0, (0,) * 12, (False,) * 7, block, block, real((0, 0)), block, block,
+                real((0, 0, 0, 0)), real((0, 0)), 0.0, real((0, 0, 0, 0)), block, real(0),
+                real(0), real(0), real((0, 0)), real((0, 0)), readonly, flags, real(0),
+                real((7, 0)))
+    reduce_block(0, 0, 0, block, block, (0,) * 7, real(0), real((0, 0)), False, real((0, 0)),
+                 flags, ints, real((0, 0)), np.zeros((0, 0), dtype=np.int64),
+                 np.zeros((0, 0), dtype=np.int64), real((0, 0)), ints, real(0), real(0),
+                 (0,) * 4, real(0), False)
+    return True

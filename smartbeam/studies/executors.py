@@ -149,10 +149,14 @@ def _exit_quickly():
 
 
 def _worker_started():
-    """The initializer of the workers of a ``'process'`` pool."""
+    """The initializer of the workers of a ``'process'`` pool: a quick exit, and the
+    compiled kernel loaded before the first batch arrives."""
     import atexit
 
+    from ..loop.batch_compiled import load_compiled
+
     atexit.register(_exit_quickly)
+    load_compiled()
 
 
 def _started():
