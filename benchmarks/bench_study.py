@@ -444,7 +444,7 @@ def render(doc):
     builds = doc.get("model_build")
     if builds:
         rows = []
-        for n in builds[0]["A"]:
+        for n in sorted(builds[0]["A"], key=int):  # JSON keys are strings: "10" < "3"
             a = _median([b["A"][n]["median_ms"] for b in builds])
             b_ = _median([b["B"][n]["median_ms"] for b in builds])
             r = sorted(b["A"][n]["median_ms"] / b["B"][n]["median_ms"] for b in builds)
@@ -457,16 +457,17 @@ def render(doc):
                           widths=[30, 20, 20, 30]))
     acc = doc["accuracy"]
     study = acc["study"]
-    worst = max(study["metrics"].items(), key=lambda kv: kv[1]["max_relative"])
+    worst = max(sorted(study["metrics"].items()), key=lambda kv: kv[1]["max_relative"])
     rows = []
     for label, part in (("A against B", study), ("model and loop: A with B's batching against B",
                                                  acc["model_share"]),
                         ("batching share: A against A with B's batching",
                          acc["batching_share"]),
                         ("A against A, another command", acc["repeat"])):
-        w = max(part["metrics"].items(), key=lambda kv: kv[1]["max_relative"])
+        w = max(sorted(part["metrics"].items()), key=lambda kv: kv[1]["max_relative"])
         rows.append([label, f"{part['identical_runs']} of {part['runs']}",
-                     f"{_fmt(w[1]['max_relative'], 2)} ({w[0]})",
+                     f"{_fmt(w[1]['max_relative'], 2)} ({w[0]})" if w[1]["max_relative"] > 0
+                     else "0 (every metric)",
                      f"{_fmt(part['tip_trace_max_abs_m'], 2)} m",
                      str(part["diverged_differ"])])
     out.append(_table(f"Results of the two checkouts, run by run (script: ``{SCRIPT}``)",
