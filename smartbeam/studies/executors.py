@@ -10,7 +10,9 @@
     A :class:`~concurrent.futures.ProcessPoolExecutor` with ``jobs`` workers
     (default: the CPU count), started with ``spawn`` and single-threaded BLAS: one
     process per core is faster than BLAS threads competing for the cores. (When passing
-    your own process pool, set ``OPENBLAS_NUM_THREADS=1`` for its workers too.)
+    your own process pool, set ``OPENBLAS_NUM_THREADS=1`` for its workers too.) Its
+    workers load the compiled kernel as they start, and end without tearing down their
+    interpreters (the pool, and so the caller, waits for them to exit).
 ``'dask'``
     A Dask cluster through :mod:`dask.distributed` (the optional extra:
     ``pip install "smartbeam[distributed]"``): the scheduler at ``scheduler``
