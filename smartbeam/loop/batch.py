@@ -275,6 +275,11 @@ def _feedthrough(loop):
     return row("v_ps"), row("tip")
 
 
+def _per_run(x, n_b):
+    """A scalar or a value per run as a contiguous array of one value per run."""
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (n_b,)))
+
+
 def _scalar_or_array(values):
     arr = np.asarray(values, dtype=float)
     if np.all(arr == arr[0]):
@@ -482,7 +487,7 @@ class _CompiledSteps:
     def __init__(self, plant, lay, n_b, n_block, mo_shared, mo_batch, divisor, res_safe,
                  has_res, law, flags, reference):
         def runs(x):
-            return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (n_b,)))
+            return _per_run(x, n_b)
 
         def split(x):  # complex (modes, runs) -> (modes, 2, runs)
             return np.ascontiguousarray(np.stack([x.real, x.imag], axis=1))
@@ -656,13 +661,10 @@ def _simulate_chunk(loops, modal, trajectory, t_end, dists, initial_states, dive
     # the compiled engine reduces a block in one compiled pass as well
     fused = metrics.compiled_arguments() if compiled else None
     if fused is not None:
-        def runs(x):
-            return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (n_b,)))
-
         fused_rows = (i_tau, i_v, held_tau, held_d, held_v, 2, 2 + n_design)
-        fused_feed = np.stack([runs(d_tip_tau), runs(d_tip_v)])
-        fused_limits = np.stack([runs(divergence_angle), runs(tip_limit)])
-        fused_g0 = runs(g0)
+        fused_feed = np.stack([_per_run(d_tip_tau, n_b), _per_run(d_tip_v, n_b)])
+        fused_limits = np.stack([_per_run(divergence_angle, n_b), _per_run(tip_limit, n_b)])
+        fused_g0 = _per_run(g0, n_b)
         first_bad = np.full(n_b, -1, dtype=np.int64)
 
     with np.errstate(all="ignore"):
