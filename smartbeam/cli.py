@@ -835,13 +835,11 @@ def main(argv=None) -> int:
 def run():
     """The ``smartbeam`` console script: :func:`main`, then a quick exit.
 
-    Tearing down an interpreter that has loaded smartbeam, scipy, matplotlib and numba
-    takes about half a second, which a command-line user would wait for after the work
-    is done. By then every file the command wrote is closed, so the process flushes its
-    output and ends with :func:`os._exit`. Code that calls :func:`main` itself keeps
-    the normal exit.
+    By the time :func:`main` returns every file the command wrote is closed, so the
+    process ends without tearing down its interpreter (:mod:`smartbeam._exit`). Code that
+    calls :func:`main` itself keeps the normal exit.
     """
-    import os
+    from ._exit import exit_now
 
     try:
         code = main()
@@ -852,12 +850,7 @@ def run():
     elif not isinstance(code, int):
         print(code, file=sys.stderr)
         code = 1
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except (BrokenPipeError, OSError, ValueError):  # a closed pipe: nothing to lose
-            pass
-    os._exit(code)
+    exit_now(code)
 
 
 if __name__ == "__main__":  # pragma: no cover

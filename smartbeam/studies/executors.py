@@ -133,31 +133,18 @@ def _blas_env():
                 os.environ[k] = v
 
 
-def _exit_quickly():
-    """At the exit of a worker: end the process without tearing down its interpreter.
-
-    A spawned worker ends with a normal interpreter exit, and with smartbeam, scipy and
-    matplotlib loaded, tearing all of that down takes about half a second per worker. The
-    pool waits for its workers, so the caller would wait too. By then every result has
-    reached the caller and every figure file is closed. Handlers registered after this one
-    still run first.
-    """
-    import sys
-
-    for stream in (sys.stdout, sys.stderr):
-        with contextlib.suppress(Exception):
-            stream.flush()
-    os._exit(0)
-
-
 def _worker_started():
-    """The initializer of the workers of a ``'process'`` pool: a quick exit, and the
+    """The initializer of the workers of a ``'process'`` pool: an exit without interpreter
+    teardown (:mod:`smartbeam._exit`: the pool waits for its workers to exit), and the
     compiled kernel loaded before the first batch arrives."""
     import atexit
 
+    from .._exit import exit_now
     from ..loop.batch_compiled import load_compiled
 
-    atexit.register(_exit_quickly)
+    # by the time the worker exits its results have reached the caller and its figure
+    # files are closed; handlers registered later still run first
+    atexit.register(exit_now, 0)
     load_compiled()
 
 
