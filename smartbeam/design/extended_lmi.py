@@ -70,7 +70,7 @@ from .lmi import (
     _Outcome,
     solve_once,
 )
-from .region_check import _closed_loop_metrics, region_violations
+from .region_check import closed_loop_metrics, region_violations
 
 __all__ = [
     "EPS_GRID",
@@ -286,7 +286,7 @@ class VertexRegionEngine(RegionEngine):
         s = self.scaled
         k = self.gain(out)
         pairs = ((self.a_phys, self.b_phys), *self.models_phys)
-        metrics = [_closed_loop_metrics(np.linalg.eigvals(a_i - b_i @ k)) for a_i, b_i in pairs]
+        metrics = [closed_loop_metrics(np.linalg.eigvals(a_i - b_i @ k)) for a_i, b_i in pairs]
         ach = {"decay_rate": min(m["decay_rate"] for m in metrics),
                "min_damping": min(m["min_damping"] for m in metrics),
                "max_frequency": max(m["max_frequency"] for m in metrics),

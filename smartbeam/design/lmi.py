@@ -66,7 +66,7 @@ import numpy as np
 
 from ..exceptions import DesignInfeasibleError
 from .inputs import damping_ratio, positive
-from .region_check import _closed_loop_metrics, region_violations
+from .region_check import closed_loop_metrics, region_violations
 
 __all__ = [
     "OBJECTIVES",
@@ -572,11 +572,11 @@ class RegionEngine:
         s = self.scaled
         k = self.gain(out)
         poles = np.linalg.eigvals(self.a_phys - self.b_phys @ k)
-        ach = _closed_loop_metrics(poles)
+        ach = closed_loop_metrics(poles)
         if self.models_phys:  # robust: the region must hold on every model
             nominal = dict(ach)
             for a_i, b_i in self.models_phys:
-                m = _closed_loop_metrics(np.linalg.eigvals(a_i - b_i @ k))
+                m = closed_loop_metrics(np.linalg.eigvals(a_i - b_i @ k))
                 ach = {"decay_rate": min(ach["decay_rate"], m["decay_rate"]),
                        "min_damping": min(ach["min_damping"], m["min_damping"]),
                        "max_frequency": max(ach["max_frequency"], m["max_frequency"])}

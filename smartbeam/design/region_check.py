@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["closed_loop_metrics", "region_violations"]
+
 #: Relative tolerance of the check (the solvers' feasibility tolerance is about 1e-8).
 _CHECK_RTOL = 1e-9
 
@@ -30,7 +32,8 @@ def region_violations(spec, ach, gain, omega):
     return bad
 
 
-def _closed_loop_metrics(poles):
+def closed_loop_metrics(poles):
+    """The decay rate, the smallest damping ratio and the largest modulus of ``poles``."""
     poles = np.asarray(poles, dtype=complex)
     mod = np.abs(poles)
     with np.errstate(divide="ignore", invalid="ignore"):

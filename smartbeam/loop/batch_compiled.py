@@ -39,9 +39,15 @@ COMPILED_AVAILABLE = numba is not None
 ACCUMULATORS = ("max_err", "final_err", "peak_maneuver", "ss_after", "ss_late", "peak_final",
                 "peak_after", "peak", "peak_tau", "peak_v", "ss_obs_theta", "ss_obs_omega",
                 "ss_obs_z", "ss_obs_w", "ss_z")
+# the same rows as the compiled code names them (numba reads module integers as
+# constants); a wrong order would show as metrics that differ between the engines
+(_MAX_ERR, _FINAL_ERR, _PEAK_MANEUVER, _SS_AFTER, _SS_LATE, _PEAK_FINAL, _PEAK_AFTER, _PEAK,
+ _PEAK_TAU, _PEAK_V, _SS_OBS_THETA, _SS_OBS_OMEGA, _SS_OBS_Z, _SS_OBS_W,
+ _SS_Z) = range(len(ACCUMULATORS))
 
 # up to this many runs the observer product sums run by run even when the runs share
-# one observer: its loops over the runs cost more than they save
+# one observer, and the output rows sum run by run in registers: loops over so few runs
+# cost more than they save
 _FEW_RUNS = 8
 
 
@@ -284,49 +290,49 @@ def _reduce_block(k0, nb, j0, R, Y, rows, theta_d, feed, use_feed, limits, diver
                     n_new += 1
             err = th - ref
             if last:
-                acc[1, b] = err
+                acc[_FINAL_ERR, b] = err
             err = abs(err)
-            if err > acc[0, b]:
-                acc[0, b] = err
+            if err > acc[_MAX_ERR, b]:
+                acc[_MAX_ERR, b] = err
             atip = abs(tip)
-            if atip > acc[7, b]:
-                acc[7, b] = atip
+            if atip > acc[_PEAK, b]:
+                acc[_PEAK, b] = atip
             if before:
-                if atip > acc[2, b]:
-                    acc[2, b] = atip
+                if atip > acc[_PEAK_MANEUVER, b]:
+                    acc[_PEAK_MANEUVER, b] = atip
             else:
                 for f in range(n_frac):
-                    if atip >= fractions[f] * acc[2, b]:
+                    if atip >= fractions[f] * acc[_PEAK_MANEUVER, b]:
                         last_rel[f, b] = k
-                if atip > acc[6, b]:
-                    acc[6, b] = atip
-                acc[3, b] += tip * tip
+                if atip > acc[_PEAK_AFTER, b]:
+                    acc[_PEAK_AFTER, b] = atip
+                acc[_SS_AFTER, b] += tip * tip
                 for i in range(n_thr):
                     if atip >= thresholds[i]:
                         last_abs[i, b] = k
             if late:
-                acc[4, b] += tip * tip
-            if final and atip > acc[5, b]:
-                acc[5, b] = atip
+                acc[_SS_LATE, b] += tip * tip
+            if final and atip > acc[_PEAK_FINAL, b]:
+                acc[_PEAK_FINAL, b] = atip
             if w >= 0 and atip > win_peak[w, b]:
                 win_peak[w, b] = atip
-            if abs(tau) > acc[8, b]:
-                acc[8, b] = abs(tau)
-            if abs(v) > acc[9, b]:
-                acc[9, b] = abs(v)
+            if abs(tau) > acc[_PEAK_TAU, b]:
+                acc[_PEAK_TAU, b] = abs(tau)
+            if abs(v) > acc[_PEAK_V, b]:
+                acc[_PEAK_V, b] = abs(v)
             d = th - rj[0, b]
-            acc[10, b] += d * d
+            acc[_SS_OBS_THETA, b] += d * d
             d = yj[3, b] - rj[1, b]
-            acc[11, b] += d * d
+            acc[_SS_OBS_OMEGA, b] += d * d
             if has_fast:
                 # z_f - z_f_hat = (z - tau g) - (z_hat - tau g), as in CompositeLoop._response
                 tau_g = tau * g0[b]
                 d = yj[4, b] - tau_g
-                acc[14, b] += d * d
+                acc[_SS_Z, b] += d * d
                 d = d - (rj[i_zh, b] - tau_g)
-                acc[12, b] += d * d
+                acc[_SS_OBS_Z, b] += d * d
                 d = yj[5, b] - rj[i_wh, b]
-                acc[13, b] += d * d
+                acc[_SS_OBS_W, b] += d * d
     return n_new
 
 

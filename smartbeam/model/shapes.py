@@ -152,7 +152,7 @@ def _element_matrices(h, ei, rho_a):
                           (2, 2): 12.0, (2, 3): -h6, (3, 3): h4}.items():
         k[:, i, j] = k[:, j, i] = value
     k *= (np.asarray(ei, dtype=float) / h**3)[:, None, None]
-    h22, h13, h4, h3 = 22 * h, 13 * h, 4 * h * h, 3 * h * h
+    h22, h13, h3 = 22 * h, 13 * h, 3 * h * h
     m = np.empty((h.size, 4, 4))
     for (i, j), value in {(0, 0): 156.0, (0, 1): h22, (0, 2): 54.0, (0, 3): -h13,
                           (1, 1): h4, (1, 2): h13, (1, 3): -h3,
