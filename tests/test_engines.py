@@ -58,11 +58,11 @@ def variants(loop):
     return {
         "composite": loop,
         "motor_only": paper_loop(plant_modes=4, sample_rate=RATE, pzt=False),
-        "delay_current": loop.replace(computation_delay=1, observer_form="current"),
+        "delay_current": loop.replace(delay_samples=1, observer_form="current"),
         "estimated_torque": loop.replace(quasi_steady_torque="estimated"),
         "super_twisting": sto,
         "super_twisting_current": sto.replace(observer_form="current"),
-        "ppf_delay": ppf.replace(computation_delay=1, observer_form="current"),
+        "ppf_delay": ppf.replace(delay_samples=1, observer_form="current"),
     }
 
 

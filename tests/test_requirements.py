@@ -123,7 +123,7 @@ def test_round_trip_through_the_gains_file(model, tmp_path):
     # the delay is simulated and certified: 1e-4 s at 4 kHz is 0.4 of a sample
     loop = smartbeam.build_loop(back, model.arm.params, plant_modes=3, sample_rate=4000.0,
                                 certify="off")
-    assert loop.computation_delay == pytest.approx(0.4, rel=1e-12)
+    assert loop.delay_samples == pytest.approx(0.4, rel=1e-12)
     assert loop.step_layout.n_delay == 2
     with pytest.raises(ValueError, match="computation_delay 0.0001 s is more than one sample"):
         smartbeam.build_loop(back, model.arm.params, plant_modes=3, sample_rate=20000.0)

@@ -73,12 +73,12 @@ def test_delayed_zoh_is_a_fine_step_simulation(motor_only, fraction):
 
 
 def test_a_fractional_delay_run_is_the_continuous_plant_under_delayed_commands(loop):
-    """loop.simulate with computation_delay=0.4: its plant states at every sample equal a
+    """loop.simulate with delay_samples=0.4: its plant states at every sample equal a
     fine-step simulation of the continuous plant (scipy ZOH over tenths of a sample) under
     the commands it recorded, each acting from t_k + 0.4 dt (the previous one before),
     plus the disturbance; and the run differs from the undelayed one."""
     f = 0.4
-    lp = loop.replace(computation_delay=f)
+    lp = loop.replace(delay_samples=f)
     traj = QuinticTrajectory.paper()
     resp = lp.simulate(traj, 0.3, disturbances=DIST)
     sys = lp.plant_system()
@@ -108,7 +108,7 @@ def test_batch_engines_run_the_computation_delay(loop, fraction):
     loop.simulate with the same delay, on two plants."""
     from smartbeam import FlexibleArm
 
-    lp = loop.replace(computation_delay=fraction)
+    lp = loop.replace(delay_samples=fraction)
     heavy = lp.replace(plant=FlexibleArm(lp.plant.params.replace(tip_mass=0.08),
                                          lp.plant.n_modes))
     traj = QuinticTrajectory.paper()
@@ -175,7 +175,7 @@ def test_linearised_poles_match_a_loop_built_by_hand(motor_only, delay):
     """Every eigenvalue of the hand-built loop is an eigenvalue of linearized_system (the
     rest are the fast observer's, which the motor-only loop does not feed back, and the
     held inputs'); the hand-built loop of the other delay does not match."""
-    lin = motor_only.replace(computation_delay=delay).linearized_system()
+    lin = motor_only.replace(delay_samples=delay).linearized_system()
     z_lin = np.linalg.eigvals(np.asarray(lin.A))
     for d, should_match in ((delay, True), (1 - delay, False)):
         z_hand = np.linalg.eigvals(_hand_built_slow_loop(motor_only, d))
@@ -188,7 +188,7 @@ def test_step_loop_equals_its_linearisation(loop, delay, form):
     """A 0.01-degree maneuver saturates nothing: the step loop and python-control's
     forced_response of the linearised loop (delay states and current estimate included)
     agree."""
-    lp = loop.replace(computation_delay=delay, observer_form=form)
+    lp = loop.replace(delay_samples=delay, observer_form=form)
     traj = QuinticTrajectory.from_degrees(0.0, 0.01, 0.5)
     sim = lp.simulate(traj, 0.8)
     lin = lp.linearized_system()
@@ -202,8 +202,8 @@ def test_step_loop_equals_its_linearisation(loop, delay, form):
 
 
 def test_delay_applies_the_previous_command(loop):
-    """With computation_delay=1 the plant input recorded at t_k is the command of t_{k-1}."""
-    resp = loop.replace(computation_delay=1).simulate(QuinticTrajectory.paper(), 0.5,
+    """With delay_samples=1 the plant input recorded at t_k is the command of t_{k-1}."""
+    resp = loop.replace(delay_samples=1).simulate(QuinticTrajectory.paper(), 0.5,
                                                       disturbances=DIST)
     tau_plant = resp.inputs[0] - resp.outputs["disturbance"]
     np.testing.assert_allclose(tau_plant[1:], resp.outputs["tau"][:-1], rtol=0, atol=1e-15)
@@ -236,7 +236,7 @@ def test_timing_margins_of_the_four_combinations(loop):
 
 @pytest.mark.parametrize(("delay", "form"), [(1, "predictor"), (0, "current"), (1, "current")])
 def test_export_records_the_timing_and_reproduces_the_loop(loop, tmp_path, delay, form):
-    lp = loop.replace(computation_delay=delay, observer_form=form)
+    lp = loop.replace(delay_samples=delay, observer_form=form)
     traj = QuinticTrajectory.paper()
     resp = lp.simulate(traj, 1.0, disturbances=DIST)
     from smartbeam.loop.export import FORMAT, write_controller
@@ -281,19 +281,19 @@ def test_loader_checks_the_timing_and_reads_version_3(loop, tmp_path):
 
 
 def test_bad_timing_options_are_refused(loop):
-    with pytest.raises(ValueError, match=r"computation_delay must be >= 0 and <= 1"):
-        loop.replace(computation_delay=2)
-    with pytest.raises(ValueError, match="computation_delay"):
-        loop.replace(computation_delay=True)
+    with pytest.raises(ValueError, match=r"delay_samples must be >= 0 and <= 1"):
+        loop.replace(delay_samples=2)
+    with pytest.raises(ValueError, match="delay_samples"):
+        loop.replace(delay_samples=True)
     with pytest.raises(ValueError, match="observer_form must be one of"):
         loop.replace(observer_form="filter")
-    with pytest.raises(ValueError, match="export_controller supports computation_delay 0 or 1"):
-        export_controller(loop.replace(computation_delay=0.5))
+    with pytest.raises(ValueError, match="export_controller supports delay_samples 0 or 1"):
+        export_controller(loop.replace(delay_samples=0.5))
 
 
 def test_batch_and_interconnect_refuse_the_options_by_name(loop):
     traj = QuinticTrajectory.paper()
-    for change, word in (({"computation_delay": 1}, "computation_delay=1"),
+    for change, word in (({"delay_samples": 1}, "delay_samples=1"),
                          ({"observer_form": "current"}, "observer_form='current'")):
         lp = loop.replace(**change)
         if "observer_form" in change:  # the batch runs every computation delay
@@ -364,3 +364,51 @@ def test_ramp_hub_disturbance_steady_state(loop, torque_model):
     tip_static, tau_static = _static_tip(lp.plant, v_end)
     assert out["tip"][-1] == pytest.approx(tip_static, rel=1e-3)
     assert abs(tau_static) < 1e-9
+
+
+def test_the_requirements_delay_in_seconds_is_the_loops_delay(design3, paper_params):
+    """DesignRequirements.computation_delay [s] reaches build_loop's loop as
+    ``delay_samples = delay * sample_rate``: the step loop's run equals python-control's
+    forced_response of its linearisation, whose eigenvalues hold those of the loop built by
+    hand with that fraction of a sample (and not those of the undelayed loop)."""
+    import dataclasses
+
+    import smartbeam
+
+    rate, seconds = 2000.0, 1.5e-4  # 0.3 of a 0.5 ms sample
+    req = dataclasses.replace(design3.requirements, sample_rate=rate, computation_delay=seconds)
+    design = dataclasses.replace(design3, metadata=dataclasses.replace(design3.metadata,
+                                                                        requirements=req))
+    lp = smartbeam.build_loop(design, paper_params, plant_modes=4, sample_rate=rate,
+                              pzt=False, load_compensation=False, certify="off")
+    assert lp.delay_samples == pytest.approx(seconds * rate, rel=1e-12)
+    lin = lp.linearized_system()
+    z_lin = np.linalg.eigvals(np.asarray(lin.A))
+    for d, should_match in ((seconds * rate, True), (0.0, False)):
+        z_hand = np.linalg.eigvals(_hand_built_slow_loop(lp, d))
+        gaps = np.array([np.min(np.abs(z_lin - z)) for z in z_hand])
+        assert bool(np.all(gaps < 1e-9)) is should_match, (d, gaps.max())
+    traj = QuinticTrajectory.from_degrees(0.0, 0.01, 0.2)
+    sim = lp.simulate(traj, 0.3)
+    u = np.vstack([*traj.sample(sim.time), np.zeros((2, sim.time.size))])
+    ref = control.forced_response(lin, sim.time, u, X0=np.zeros(lin.nstates))
+    for name in ("theta", "tau"):
+        r = np.asarray(ref.outputs[name])
+        assert np.max(np.abs(sim.outputs[name] - r)) <= 1e-9 * np.max(np.abs(r)), name
+
+
+def test_the_loop_keyword_computation_delay_is_a_deprecated_alias(loop):
+    """The loop's old keyword (samples) warns naming delay_samples and builds the same loop;
+    both at once, or a delay past one sample under either name, are refused by name."""
+    with pytest.warns(DeprecationWarning, match="delay_samples"):
+        old = loop.replace(delay_samples=0, computation_delay=1)
+    new = loop.replace(delay_samples=1)
+    assert old.delay_samples == new.delay_samples == 1
+    np.testing.assert_array_equal(old.step_layout.A, new.step_layout.A)
+    with pytest.warns(DeprecationWarning, match="delay_samples"):
+        assert new.computation_delay == 1
+    with pytest.raises(ValueError, match="not both"):
+        loop.replace(delay_samples=1, computation_delay=1)
+    with pytest.warns(DeprecationWarning), \
+            pytest.raises(ValueError, match=r"computation_delay must be >= 0 and <= 1"):
+        loop.replace(computation_delay=1.5)

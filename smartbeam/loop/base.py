@@ -31,8 +31,8 @@ them by their linear form inside every boundary layer, read from the law objects
 
 Timing (two loop options, :data:`COMPUTATION_DELAYS` and :data:`OBSERVER_FORMS`):
 
-* ``computation_delay=0`` (default): the control computed from the sample at ``t_k`` is
-  applied at ``t_k`` and held until ``t_{k+1}``; ``computation_delay=1``: it is applied
+* ``delay_samples=0`` (default): the control computed from the sample at ``t_k`` is
+  applied at ``t_k`` and held until ``t_{k+1}``; ``delay_samples=1``: it is applied
   at ``t_{k+1}`` (a controller that needs the whole sample to compute), held until
   ``t_{k+2}``; a fraction ``0 < f < 1``: it is applied at ``t_k + f dt``, the previous
   command acting until then (the plant's exact discretisation with the fractional
@@ -58,6 +58,7 @@ from __future__ import annotations
 import contextvars
 import functools
 import math
+import warnings
 
 import numpy as np
 
@@ -119,12 +120,17 @@ class SampledLoop(PicklesSystems):
     slow_observer : SlidingModeObserver
     sample_rate : float, optional
         Control and observer rate [Hz] (default 10 kHz).
-    computation_delay : float, optional
+    delay_samples : float, optional
         Samples between a measurement and the command computed from it being applied,
-        from 0 to 1 (module notes; a delay in seconds is ``delay * sample_rate``).
+        from 0 to 1 (module notes): a computation delay of ``d`` seconds (the
+        :class:`~smartbeam.DesignRequirements` field ``computation_delay``) is
+        ``d * sample_rate`` samples.
     observer_form : {'predictor', 'current'}, optional
         Whether the laws use the observers' prediction or their current estimate
         (module notes).
+    computation_delay : float, optional
+        Deprecated alias of ``delay_samples`` (a number of samples, unlike the
+        requirements' ``computation_delay`` in seconds); it warns.
     """
 
     #: Name of the loop kind (``TimeResponseData.sysname`` of its runs).
@@ -136,9 +142,19 @@ class SampledLoop(PicklesSystems):
     certificate = None
 
     def __init__(self, plant, model, slow_law, slow_observer, *, sample_rate=DEFAULT_SAMPLE_RATE,
-                 computation_delay=0, observer_form="predictor"):
+                 delay_samples=0, observer_form="predictor", computation_delay=None):
         self.sample_rate = _check_rate_value(sample_rate)
-        delay = _validate.real("computation_delay", computation_delay, low=0.0,
+        name = "delay_samples"
+        if computation_delay is not None:
+            if delay_samples != 0:
+                raise ValueError("give delay_samples [samples] only (computation_delay is its "
+                                 "deprecated alias), not both")
+            warnings.warn("the loop keyword computation_delay [samples] is deprecated: use "
+                          "delay_samples (computation_delay [s] is the DesignRequirements "
+                          "field, delay_samples = computation_delay * sample_rate)",
+                          DeprecationWarning, stacklevel=3)
+            name, delay_samples = "computation_delay", computation_delay
+        delay = _validate.real(name, delay_samples, low=0.0,
                                high=float(COMPUTATION_DELAYS[-1]), unit="[samples]")
         if observer_form not in OBSERVER_FORMS:
             raise ValueError(f"observer_form must be one of {OBSERVER_FORMS}, got "
@@ -156,7 +172,7 @@ class SampledLoop(PicklesSystems):
                     "not a velocity): lower k2 (super_twisting_gains(L) gives 1.1 L for an "
                     "acceleration bound L) or raise the sample rate")
         # 0 and 1 stay integers (the files and the exports name them so)
-        self.computation_delay = int(delay) if delay in COMPUTATION_DELAYS else float(delay)
+        self.delay_samples = int(delay) if delay in COMPUTATION_DELAYS else float(delay)
         self.observer_form = observer_form
         if plant.normalization != model.arm.normalization:
             raise ValueError("plant and design model must use the same mode normalisation")
@@ -182,7 +198,7 @@ class SampledLoop(PicklesSystems):
         """The loop's sample as one discrete linear system in the nonlinear scalars
         (``smartbeam.loop.assembly.assemble_layout``; assembled at its first use)."""
         return assemble_layout(self._plant_system, self.slow_observer, self.fast_channel,
-                               self.dt, self.computation_delay)
+                               self.dt, self.delay_samples)
 
     @functools.cached_property
     def controller_layout(self) -> StepLayout:
@@ -191,7 +207,7 @@ class SampledLoop(PicklesSystems):
         itself reads (the batched kernel's modal plant), without the plant's zero-order
         hold."""
         return assemble_layout(self._plant_system, self.slow_observer, self.fast_channel,
-                               self.dt, self.computation_delay, plant_step=False)
+                               self.dt, self.delay_samples, plant_step=False)
 
     # ----------------------------------------------------------- subclass hooks
     def _fast_channel(self) -> FastChannel:  # pragma: no cover - abstract
@@ -238,23 +254,32 @@ class SampledLoop(PicklesSystems):
             else "linear"
 
     def _timing_args(self):
-        return {"computation_delay": self.computation_delay, "observer_form": self.observer_form}
+        return {"delay_samples": self.delay_samples, "observer_form": self.observer_form}
+
+    @property
+    def computation_delay(self):
+        """Deprecated alias of :attr:`delay_samples` [samples] (it warns); the delay in
+        seconds is ``delay_samples / sample_rate``."""
+        warnings.warn("SampledLoop.computation_delay [samples] is deprecated: use "
+                      "delay_samples (the delay in seconds is delay_samples / sample_rate)",
+                      DeprecationWarning, stacklevel=2)
+        return self.delay_samples
 
     def require_default_options(self, what, *, computation_delay=False):
         """Raise a ValueError naming the loop options ``what`` does not support.
 
         ``what`` (e.g. ``'interconnect'``) supports only the linear slow observer,
-        ``computation_delay=0`` (unless ``computation_delay=True``: it supports any) and
+        ``delay_samples=0`` (unless ``computation_delay=True``: it supports any delay) and
         ``observer_form='predictor'``.
         """
         if self.slow_observer_kind != "linear":
             raise ValueError(f"{what} does not support the super-twisting slow observer "
                              f"(slow_observer=SuperTwistingObserver): use the single-run "
                              f"loop.simulate, or the linear SlidingModeObserver")
-        if self.computation_delay != 0 and not computation_delay:
-            raise ValueError(f"{what} does not support computation_delay="
-                             f"{self.computation_delay}: use loop.simulate, or "
-                             f"computation_delay=0")
+        if self.delay_samples != 0 and not computation_delay:
+            raise ValueError(f"{what} does not support delay_samples="
+                             f"{self.delay_samples}: use loop.simulate, or "
+                             f"delay_samples=0")
         if self.observer_form != "predictor":
             raise ValueError(f"{what} does not support observer_form={self.observer_form!r}: "
                              f"use loop.simulate, or observer_form='predictor'")

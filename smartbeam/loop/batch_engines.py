@@ -213,9 +213,9 @@ def prepare_chunk(loops, modal, trajectory, t_end, dists, initial_states, diverg
     # a computation delay: the pending commands are observer-side states of the record;
     # with a whole-sample delay the inputs held at a sample (the feedthrough's) are they
     pending = tuple(range(lay.delay.start - n_p, lay.delay.stop - n_p)) if lay.n_delay else ()
-    delays = {lp.computation_delay for lp in loops}
+    delays = {lp.delay_samples for lp in loops}
     if len(delays) > 1 and 1 in delays:
-        raise ValueError(f"loops of one batch must all have computation_delay=1 or all "
+        raise ValueError(f"loops of one batch must all have delay_samples=1 or all "
                          f"below it, got {sorted(delays)}")
     x0 = np.zeros((n_b, n_p))
     if initial_states is None:

@@ -72,7 +72,7 @@ def modal_data(loop, rtol=1e-9):
     forces = phi.T @ b  # (n1, 2): modal forces of [tau, v_pa]
     # Z = 2 xi with x = v xi + conj(v xi), v = [1, s]: eta = Re Z, eta' = Re(s Z),
     # Z' = s Z + 2 f u / (s - conj(s)); exact ZOH over dt.
-    f = float(loop.computation_delay)
+    f = float(loop.delay_samples)
     if f:  # the new command acts from t_k + f dt, the pending one before (delayed_zoh)
         rest = (1.0 - f) * dt
         zoh = np.expm1(s * rest) / s

@@ -42,11 +42,14 @@ class CompensatorLoop(SampledLoop):
         Saturation of ``v_pa`` [V] (default the plant's ``voltage_limit``).
     sample_rate : float, optional
         Loop rate [Hz] (default 10 kHz).
-    computation_delay : {0, 1}, optional
-        Samples from a measurement to the command computed from it acting on the plant.
+    delay_samples : float, optional
+        Samples from a measurement to the command computed from it acting on the plant,
+        0 (default) to 1 (see :class:`~smartbeam.loop.SampledLoop`).
     observer_form : {'predictor', 'current'}, optional
         The slow law uses the slow observer's prediction or its current estimate (the
         compensator reads ``v_ps_m`` at once through its D in either case).
+    computation_delay : float, optional
+        Deprecated alias of ``delay_samples`` (it warns).
 
     Examples
     --------
@@ -65,7 +68,8 @@ class CompensatorLoop(SampledLoop):
 
     def __init__(self, plant, model, slow: SlidingModeDesign,
                  slow_observer: SlidingModeObserver, compensator, *, voltage_limit=None,
-                 sample_rate=DEFAULT_SAMPLE_RATE, computation_delay=0, observer_form="predictor"):
+                 sample_rate=DEFAULT_SAMPLE_RATE, delay_samples=0, observer_form="predictor",
+                 computation_delay=None):
         if not isinstance(compensator, control.StateSpace) or compensator.ninputs != 1 \
                 or compensator.noutputs != 1:
             raise ValueError("compensator must be a SISO control.StateSpace (v_ps -> v_pa)")
@@ -77,7 +81,8 @@ class CompensatorLoop(SampledLoop):
         self.compensator = compensator
         self._voltage_limit = float(limit)
         super().__init__(plant, model, slow, slow_observer, sample_rate=sample_rate,
-                         computation_delay=computation_delay, observer_form=observer_form)
+                         delay_samples=delay_samples, observer_form=observer_form,
+                         computation_delay=computation_delay)
 
     def _init_args(self):
         return {"plant": self.plant, "model": self.model, "slow": self.slow,

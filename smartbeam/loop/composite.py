@@ -65,11 +65,14 @@ class CompositeLoop(SampledLoop):
         slow law on the design model (an error if it finds none); False: none. Default
         (None): that filter, if it finds one, with 'estimated' and a fast observer, else
         none.
-    computation_delay : {0, 1}, optional
-        Samples from a measurement to the command computed from it acting on the plant.
+    delay_samples : float, optional
+        Samples from a measurement to the command computed from it acting on the plant,
+        0 (default) to 1 (see :class:`~smartbeam.loop.SampledLoop`).
     observer_form : {'predictor', 'current'}, optional
         The laws use the observers' one-step prediction (default) or their current
         estimate (see :class:`~smartbeam.loop.SampledLoop`).
+    computation_delay : float, optional
+        Deprecated alias of ``delay_samples`` (it warns).
 
     Notes
     -----
@@ -99,8 +102,9 @@ class CompositeLoop(SampledLoop):
                  slow_observer: SlidingModeObserver,
                  fast_observer: SlidingModeObserver | None = None, *,
                  sample_rate=DEFAULT_SAMPLE_RATE,
-                 quasi_steady_torque=None, computation_delay=0,
-                 observer_form="predictor", load_compensation=None):
+                 quasi_steady_torque=None, delay_samples=0,
+                 observer_form="predictor", load_compensation=None,
+                 computation_delay=None):
         self._default_torque = quasi_steady_torque is None
         if quasi_steady_torque is None:
             quasi_steady_torque = ("commanded" if isinstance(slow_observer, SuperTwistingObserver)
@@ -147,7 +151,8 @@ class CompositeLoop(SampledLoop):
         self.controller = controller
         self.fast_observer = fast_observer
         super().__init__(plant, model, controller.slow, slow_observer, sample_rate=sample_rate,
-                         computation_delay=computation_delay, observer_form=observer_form)
+                         delay_samples=delay_samples, observer_form=observer_form,
+                         computation_delay=computation_delay)
 
     def _init_args(self):
         return {"plant": self.plant, "model": self.model, "controller": self.controller,

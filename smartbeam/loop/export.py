@@ -231,9 +231,9 @@ def export_controller(loop, *, sample_rate=None, trajectory=None, provenance=Non
         raise ValueError("export_controller does not support the super-twisting slow "
                          "observer (slow_observer=SuperTwistingObserver): the format holds a "
                          "linear SlidingModeObserver; export the loop with that one")
-    if loop.computation_delay not in (0, 1):
-        raise ValueError(f"export_controller supports computation_delay 0 or 1 [samples], got "
-                         f"{loop.computation_delay:.4g} (a fraction of a sample, which the "
+    if loop.delay_samples not in (0, 1):
+        raise ValueError(f"export_controller supports delay_samples 0 or 1 [samples], got "
+                         f"{loop.delay_samples:.4g} (a fraction of a sample, which the "
                          "format's timing does not hold): export at a sample rate where the "
                          "delay is a whole sample or none")
     if trajectory is None:
@@ -265,7 +265,7 @@ def export_controller(loop, *, sample_rate=None, trajectory=None, provenance=Non
                          "slow_coupling": fc.slow_coupling, "rate_row": fc.rate_row,
                          "current_gain": corr_f,
                          "held_inputs": ["tau_prev", "v_pa_prev"]},
-        "timing": {"computation_delay": loop.computation_delay,
+        "timing": {"computation_delay": loop.delay_samples,
                    "observer_form": loop.observer_form},
         "reference": {"kind": "quintic", "theta_0": trajectory.theta_0,
                       "theta_f": trajectory.theta_f, "t_f": trajectory.t_f,

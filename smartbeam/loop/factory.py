@@ -169,7 +169,7 @@ def build_loop(design, params=None, *, plant_modes=DEFAULT_PLANT_MODES, plant_pa
         slow_observer(model, np.ravel(design.slow_observer.gain), **slow_kw),
         fast_observer(model, np.ravel(design.fast_observer.gain), **fast_kw),
         sample_rate=sample_rate, quasi_steady_torque=quasi_steady_torque,
-        computation_delay=delay,
+        delay_samples=delay,
         load_compensation=_load_compensation(design, load_compensation, quasi_steady_torque),
     )
     loop.certificate = check_loop(loop, certify=certify, stacklevel=2)

@@ -39,7 +39,7 @@ _BYTES_PER_STEP = 8 * 6 + 32 * 5
 #: Names of the nonlinear scalars of one sample, in the order of :attr:`StepLayout.B`
 #: (``sw_s2``: the super-twisting observer's second switching value, zero otherwise).
 SCALARS = ("tau", "d", "v_pa", "theta_m", "v_ps_m", "sw_s", "sw_f", "sw_s2")
-#: The whole-sample ``computation_delay`` values of a loop [samples] (any fraction between
+#: The whole-sample ``delay_samples`` values of a loop [samples] (any fraction between
 #: them is allowed too).
 COMPUTATION_DELAYS = (0, 1)
 #: Allowed ``observer_form`` of a loop.
@@ -179,7 +179,7 @@ class StepLayout:
         Plant states, first in ``X``; the slow observer's two states follow, then the
         fast channel's.
     n_delay : int
-        0, or 2 with ``computation_delay=1``: the pending commands ``[tau, v_pa]``,
+        0, or 2 with ``delay_samples=1``: the pending commands ``[tau, v_pa]``,
         before the held inputs.
     n_held : int
         0, or 3 when the plant has a feedthrough (the truncation correction) or the fast

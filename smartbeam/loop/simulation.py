@@ -20,7 +20,7 @@ test (:func:`~smartbeam.loop.layout.within_limits`) are evaluated by one of two 
 * ``'compiled'`` (numba): the same loop compiled, the product written out.
 
 Both run every loop kind and every loop option (super-twisting slow observer,
-``computation_delay``, ``observer_form``): the options live in the step matrix and in
+``delay_samples``, ``observer_form``): the options live in the step matrix and in
 two flags of the scalars. The engines differ only in the order of the sums of the
 matrix-vector product, so their responses agree to round-off; the tests check both
 engines' scalars against the one definitions above on random inputs
@@ -426,7 +426,7 @@ def response(loop, t, hist, sigma, theta_d, theta_d_dot, engine="numpy"):
     theta_m, vps_m = h[n_x + 3], h[n_x + 4]
     # the commands acting on the plant (one sample late with a whole-sample computation
     # delay; with a fraction f of a sample the new ones, from t_k + f dt on)
-    tau_app, v_app = (h[lay.delay] if lay.n_delay and loop.computation_delay == 1
+    tau_app, v_app = (h[lay.delay] if lay.n_delay and loop.delay_samples == 1
                       else (tau, v))
     x_s = h[lay.slow_observer]
     if loop.observer_form == "current":  # the estimates the laws used

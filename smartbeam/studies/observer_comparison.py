@@ -211,14 +211,14 @@ def observer_timing_margins(loop, *, near=None):
     Returns
     -------
     dict
-        ``{(computation_delay, observer_form): {"slowest_pole": complex [1/s],
+        ``{(delay_samples, observer_form): {"slowest_pole": complex [1/s],
         "slowest_decay": float [1/s], "near_pole": complex, "near_damping": float}}``
         for the four combinations (``near_*`` only with ``near``).
     """
     out = {}
     for delay in COMPUTATION_DELAYS:
         for form in OBSERVER_FORMS:
-            poles = loop.replace(computation_delay=delay, observer_form=form) \
+            poles = loop.replace(delay_samples=delay, observer_form=form) \
                 .linearized_poles()
             slowest = poles[np.argmax(poles.real)]
             row = {"slowest_pole": complex(slowest), "slowest_decay": float(-slowest.real)}
