@@ -243,7 +243,7 @@ def test_export_records_the_timing_and_reproduces_the_loop(loop, tmp_path, delay
 
     data = read_controller(write_controller(lp, tmp_path / "c.json"))
     assert data["format"] == FORMAT
-    assert data["timing"] == {"computation_delay": delay, "observer_form": form}
+    assert data["timing"] == {"delay_samples": delay, "observer_form": form}
     state, tau, v = None, [], []
     td, tdd, tddd = traj.sample(resp.time)
     for k, (th, vp) in enumerate(zip(resp.outputs["theta_m"], resp.outputs["v_ps_m"],
@@ -265,16 +265,16 @@ def test_loader_checks_the_timing_and_reads_version_3(loop, tmp_path):
 
     data = export_controller(loop)
     bad = json.loads(json.dumps(data))
-    bad["timing"]["computation_delay"] = 2
+    bad["timing"]["delay_samples"] = 2
     (tmp_path / "bad.json").write_text(json.dumps(bad))
-    with pytest.raises(FileFormatError, match="computation_delay"):
+    with pytest.raises(FileFormatError, match="delay_samples"):
         read_controller(tmp_path / "bad.json")
     old = json.loads(json.dumps(data))
     old["format"]["version"] = 3
     del old["timing"], old["slow_observer"]["current_gain"], old["fast_channel"]["current_gain"]
     (tmp_path / "v3.json").write_text(json.dumps(encode(old)))
     v3 = read_controller(tmp_path / "v3.json")
-    assert v3["timing"] == {"computation_delay": 0, "observer_form": "predictor"}
+    assert v3["timing"] == {"delay_samples": 0, "observer_form": "predictor"}
     now = export_controller(loop)
     args = (0.01, 0.0, 0.0, 0.0, 1.0)
     assert reference_step(v3, None, *args)[:2] == reference_step(now, None, *args)[:2]
@@ -287,8 +287,37 @@ def test_bad_timing_options_are_refused(loop):
         loop.replace(delay_samples=True)
     with pytest.raises(ValueError, match="observer_form must be one of"):
         loop.replace(observer_form="filter")
-    with pytest.raises(ValueError, match="export_controller supports delay_samples 0 or 1"):
+    # the loop's 2 kHz: a whole sample is 0.5 ms
+    with pytest.raises(ValueError, match=r"export_controller supports delay_samples 0 or 1 "
+                       r"\[samples\] \(a computation_delay of 0 or 0.0005 s at 2000 Hz\)"):
         export_controller(loop.replace(delay_samples=0.5))
+
+
+def test_a_version_5_file_names_the_delay_computation_delay(loop, tmp_path):
+    """Before version 6 the timing's whole samples of delay were named computation_delay:
+    such a file reads as delay_samples and runs the same sample as the file written now."""
+    import json
+
+    from smartbeam import FileFormatError
+    from smartbeam._json import encode
+
+    now = export_controller(loop.replace(delay_samples=1))
+    old = json.loads(json.dumps(encode(now)))
+    old["format"]["version"] = 5
+    old["timing"] = {"computation_delay": 1, "observer_form": "predictor"}
+    (tmp_path / "v5.json").write_text(json.dumps(old))
+    v5 = read_controller(tmp_path / "v5.json")
+    assert v5["timing"] == {"delay_samples": 1, "observer_form": "predictor"}
+    state_5 = state_now = None
+    for theta in (0.0, 0.01, 0.02):  # with one sample of delay, the second outputs the first
+        tau_5, v_5, state_5 = reference_step(v5, state_5, theta, 0.0, 0.0, 0.0, 1.0)
+        tau_now, v_now, state_now = reference_step(now, state_now, theta, 0.0, 0.0, 0.0, 1.0)
+        assert (tau_5, v_5) == (tau_now, v_now)
+    old["timing"] = {"computation_delay": 1, "observer_form": "predictor"}
+    old["format"]["version"] = 6
+    (tmp_path / "v6.json").write_text(json.dumps(old))
+    with pytest.raises(FileFormatError, match="delay_samples 0 or 1"):
+        read_controller(tmp_path / "v6.json")
 
 
 def test_batch_and_interconnect_refuse_the_options_by_name(loop):

@@ -3,9 +3,9 @@
 :func:`export_controller` writes everything a microcontroller needs to run a loop's
 controller (any :class:`~smartbeam.loop.base.SampledLoop`: the composite controller,
 motor-only, LQR, PPF or SRF) at its sample rate, as a plain JSON document
-(:mod:`smartbeam._json` conventions, format ``smartbeam-discrete-controller`` version 5):
+(:mod:`smartbeam._json` conventions, format ``smartbeam-discrete-controller`` version 6):
 the slow law's parameters, the slow observer's and the fast channel's zero-order-hold
-matrices, limits and boundary layers, its timing (``computation_delay``,
+matrices, limits and boundary layers, its timing (``delay_samples``,
 ``observer_form``), the reference trajectory (``reference``: the quintic's ``theta_0``,
 ``theta_f``, ``t_f``), the initial values (``initial_state``), the order of the
 operations of one sample (``algorithm``, one statement per element, :data:`ALGORITHM`)
@@ -13,8 +13,9 @@ and where it came from (``provenance``: toolbox version, the loop's certificate,
 arm's and the design's digests when given). Every name in ``algorithm`` is either a key
 of the file, written as its path (``slow_observer.Phi``, ``fast_channel.boundary``), a
 measurement (``theta_m``, ``v_ps_m``) or a variable the algorithm assigns before it
-reads it. Versions 3 and 4 (no reference, provenance or initial values; version 3 no
-timing block) are read as well.
+reads it. Versions 3 to 5 are read as well (version 5 names the delay ``computation_delay``;
+versions 3 and 4 have no reference, provenance or initial values; version 3 no timing
+block).
 
 No smartbeam code is needed to run it; :func:`reference_step` runs one sample with the
 package's own law objects, and the tests check that a plain re-implementation from the
@@ -23,7 +24,7 @@ reproduce the simulated controller.
 
 Notes on the algorithm: ``slow_observer.current_gain`` and ``fast_channel.current_gain``
 are zero in predictor form (the current estimate's measurement update otherwise, see
-:meth:`~smartbeam.loop.SampledLoop.current_correction`); with ``computation_delay = 1``
+:meth:`~smartbeam.loop.SampledLoop.current_correction`); with ``delay_samples = 1``
 the commands computed at a sample are output at the next one. ``u_prev`` is the
 previous sample's commands: the sensor voltage sampled at ``t_k`` includes the
 actuator's feedthrough (the truncation correction) of the commands held up to ``t_k``,
@@ -65,10 +66,11 @@ __all__ = [
 ]
 
 #: Name and version of the exported format.
-FORMAT = {"name": "smartbeam-discrete-controller", "version": 5}
+FORMAT = {"name": "smartbeam-discrete-controller", "version": 6}
 #: Versions :func:`read_controller` reads (3: no timing block, default timing; 3 and 4: no
-#: reference, initial values or provenance).
-READABLE_VERSIONS = (3, 4, 5)
+#: reference, initial values or provenance; 4 and 5: the timing's ``delay_samples`` named
+#: ``computation_delay``).
+READABLE_VERSIONS = (3, 4, 5, 6)
 
 #: The initial values of the controller's state (``initial_state`` in the file).
 INITIAL_STATE = {"k": 0, "x_s": "[theta_m, 0] with the first sample's theta_m",
@@ -100,7 +102,7 @@ ALGORITHM = (
     "v_pa = fast_channel.C . x_f + fast_channel.current_gain . [e_f, sw_f, e_s, sw_s] "
     "+ fast_channel.tau_gain * tau + fast_channel.measurement_gain * v_ps_m",
     "v_pa = clip(v_pa, -fast_channel.voltage_limit, fast_channel.voltage_limit)",
-    "[tau_a, v_a] = [tau, v_pa] if timing.computation_delay == 0 else pending",
+    "[tau_a, v_a] = [tau, v_pa] if timing.delay_samples == 0 else pending",
     "pending = [tau, v_pa]",
     "x_s = slow_observer.Phi x_s + slow_observer.Gamma [tau_a, theta_m, sw_s]",
     "x_f = fast_channel.A x_f + fast_channel.B [tau_a, v_a, v_ps_m, sw_f] "
@@ -232,8 +234,9 @@ def export_controller(loop, *, sample_rate=None, trajectory=None, provenance=Non
                          "observer (slow_observer=SuperTwistingObserver): the format holds a "
                          "linear SlidingModeObserver; export the loop with that one")
     if loop.delay_samples not in (0, 1):
-        raise ValueError(f"export_controller supports delay_samples 0 or 1 [samples], got "
-                         f"{loop.delay_samples:.4g} (a fraction of a sample, which the "
+        raise ValueError(f"export_controller supports delay_samples 0 or 1 [samples] (a "
+                         f"computation_delay of 0 or {loop.dt:.4g} s at {loop.sample_rate:g} "
+                         f"Hz), got {loop.delay_samples:.4g} (a fraction of a sample, which the "
                          "format's timing does not hold): export at a sample rate where the "
                          "delay is a whole sample or none")
     if trajectory is None:
@@ -265,7 +268,7 @@ def export_controller(loop, *, sample_rate=None, trajectory=None, provenance=Non
                          "slow_coupling": fc.slow_coupling, "rate_row": fc.rate_row,
                          "current_gain": corr_f,
                          "held_inputs": ["tau_prev", "v_pa_prev"]},
-        "timing": {"computation_delay": loop.delay_samples,
+        "timing": {"delay_samples": loop.delay_samples,
                    "observer_form": loop.observer_form},
         "reference": {"kind": "quintic", "theta_0": trajectory.theta_0,
                       "theta_f": trajectory.theta_f, "t_f": trajectory.t_f,
@@ -362,7 +365,7 @@ def read_controller(path):
     version = data["format"]["version"]
     data = _json.decode(data)
     if version == 3:  # no timing, no current-estimate gains: the version-3 algorithm
-        data.setdefault("timing", {"computation_delay": 0, "observer_form": "predictor"})
+        data.setdefault("timing", {"delay_samples": 0, "observer_form": "predictor"})
         for block, size in (("slow_observer", 2), ("fast_channel", 4)):
             if isinstance(data.get(block), dict):
                 data[block].setdefault("current_gain", np.zeros(size))
@@ -382,10 +385,14 @@ def read_controller(path):
     if not isinstance(data.get("slow_law"), dict):
         raise FileFormatError(f"{path} has no 'slow_law' block")
     timing = data.get("timing")
-    if not isinstance(timing, dict) or timing.get("computation_delay") not in (0, 1) \
+    if version in (4, 5) and isinstance(timing, dict) and "computation_delay" in timing:
+        # the whole samples of delay, named so before version 6
+        timing = data["timing"] = {("delay_samples" if k == "computation_delay" else k): v
+                                   for k, v in timing.items()}
+    if not isinstance(timing, dict) or timing.get("delay_samples") not in (0, 1) \
             or timing.get("observer_form") not in ("predictor", "current"):
         raise FileFormatError(
-            f"{path}: 'timing' must hold computation_delay 0 or 1 and observer_form "
+            f"{path}: 'timing' must hold delay_samples 0 or 1 and observer_form "
             f"'predictor' or 'current', got {timing!r}")
     if version >= 5:
         for block in ("reference", "initial_state", "provenance"):
@@ -425,7 +432,7 @@ def reference_step(data, state, theta_m, v_ps_m, theta_d, theta_d_dot, theta_d_d
     -------
     tau, v_pa : float
         The commands output at this sample (computed at the previous one with
-        ``computation_delay = 1``).
+        ``delay_samples = 1``).
     state : dict
         The state for the next sample.
 
@@ -444,7 +451,7 @@ def reference_step(data, state, theta_m, v_ps_m, theta_d, theta_d_dot, theta_d_d
         state = {"x_s": np.array([theta_m, 0.0]), "x_f": np.zeros(phi_f.shape[0]),
                  "u_prev": np.zeros(2), "pending": np.zeros(2)}
     x_s, x_f, u_prev = state["x_s"], state["x_f"], state["u_prev"]
-    timing = data.get("timing", {"computation_delay": 0})
+    timing = data.get("timing", {"delay_samples": 0})
     e_s = theta_m - float(np.dot(so["C"], x_s))
     sw_s = float(sat(e_s / so["boundary"]))
     boundary_f = float(_json.decode(fc["boundary"]))
@@ -461,7 +468,7 @@ def reference_step(data, state, theta_m, v_ps_m, theta_d, theta_d_dot, theta_d_d
                       -v_max, v_max))
     held_gain = np.asarray(fc["held_gain"], dtype=float).reshape(-1, 2)
     slow_coupling = np.asarray(fc["slow_coupling"], dtype=float).reshape(-1, 2)
-    tau_a, v_a = (tau, v) if timing["computation_delay"] == 0 \
+    tau_a, v_a = (tau, v) if timing["delay_samples"] == 0 \
         else tuple(float(x) for x in state.get("pending", np.zeros(2)))
     return tau_a, v_a, {
         "x_s": np.asarray(so["Phi"]) @ x_s + np.asarray(so["Gamma"]) @ [tau_a, theta_m, sw_s],
