@@ -3,6 +3,8 @@ the object the computation gave, to the bit, and its warnings; another key, a da
 entry or the cache turned off compute afresh."""
 
 import json
+import os
+import time
 import warnings
 
 import pytest
@@ -101,3 +103,77 @@ def test_an_entry_path_taken_by_a_folder_computes_each_time(folder):
         assert _cache.cached("test", "a", compute) == 2.0
         assert _cache.cached("test", "a", compute) == 2.0
     assert len(calls) == 3 and entry.is_dir()
+
+
+def _quiet(kind, key, compute):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return _cache.cached(kind, key, compute)
+
+
+def test_the_folder_keeps_the_most_recently_used_entries(folder, monkeypatch):
+    """With room for 3 entries, a fourth removes the least recently used one (a hit is a
+    use): that key is computed again, the kept ones are not; other files stay."""
+    monkeypatch.setattr(_cache, "MAX_ENTRIES", 3)
+    compute, calls = _counting(1.0)
+    for key in "abc":
+        _quiet("test", key, compute)
+    (folder / "notes.txt").write_text("not an entry")
+    _quiet("test", "a", compute)  # a hit: now b is the least recently used
+    assert len(calls) == 3
+    _quiet("test", "d", compute)
+    entries = sorted(p for p in folder.iterdir() if p.suffix == ".pickle")
+    assert len(entries) == 3 and (folder / "notes.txt").read_text() == "not an entry"
+    for key in "acd":  # kept: no computation
+        _quiet("test", key, compute)
+    assert len(calls) == 4
+    _quiet("test", "b", compute)  # removed: computed again
+    assert len(calls) == 5
+    assert len([p for p in folder.iterdir() if p.suffix == ".pickle"]) == 3
+
+
+def test_prune_removes_stale_temporary_files_only(folder):
+    """A write that never finished leaves a temporary file: removed once it is older
+    than STALE_TEMP_AGE, kept while it may be another process's write in progress; a
+    folder with an entry's name and a missing folder are left alone."""
+    compute, _ = _counting(1.0)
+    _quiet("test", "a", compute)
+    (entry,) = folder.iterdir()
+    old, fresh = (folder / f".{entry.name}.{pid}.7f00.tmp" for pid in (11, 12))
+    for path in (old, fresh):
+        path.write_bytes(b"partial")
+    age = int((_cache.STALE_TEMP_AGE + 60) * 1e9)
+    os.utime(old, ns=(time.time_ns() - age,) * 2)
+    (folder / ("test-" + "0" * 40 + ".pickle")).mkdir()
+    assert _cache.prune(folder, keep=5) == 1
+    assert not old.exists() and fresh.exists() and entry.exists()
+    assert _cache.prune(folder, keep=0) == 1 and not entry.exists()
+    assert (folder / ("test-" + "0" * 40 + ".pickle")).is_dir()
+    assert _cache.prune(folder / "missing") == 0
+    with pytest.raises(ValueError, match="keep must be an integer >= 0"):
+        _cache.prune(folder, keep=-1)
+
+
+def _writer(index, keys):
+    for key in keys:
+        assert _quiet("test", (index, key), lambda key=key: key) == key
+
+
+def test_processes_sharing_the_folder_keep_it_bounded(folder, monkeypatch):
+    """Four processes writing and pruning one folder at once: none fails, each gets its
+    results, and the folder ends with at most MAX_ENTRIES entries and no temporary
+    file."""
+    import multiprocessing
+
+    if "fork" not in multiprocessing.get_all_start_methods():
+        pytest.skip("needs the fork start method (the children share the patched limit)")
+    monkeypatch.setattr(_cache, "MAX_ENTRIES", 4)
+    context = multiprocessing.get_context("fork")
+    procs = [context.Process(target=_writer, args=(i, range(12))) for i in range(4)]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(60)
+    assert [p.exitcode for p in procs] == [0, 0, 0, 0]
+    names = [p.name for p in folder.iterdir()]
+    assert 1 <= len(names) <= 4 and all(n.endswith(".pickle") for n in names), names
