@@ -66,6 +66,28 @@ def test_batch_size_rule():
         monte_carlo(2, batch_size=0, **FAST)
 
 
+def test_study_below_two_chunks_is_shared_by_two_workers(design, tmp_path, monkeypatch):
+    """A study of fewer than two chunks is split in half (two workers share it) when each
+    half has at least MIN_SHARED_BATCH runs; each half is a chunk file of its own, every
+    run once, and the folder reads back and resumes."""
+    from smartbeam.studies import runner
+
+    assert batch_runs(100, 100) == 50  # the default chunk: two batches, not one
+    half = runner.MIN_SHARED_BATCH
+    assert batch_runs(2 * half, 100) == half
+    assert batch_runs(2 * half - 2, 100) == 100  # too small to share
+    assert batch_runs(100, 100, batch_size=10) == 100  # an explicit size: whole chunks
+    monkeypatch.setattr(runner, "MIN_SHARED_BATCH", 3)  # the same rule on a cheap study
+    out = tmp_path / "study"
+    res = monte_carlo(6, design=design, out=out, seed=3, **FAST)
+    assert sorted(p.name for p in out.glob("runs-*.jsonl")) == [
+        "runs-0000000-0000002.jsonl", "runs-0000003-0000005.jsonl"]
+    assert [r["index"] for r in res.records] == list(range(6))
+    again = monte_carlo(6, design=design, out=out, seed=3, **FAST)  # resumes: nothing to do
+    np.testing.assert_array_equal(again.metric("tip_rms_after_tf_mm"),
+                                  res.metric("tip_rms_after_tf_mm"))
+
+
 def test_process_pool_gives_the_same_bits(reference, design):
     assert_identical(reference, monte_carlo(8, design=design, executor="process", jobs=2,
                                             **STUDY))

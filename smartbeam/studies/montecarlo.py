@@ -510,8 +510,9 @@ def monte_carlo(n_runs, *, distributions=None, fixed=None, seed=0, executor=None
     batch_size : int, optional
         Runs simulated together in one vectorised batch, the unit of work of the
         executor (rounded up to whole chunks; default: up to 500 runs, half the study if
-        that is less; see :mod:`smartbeam.studies.runner`). Smaller batches spread a study
-        over more workers, at a higher cost per run.
+        that is less, and half of a study of fewer than two chunks when each half has at
+        least 32 runs; see :func:`~smartbeam.studies.runner.batch_runs`). Smaller batches
+        spread a study over more workers, at a higher cost per run.
     scheduler : str, optional
         Address of a running Dask scheduler (``"tcp://host:8786"``) for
         ``executor='dask'``; default: a local cluster of ``jobs`` workers.

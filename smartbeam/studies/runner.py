@@ -9,7 +9,8 @@ Batches and chunks
     A *chunk* (``chunk_size`` runs, default 100) is the unit of the files in the
     study folder and of the progress reports; a *batch* (:func:`batch_runs`: whole
     chunks, up to about 500 runs -- the batched kernel's cost per run falls until
-    then) is the unit of work of the executor. Batches are aligned to fixed run
+    then -- or half of a study smaller than two chunks) is the unit of work of the
+    executor. Batches are aligned to fixed run
     indices (batch ``k`` holds runs ``k G .. (k + 1) G - 1``) and a batch is always
     simulated whole, even when some of its chunks are already on disk, so the numbers
     of a run depend on the seed, its index, ``n_runs``, ``chunk_size`` and
@@ -85,6 +86,7 @@ from .scenario import apply_law_values, apply_values, run_disturbances
 __all__ = [
     "DEFAULT_BATCH_SIZE",
     "MAX_STUDY_RUNS",
+    "MIN_SHARED_BATCH",
     "STUDY_FORMAT",
     "StudySpec",
     "batch_runs",
@@ -110,6 +112,12 @@ _PREVIOUS_FORMAT = 1  # the unnamed integer format of the previous release
 #: and step falls with the batch up to about this size (its Python overhead per step is
 #: shared by the batch) and rises beyond it (the step's arrays leave the cache).
 DEFAULT_BATCH_SIZE = 500
+
+#: The smallest half a study of fewer than two chunks is split into by default (see
+#: :func:`batch_runs`): two workers share a study of at least twice this many runs; a
+#: smaller one stays one batch (a second batch's own cost, about 50 ms, would outweigh
+#: the share).
+MIN_SHARED_BATCH = 32
 
 
 # ----------------------------------------------------------------------- the spec
@@ -328,7 +336,9 @@ def check_chunking(n_runs, chunk_size, batch_size=None):
 def batch_runs(n_runs, chunk_size, batch_size=None):
     """Runs per batch: ``batch_size`` (default: :data:`DEFAULT_BATCH_SIZE`, or half the
     study if that is smaller, so that two workers share a small study) rounded up to
-    whole chunks.
+    whole chunks -- except that by default a study of fewer than two chunks is split in
+    half (a batch, and a chunk file, of less than ``chunk_size`` runs) when each half
+    has at least :data:`MIN_SHARED_BATCH` runs.
 
     Batch ``k`` holds the runs ``k G .. (k + 1) G - 1`` of ``G = batch_runs(...)``.
 
@@ -336,11 +346,17 @@ def batch_runs(n_runs, chunk_size, batch_size=None):
     --------
     >>> batch_runs(1000, 100), batch_runs(200, 100), batch_runs(10_000, 100)
     (500, 100, 500)
+    >>> batch_runs(100, 100), batch_runs(150, 100), batch_runs(60, 100)
+    (50, 75, 100)
     >>> batch_runs(10_000, 100, batch_size=250), batch_runs(10, 1000)
     (300, 1000)
     """
-    target = batch_size if batch_size is not None else \
-        min(DEFAULT_BATCH_SIZE, math.ceil(n_runs / 2))
+    if batch_size is not None:
+        target = batch_size
+    else:
+        target = min(DEFAULT_BATCH_SIZE, math.ceil(n_runs / 2))
+        if MIN_SHARED_BATCH <= target < chunk_size:
+            return target
     return int(chunk_size) * max(1, math.ceil(target / chunk_size))
 
 
