@@ -89,8 +89,10 @@ def timed(owner, name, label):
             return f(*args, **kwargs)
         finally:
             spent[label] = spent.get(label, 0.0) + T() - start
+    wrapper.__dict__.update({k: getattr(f, k) for k in ("many",) if hasattr(f, k)})
     setattr(owner, name, wrapper)
 timed(runner, "FlexibleArm", "plant")
+timed(runner, "_batch_plants", "plant")
 timed(base.SampledLoop, "replace", "loop")
 timed(runner, "simulate_batch", "simulation")
 batch_compiled.load_compiled()

@@ -335,3 +335,63 @@ def test_flexibility_of_a_vector_is_that_of_its_column(root_stiffness):
         k[0, 0] += root_stiffness
     # the residual on the scale of the products it cancels (K is ill-conditioned)
     assert np.max(np.abs(k @ u - loads)) <= 1e-12 * np.max(np.abs(k) @ np.abs(u))
+
+
+def _drawn_arms(paper, count, seed):
+    """Arms a study draws: beam modulus and density, payload, hub and d31 varied."""
+    from smartbeam.design.uncertainty import apply_plant_values
+
+    rng = np.random.default_rng(seed)
+    return [apply_plant_values(paper, {
+        "youngs_modulus": paper.beam.youngs_modulus * rng.uniform(0.9, 1.1),
+        "density": paper.beam.density * rng.uniform(0.95, 1.05),
+        "tip_mass": rng.uniform(0.0, 0.2), "tip_inertia": rng.uniform(0.0, 1e-4),
+        "hub_inertia": paper.hub_inertia * rng.uniform(0.8, 1.2),
+        "d31": paper.actuator.d31 * rng.uniform(0.9, 1.1)}) for _ in range(count)]
+
+
+def test_batched_eigen_solves_are_the_mesh_modes(paper):
+    """clamped_shapes_batch: every arm's shapes solve its own mesh eigenproblem
+    K u = omega^2 M u (to round-off of the products), are M-orthonormal, and equal the
+    arm's own clamped_shapes to round-off -- arms on one mesh (solved together, more than
+    one chunk of them), a compliant root and another beam length (each alone)."""
+    from smartbeam.model import shapes
+
+    arms = _drawn_arms(paper, shapes._BATCH_ARMS + 3, seed=3)
+    arms.insert(4, paper.replace(root_stiffness=1e3))
+    arms.insert(7, paper.replace(beam=dataclasses.replace(paper.beam, length=0.8)))
+    batch = shapes.clamped_shapes_batch(arms, 6)
+    for params, got in zip(arms, batch, strict=True):
+        skip = 2 if params.rigid_root else 1
+        k = got.stiffness.tolil()
+        if not params.rigid_root:
+            k[1, 1] += params.root_stiffness
+        k, m, u = k.tocsr()[skip:, skip:], got.mass.tocsr()[skip:, skip:], got.nodal[skip:]
+        scale = abs(k) @ np.abs(u)  # the residual on the scale of the products it cancels
+        assert np.max(np.abs(k @ u - (m @ u) * got.omega**2) / np.max(scale, axis=0)) < 1e-9
+        assert np.max(np.abs(u.T @ (m @ u) - np.eye(6))) < 1e-13
+        one = clamped_shapes(params, 6)
+        assert np.max(np.abs(got.nodal - one.nodal)) <= 1e-12 * np.max(np.abs(one.nodal))
+        assert np.allclose(got.omega, one.omega, rtol=1e-11, atol=0)
+        assert np.array_equal(got.nodes, one.nodes)
+
+
+def test_many_arms_equal_one_by_one(paper):
+    """FlexibleArm.many equals FlexibleArm of each arm to round-off (matrices, frequencies,
+    feedthrough; the static residual is a difference of gains ~1e5 times larger, so its
+    round-off is relative to them), and refuses what FlexibleArm refuses."""
+    arms = _drawn_arms(paper, 12, seed=5)
+    for got, params in zip(FlexibleArm.many(arms, 5), arms, strict=True):
+        one = FlexibleArm(params, 5)
+        for name in ("M", "K", "D", "B_pa", "C_ps", "tip_vector"):
+            ref = getattr(one, name)
+            assert np.max(np.abs(getattr(got, name) - ref)) <= 1e-13 * np.max(np.abs(ref))
+        assert np.allclose(got.natural_frequencies(), one.natural_frequencies(), rtol=1e-13,
+                           atol=0)
+        gains = np.abs(one.static_gains("exact")).max()
+        assert np.max(np.abs(got.D_residual - one.D_residual)) <= 1e-13 * gains
+        assert got.params is params and got.correction == "static"
+    with pytest.raises(TypeError, match=r"params_seq\[1\]"):
+        FlexibleArm.many([paper, "paper"], 3)
+    with pytest.raises(ValueError, match="n_modes"):
+        FlexibleArm.many([paper], 0)

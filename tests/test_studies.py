@@ -398,3 +398,28 @@ def test_runs_with_the_same_plant_share_it(design, monkeypatch):
     for name in METRIC_NAMES:
         np.testing.assert_array_equal(shared.metric(name), own.metric(name), err_msg=name)
     assert shared.metric("tip_peak_mm")[0] != shared.metric("tip_peak_mm")[2]  # the noise
+
+
+def test_plants_built_together_give_the_runs_of_plants_built_alone(reference, design,
+                                                                   monkeypatch):
+    """A batch's drawn plants are built together (FlexibleArm.many): the runs equal those
+    of plants built one by one, to round-off (carried through the closed loop: about 1e-10
+    of the late, small metrics, 1e-12 of the others)."""
+    import smartbeam.studies.runner as runner
+
+    together = []
+    many = FlexibleArm.many
+
+    def counting(params_seq, n_modes):
+        together.append(len(params_seq))
+        return many(params_seq, n_modes)
+
+    monkeypatch.setattr(FlexibleArm, "many", counting)
+    again = monte_carlo(4, distributions=DISTS, seed=5, chunk_size=4, design=design, **FAST)
+    assert together == [4]
+    monkeypatch.setattr(runner, "_batch_plants", lambda params, n: [None] * len(params))
+    alone = monte_carlo(4, distributions=DISTS, seed=5, chunk_size=4, design=design, **FAST)
+    assert together == [4]
+    np.testing.assert_array_equal(_metrics(again), _metrics(reference))
+    np.testing.assert_allclose(_metrics(again), _metrics(alone), rtol=1e-9, atol=1e-14,
+                               equal_nan=True)

@@ -33,7 +33,14 @@ from .. import _validate
 from .._pickle import PicklesSystems
 from ..exceptions import InputTypeError, SmartbeamError
 from .parameters import ArmParameters
-from .shapes import MAX_MODES, ClampedShapes, clamped_shapes, loop_couplings, patch_couplings
+from .shapes import (
+    MAX_MODES,
+    ClampedShapes,
+    clamped_shapes,
+    clamped_shapes_batch,
+    loop_couplings,
+    patch_couplings,
+)
 from .truncation import RESIDUAL_INPUTS, RESIDUAL_OUTPUTS, truncation_report
 
 __all__ = ["CORRECTIONS", "NORMALIZATIONS", "FlexibleArm"]
@@ -160,12 +167,17 @@ class FlexibleArm(PicklesSystems):
         correction_bandwidth = _validate.real(
             "correction_bandwidth", correction_bandwidth, low=0, low_open=True,
             allow_none=True, unit="[rad/s] (or None)")
+        self._setup(params, n_modes, correction, correction_bandwidth, normalization, None)
+
+    def _setup(self, params, n_modes, correction, correction_bandwidth, normalization, shapes):
+        """The constructor's work on checked arguments; ``shapes``: the arm's
+        :func:`clamped_shapes` if already computed (:meth:`many`), else None."""
         self.params = params
         self.n_modes = int(n_modes)
         self.normalization = normalization
         self.correction = correction
         try:
-            self._shapes = clamped_shapes(params, self.n_modes)
+            self._shapes = clamped_shapes(params, self.n_modes) if shapes is None else shapes
             self._build()
             self._build_static_gains()
         except (np.linalg.LinAlgError, ArithmeticError, scipy.sparse.linalg.ArpackError) as err:
@@ -182,6 +194,69 @@ class FlexibleArm(PicklesSystems):
         else:
             self.D_residual = self._inband_residual(correction_bandwidth)
         self.D_residual.setflags(write=False)
+
+    @classmethod
+    def many(cls, params_seq, n_modes, correction="static", *, normalization="mass",
+             correction_bandwidth=None):
+        """``[FlexibleArm(p, n_modes, ...) for p in params_seq]``, the arms' clamped
+        eigen-solves done together (:func:`~smartbeam.model.shapes.clamped_shapes_batch`):
+        what a study builds for its drawn arms, at a fraction of the cost of one arm each.
+
+        Each arm equals ``FlexibleArm(p, n_modes, ...)`` to round-off (its assumed modes are
+        the same clamped modes, from the same iteration; the sums over the mesh add in
+        another order).
+
+        Parameters
+        ----------
+        params_seq : sequence of ArmParameters
+        n_modes, correction, normalization, correction_bandwidth
+            As for :class:`FlexibleArm`, the same for every arm.
+
+        Returns
+        -------
+        list of FlexibleArm
+            In the order of ``params_seq``.
+
+        Raises
+        ------
+        InputTypeError, ValueError, SmartbeamError
+            As :class:`FlexibleArm` would for the first arm that fails.
+
+        Examples
+        --------
+        >>> from smartbeam import ArmParameters, FlexibleArm
+        >>> p = ArmParameters.paper()
+        >>> arms = FlexibleArm.many([p, p.replace(tip_mass=0.05)], 3)
+        >>> one = FlexibleArm(p.replace(tip_mass=0.05), 3)
+        >>> bool(np.allclose(arms[1].natural_frequencies(), one.natural_frequencies(),
+        ...                  rtol=1e-12, atol=0))
+        True
+        """
+        params_seq = list(params_seq)
+        for i, params in enumerate(params_seq):
+            if not isinstance(params, ArmParameters):
+                raise InputTypeError(f"params_seq[{i}] must be an ArmParameters, got "
+                                     f"{type(params).__name__}")
+        n_modes = _validate.integer("n_modes", n_modes, low=1, high=MAX_MODES)
+        if normalization not in NORMALIZATIONS:
+            raise ValueError(
+                f"normalization must be one of {NORMALIZATIONS}, got {normalization!r}"
+            )
+        if correction not in CORRECTIONS:
+            raise ValueError(f"correction must be one of {CORRECTIONS}, got {correction!r}")
+        correction_bandwidth = _validate.real(
+            "correction_bandwidth", correction_bandwidth, low=0, low_open=True,
+            allow_none=True, unit="[rad/s] (or None)")
+        try:
+            shapes = clamped_shapes_batch(params_seq, n_modes)
+        except (np.linalg.LinAlgError, ArithmeticError, scipy.sparse.linalg.ArpackError):
+            shapes = [None] * len(params_seq)  # one by one: the failing arm raises its error
+        arms = []
+        for params, shape in zip(params_seq, shapes, strict=True):
+            arm = cls.__new__(cls)
+            arm._setup(params, n_modes, correction, correction_bandwidth, normalization, shape)
+            arms.append(arm)
+        return arms
 
     # ------------------------------------------------------------------ build
     def _build(self):

@@ -31,8 +31,8 @@ import scipy.sparse.linalg
 from ..exceptions import ParameterWarning
 from .parameters import ArmParameters
 
-__all__ = ["ClampedShapes", "Section", "clamped_shapes", "loop_couplings", "patch_couplings",
-           "sections"]
+__all__ = ["ClampedShapes", "Section", "clamped_shapes", "clamped_shapes_batch", "loop_couplings",
+           "patch_couplings", "sections"]
 
 #: Elements of the fixed mesh the shape functions live on. Fixed (not chosen per
 #: n_modes) so that the Ritz subspaces are nested and frequencies fall
@@ -542,7 +542,9 @@ def _clamped_shapes_cached(key):
     return shapes
 
 
-def _compute_clamped_shapes(params, n_modes, n_elements):
+def _mesh_problem(params, n_elements):
+    """The clamped eigenproblem of an arm's mesh: (nodes, ei, mass, stiffness, first free
+    DOF, its flexibility operator, the free block of the mass matrix, the free stiffness)."""
     segs, nodes = _mesh(params, n_elements)
     n_dof = 2 * len(nodes)
     lengths = np.diff(nodes)
@@ -567,19 +569,222 @@ def _compute_clamped_shapes(params, n_modes, n_elements):
         free_stiffness = stiffness + scipy.sparse.csc_matrix(
             ([params.root_stiffness], ([1], [1])), shape=(n_dof, n_dof))
     m_free = mass[first:, first:].tocsr()
-    found = _lowest_modes(m_free, flexibility, n_modes)
+    return nodes, ei, mass, stiffness, first, flexibility, m_free, free_stiffness
+
+
+def _shapes_of(params, problem, found, n_modes):
+    """The :class:`ClampedShapes` of an arm from its mesh problem and the eigenpairs found
+    (None: not converged, the ARPACK fallback)."""
+    nodes, ei, mass, stiffness, first, flexibility, m_free, free_stiffness = problem
     if found is None:  # pragma: no cover - not met on the supported meshes and modes
         found = _lowest_modes_arpack(free_stiffness[first:, first:].tocsc(), m_free,
                                      flexibility, n_modes)
     eigenvalues, vectors = found
     # re-normalise against M exactly
     vectors /= np.sqrt(np.einsum("ij,ij->j", vectors, m_free @ vectors))
+    n_dof = mass.shape[0]
     nodal = np.zeros((n_dof, n_modes))
     nodal[first:] = vectors
     nodal *= np.sign(nodal[-2])  # tip deflection positive: a reproducible sign
     return ClampedShapes(nodes=nodes, nodal=nodal, omega=np.sqrt(eigenvalues),
                          mass=mass, stiffness=stiffness, element_stiffness=ei,
                          root_stiffness=params.root_stiffness)
+
+
+def _compute_clamped_shapes(params, n_modes, n_elements):
+    problem = _mesh_problem(params, n_elements)
+    return _shapes_of(params, problem, _lowest_modes(problem[6], problem[5], n_modes), n_modes)
+
+
+#: Arms whose eigen-solves run together (:func:`clamped_shapes_batch`): enough to spread
+#: the cost of a numpy call, few enough for their Lanczos bases to stay in cache.
+_BATCH_ARMS = 32
+
+
+class _BatchMass:
+    """``M @ v`` for the rows of ``v`` (arms, DOFs), each arm with its own matrix: the free
+    mass blocks of arms on one mesh (one banded CSR pattern: a Hermite mesh couples the
+    DOFs of neighbouring nodes only), as their seven diagonals. Each row's sum adds its
+    terms in the order of the columns, as a CSR product of one arm does."""
+
+    BAND = 3
+
+    def __init__(self, matrices):
+        first = matrices[0]
+        n = first.shape[0]
+        rows = np.repeat(np.arange(n), np.diff(first.indptr))
+        offset = first.indices - rows
+        if np.any(np.abs(offset) > self.BAND):  # pragma: no cover - a Hermite mesh is banded
+            raise ValueError("the mass matrix is not banded")
+        diagonals = np.zeros((2 * self.BAND + 1, len(matrices), n))
+        diagonals[offset + self.BAND, :, rows] = np.stack(
+            [m.data for m in matrices], axis=1)
+        self.diagonals = diagonals
+        self.n = n
+        self._padded = np.zeros((len(matrices), n + 2 * self.BAND))
+
+    def __matmul__(self, v):
+        n, band = self.n, self.BAND
+        padded = self._padded
+        padded[:, band:band + n] = v
+        out = self.diagonals[0] * padded[:, :n]
+        for d in range(1, 2 * band + 1):
+            out += self.diagonals[d] * padded[:, d:d + n]
+        return out
+
+
+class _BatchFlexibility:
+    """:class:`_FlexibilityOperator` of arms on one clamped mesh (each with its own element
+    stiffness) on rows ``(arms, DOFs)``: the arithmetic of one arm's solve, elementwise
+    (the same terms in the same order), along the rows."""
+
+    def __init__(self, nodes, element_stiffness):
+        h = np.diff(nodes)
+        inv_ei = 1.0 / np.asarray(element_stiffness, dtype=float)  # (arms, elements)
+        self.terms = (h, h[1:], (0.5 * h) * inv_ei, (h * h) * inv_ei / 6.0)
+
+    def solve(self, free_loads):
+        """:meth:`_FlexibilityOperator.solve` of each row of ``free_loads`` (arms, DOFs)."""
+        h, h_next, slope_gain, defl_gain = self.terms
+        force, couple = free_loads[:, 0::2], free_loads[:, 1::2]
+        shear = force[:, ::-1].cumsum(axis=1)[:, ::-1]
+        step = couple.copy()
+        step[:, :-1] += shear[:, 1:] * h_next
+        m_right = step[:, ::-1].cumsum(axis=1)[:, ::-1]
+        m_left = m_right + shear * h
+        slope = ((m_left + m_right) * slope_gain).cumsum(axis=1)
+        m_left *= 2.0
+        m_left += m_right
+        m_left *= defl_gain
+        m_left[:, 1:] += slope[:, :-1] * h_next
+        out = np.empty_like(free_loads)
+        out[:, 0::2] = m_left.cumsum(axis=1)
+        out[:, 1::2] = slope
+        return out
+
+
+def _lowest_modes_batch(mass, flexibility, n_modes, n_arms):
+    """:func:`_lowest_modes` of ``n_arms`` arms at once (``mass`` a :class:`_BatchMass`,
+    ``flexibility`` a :class:`_BatchFlexibility`): the same Lanczos recurrence from the same
+    start vector, the same convergence test at the same steps, per arm; the sums over the
+    mesh add the same terms in another order (round-off).
+
+    Returns
+    -------
+    list of (lam, vectors) or None per arm, as :func:`_lowest_modes`.
+    """
+    n_free = mass.n
+    max_steps = min(n_free - 1, 4 * n_modes + 40)
+    basis = np.empty((n_arms, max_steps + 1, n_free))
+    m_basis = np.empty_like(basis)
+    alpha, beta = np.empty((max_steps, n_arms)), np.empty((max_steps, n_arms))
+    v = flexibility.solve(mass @ np.ones((n_arms, n_free)))
+    mv = mass @ v
+    norm = np.sqrt(np.einsum("bi,bi->b", v, mv))[:, None]
+    basis[:, 0], m_basis[:, 0] = v / norm, mv / norm
+    check = max(n_modes + 8, 2 * n_modes)
+    found = [None] * n_arms
+    todo = list(range(n_arms))
+    for k in range(max_steps):
+        w = flexibility.solve(m_basis[:, k])
+        alpha[k] = np.einsum("bi,bi->b", m_basis[:, k], w)
+        for _ in range(2):  # full re-orthogonalisation, twice, as one arm's
+            coef = np.matmul(m_basis[:, :k + 1], w[:, :, None])
+            w -= np.matmul(coef.transpose(0, 2, 1), basis[:, :k + 1])[:, 0]
+        mw = mass @ w
+        norm = np.sqrt(np.maximum(np.einsum("bi,bi->b", w, mw), 0.0))
+        beta[k] = norm
+        m = k + 1
+        if not np.all(norm > 0.0):  # pragma: no cover - an invariant subspace: not met here
+            break
+        basis[:, m], m_basis[:, m] = w / norm[:, None], mw / norm[:, None]
+        if m < check:
+            continue
+        # the Ritz pairs of every arm still to converge: its n_modes largest (as
+        # eigh_tridiagonal's select_range of _lowest_modes), from one stacked eigh
+        tri = np.zeros((len(todo), m, m))
+        diag = np.arange(m)
+        tri[:, diag, diag] = alpha[:m, todo].T
+        tri[:, diag[1:], diag[:-1]] = tri[:, diag[:-1], diag[1:]] = beta[:m - 1, todo].T
+        mus, ss = np.linalg.eigh(tri)
+        left = []
+        for j, b in enumerate(todo):
+            mu, s = mus[j, ::-1][:n_modes], ss[j][:, ::-1][:, :n_modes]
+            if mu[-1] > 0 and np.all(norm[b] * np.abs(s[-1]) <= _EIG_TOL * mu[0]):
+                found[b] = (1.0 / mu, basis[b, :m].T @ s)
+            else:
+                left.append(b)
+        todo = left
+        if not todo:
+            break
+        check = m + max(2, n_modes // 4)
+    return found
+
+
+def clamped_shapes_batch(params_seq, n_modes: int, n_elements: int = MESH_ELEMENTS):
+    """:func:`clamped_shapes` of many arms, the eigen-solves of arms on one mesh together.
+
+    Arms with the same geometry (beam length, patch edges: one mesh) and a clamped root
+    solve their clamped eigenproblems in one Lanczos iteration over all of them, each
+    with its own materials, payload and hub (the per-arm recurrence and convergence test
+    of :func:`clamped_shapes`, vectorised over the arms): a study's drawn arms cost a
+    fraction of one solve each. Others (a compliant root, a mesh of its own) are solved
+    one by one. The shapes equal :func:`clamped_shapes` ``(params, n_modes)`` to round-off
+    (the sums over the mesh add in another order).
+
+    Parameters
+    ----------
+    params_seq : sequence of ArmParameters
+    n_modes : int
+        Number of modes, 1 to :data:`MAX_MODES`.
+    n_elements : int, optional
+        Approximate number of Hermite elements of the meshes.
+
+    Returns
+    -------
+    list of ClampedShapes
+        In the order of ``params_seq``.
+
+    See Also
+    --------
+    clamped_shapes : one arm.
+
+    Examples
+    --------
+    >>> p = ArmParameters.paper()
+    >>> arms = [p, p.replace(tip_mass=0.05, tip_inertia=1e-5)]
+    >>> batch = clamped_shapes_batch(arms, 3)
+    >>> bool(np.allclose(batch[1].omega, clamped_shapes(arms[1], 3).omega, rtol=1e-12))
+    True
+    """
+    params_seq = list(params_seq)
+    n_modes, n_elements = int(n_modes), int(n_elements)
+    problems = [_mesh_problem(p, n_elements) for p in params_seq]
+    groups = {}
+    for i, (p, prob) in enumerate(zip(params_seq, problems, strict=True)):
+        nodes, m_free = prob[0], prob[6]
+        key = (p.rigid_root, nodes.tobytes(), m_free.indptr.tobytes(),
+               m_free.indices.tobytes()) if p.rigid_root else ("alone", i)
+        groups.setdefault(key, []).append(i)
+    out = [None] * len(params_seq)
+    chunks = [members[i:i + _BATCH_ARMS] for members in groups.values()
+              for i in range(0, len(members), _BATCH_ARMS)]
+    for members in chunks:
+        if len(members) == 1:
+            i = members[0]
+            out[i] = _shapes_of(params_seq[i], problems[i],
+                                _lowest_modes(problems[i][6], problems[i][5], n_modes), n_modes)
+            continue
+        probs = [problems[i] for i in members]
+        mass = _BatchMass([prob[6] for prob in probs])
+        flex = _BatchFlexibility(probs[0][0], np.stack([prob[1] for prob in probs]))
+        found = _lowest_modes_batch(mass, flex, n_modes, len(members))
+        for i, prob, pair in zip(members, probs, found, strict=True):
+            out[i] = _shapes_of(params_seq[i], prob, pair, n_modes)
+    for shapes in out:
+        for array in (shapes.nodes, shapes.nodal, shapes.omega, shapes.element_stiffness):
+            array.setflags(write=False)
+    return out
 
 
 def patch_couplings(params: ArmParameters, shapes: ClampedShapes) -> dict:

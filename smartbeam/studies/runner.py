@@ -371,6 +371,29 @@ def _shared_key(plant_params, slow):
     return key
 
 
+def _batch_plants(plant_params, n_modes):
+    """The plant of each of ``plant_params`` (None where it is to be built on its own): the
+    distinct ones built together (:meth:`FlexibleArm.many`, their eigen-solves in one
+    iteration), equal parameters sharing one plant."""
+    distinct, where = [], []
+    seen = {}
+    for p in plant_params:
+        try:
+            slot = seen.setdefault(p, len(distinct))
+        except TypeError:  # unhashable: a plant of its own
+            slot = len(distinct)
+        if slot == len(distinct):
+            distinct.append(p)
+        where.append(slot)
+    if len(distinct) < 2:  # nothing to share: built with its loop
+        return [None] * len(plant_params)
+    try:
+        arms = FlexibleArm.many(distinct, n_modes)
+    except ValueError:  # built one by one, each run with its own error
+        return [None] * len(plant_params)
+    return [arms[slot] for slot in where]
+
+
 def _simulate_runs(spec: StudySpec, runs):
     """Build and simulate runs = [(index, values, noise_seed), ...] as one batch.
 
@@ -385,19 +408,31 @@ def _simulate_runs(spec: StudySpec, runs):
         sample_rate=spec.sample_rate)
     traj = QuinticTrajectory.from_degrees(0.0, spec.theta_f_deg, spec.t_f)
     loops, dists, ok, records = [], [], [], []
-    built = {}  # (plant parameters, slow law) -> the loop of the runs that have them
+    drawn = []  # (position, plant parameters, slow law, values, seed) of the runs to build
     for index, values, seed in runs:
         rec = {"index": int(index), "parameters": {k: float(v) for k, v in values.items()},
                "seed": int(seed)}
+        records.append(rec)
         try:
             with warnings.catch_warnings():  # the study checked its ends up front, once
                 warnings.simplefilter("ignore", ParameterWarning)
                 plant_params = apply_values(spec.params, values)
             slow = apply_law_values(nominal.slow_law, values)
+        except ValueError as exc:
+            rec["error"] = str(exc)
+            continue
+        drawn.append((len(records) - 1, plant_params, slow, values, seed))
+    plants = _batch_plants([d[1] for d in drawn], spec.plant_modes)
+    built = {}  # (plant parameters, slow law) -> the loop of the runs that have them
+    for (pos, plant_params, slow, values, seed), plant in zip(drawn, plants, strict=True):
+        rec = records[pos]
+        try:
             key = _shared_key(plant_params, slow)
             loop = built.get(key) if key is not None else None
             if loop is None:
-                loop = nominal.replace(plant=FlexibleArm(plant_params, spec.plant_modes))
+                if plant is None:
+                    plant = FlexibleArm(plant_params, spec.plant_modes)
+                loop = nominal.replace(plant=plant)
                 if slow is not nominal.slow_law:
                     loop = loop.with_slow_law(slow)
                 if key is not None:
@@ -405,12 +440,10 @@ def _simulate_runs(spec: StudySpec, runs):
             dist = run_disturbances(values, seed, spec.torque_start)
         except ValueError as exc:
             rec["error"] = str(exc)
-            records.append(rec)
             continue
         loops.append(loop)
         dists.append(dist)
-        ok.append(len(records))
-        records.append(rec)
+        ok.append(pos)
     traces = None
     if spec.trace_decimate:
         traces = np.full((len(records), spec.trace_time().size), np.nan)
