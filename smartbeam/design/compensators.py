@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import math
 
-import control
 import numpy as np
 import scipy.linalg
 
 from .. import _validate
+from .._lazy import control
 from ..trajectory import QuinticTrajectory
 
 __all__ = [

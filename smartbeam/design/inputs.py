@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import math
 
-import control
 import numpy as np
 
 from .. import _validate
+from .._lazy import control
 from ..exceptions import InputTypeError
 
 __all__ = [

@@ -14,9 +14,9 @@ from __future__ import annotations
 import dataclasses
 import warnings
 
-import control
 import numpy as np
 
+from .._lazy import control
 from ..exceptions import InputTypeError, ObserverTimeScaleWarning
 from ..gains.documents import ResultFields, encode_result
 from .extended_lmi import VertexRegionEngine, check_lyapunov

@@ -44,7 +44,6 @@ import math
 from collections.abc import Mapping
 
 import numpy as np
-import scipy.signal
 
 from .._json import decode, encode
 from ..exceptions import FileFormatError
@@ -158,6 +157,7 @@ def flexible_reaction_torque(model, trajectory):
     >>> bool(fast > 2 * slow > 0)
     True
     """
+    import scipy.signal  # not at the top: 0.4 s to import (with scipy.stats)
     arm = model.arm
     mass, stiff, damp = (np.asarray(m, dtype=float) for m in (arm.M, arm.K, arm.D))
     n = mass.shape[0] - 1

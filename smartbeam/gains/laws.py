@@ -31,10 +31,10 @@ import math
 import warnings
 from dataclasses import dataclass, field
 
-import control
 import numpy as np
 
 from .._compat import deprecated_alias
+from .._lazy import control
 from .._validate import check_positive as _check_positive
 from .._validate import real
 from ..exceptions import FileFormatError

@@ -7,13 +7,13 @@ from __future__ import annotations
 
 import math
 
-import control
 import numpy as np
 
+from .._pickle import StateSpaceData
 from .discretize import zoh
 from .layout import SCALARS, SIGNALS, StepLayout
 
-__all__ = ["assemble_layout", "current_correction", "delayed_zoh", "plant_system"]
+__all__ = ["assemble_layout", "current_correction", "delayed_zoh", "plant_data"]
 
 
 def delayed_zoh(a, b, dt, delay):
@@ -61,16 +61,19 @@ def delayed_zoh(a, b, dt, delay):
     return phi, gamma_0, gamma_1
 
 
-def plant_system(plant):
+def plant_data(plant):
     """The validation plant's linear model with inputs ``[tau, v_pa]`` (a zero
-    ``v_pa`` column for a plant without actuator)."""
-    sys = plant.linear_system()
+    ``v_pa`` column for a plant without actuator), as matrices and names
+    (``smartbeam._pickle.StateSpaceData``; its ``.system()`` is the
+    ``control.StateSpace``)."""
+    sys = plant.linear_data()
     if sys.ninputs == 2:
         return sys
     b = np.column_stack([sys.B, np.zeros(sys.nstates)])
     d = np.column_stack([sys.D, np.zeros(sys.noutputs)])
-    return control.ss(sys.A, b, sys.C, d, inputs=["tau", "v_pa"],
-                      outputs=sys.output_labels, states=sys.state_labels, name=sys.name)
+    return StateSpaceData.from_parts(sys.A, b, sys.C, d, inputs=["tau", "v_pa"],
+                                     outputs=sys.output_labels, states=sys.state_labels,
+                                     name=sys.name)
 
 
 def assemble_layout(sys, slow_observer, fast_channel, dt, computation_delay, *,
@@ -81,8 +84,8 @@ def assemble_layout(sys, slow_observer, fast_channel, dt, computation_delay, *,
 
     Parameters
     ----------
-    sys : control.StateSpace
-        The plant with inputs ``[tau, v_pa]`` (:func:`plant_system`).
+    sys : StateSpaceData or control.StateSpace
+        The plant with inputs ``[tau, v_pa]`` (:func:`plant_data`).
     slow_observer : SlidingModeObserver or SuperTwistingObserver
     fast_channel : FastChannel
     dt : float

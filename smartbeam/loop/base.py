@@ -67,7 +67,7 @@ from .._pickle import PicklesSystems
 from ..exceptions import InputTypeError
 from ..trajectory import QuinticTrajectory
 from . import interconnection, linearization, simulation
-from .assembly import assemble_layout, current_correction, plant_system
+from .assembly import assemble_layout, current_correction, plant_data
 from .layout import (
     BASE_OUTPUTS,
     COMPUTATION_DELAYS,
@@ -191,13 +191,13 @@ class SampledLoop(PicklesSystems):
         else:
             self.fast_channel = self._fast_channel()
             self._check_rate()
-        self._plant_system = plant_system(plant)
+        self._plant_data = plant_data(plant)
 
     @functools.cached_property
     def step_layout(self) -> StepLayout:
         """The loop's sample as one discrete linear system in the nonlinear scalars
         (``smartbeam.loop.assembly.assemble_layout``; assembled at its first use)."""
-        return assemble_layout(self._plant_system, self.slow_observer, self.fast_channel,
+        return assemble_layout(self._plant_data, self.slow_observer, self.fast_channel,
                                self.dt, self.delay_samples)
 
     @functools.cached_property
@@ -206,7 +206,7 @@ class SampledLoop(PicklesSystems):
         ``B`` zero; every other entry the same): what an engine that propagates the plant
         itself reads (the batched kernel's modal plant), without the plant's zero-order
         hold."""
-        return assemble_layout(self._plant_system, self.slow_observer, self.fast_channel,
+        return assemble_layout(self._plant_data, self.slow_observer, self.fast_channel,
                                self.dt, self.delay_samples, plant_step=False)
 
     # ----------------------------------------------------------- subclass hooks
@@ -349,9 +349,15 @@ class SampledLoop(PicklesSystems):
     # ------------------------------------------------------------ the layout
     def plant_system(self):
         """The validation plant's linear model with inputs ``[tau, v_pa]`` (a zero
-        ``v_pa`` column for a plant without actuator;
-        ``smartbeam.loop.assembly.plant_system``, made once with the loop)."""
-        return self._plant_system
+        ``v_pa`` column for a plant without actuator), a ``control.StateSpace`` (built
+        at the first call from :meth:`plant_data`, then the same object)."""
+        return self._plant_data.system()
+
+    def plant_data(self):
+        """:meth:`plant_system`'s matrices and names without python-control
+        (``smartbeam.loop.assembly.plant_data``, made once with the loop): what the
+        engines read."""
+        return self._plant_data
 
     def current_correction(self):
         """Coefficients of the current estimate (``observer_form='current'``; zeros for

@@ -62,7 +62,7 @@ def scalar_or_array(values):
 
 def feedthrough(loop):
     """((D_vps_tau, D_vps_v), (D_tip_tau, D_tip_v)) of a loop's plant (zeros without)."""
-    sys = loop.plant_system()
+    sys = loop.plant_data()
     d = np.asarray(sys.D, dtype=float)
 
     def row(name):

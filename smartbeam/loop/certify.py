@@ -372,7 +372,7 @@ class CertificateReport:
 def _reaction_torque(loop, response):
     """The flexible modes' reaction torque on the hub, -M_tq q'' [N m], along the run."""
     plant = loop.plant
-    sys = loop.plant_system()
+    sys = loop.plant_data()
     x = np.asarray(response.states)  # (n_p, T)
     u = np.asarray(response.inputs)  # (2, T): applied torque (with disturbance), voltage
     x_dot = np.asarray(sys.A) @ x + np.asarray(sys.B) @ u
@@ -450,7 +450,7 @@ def _check_fast_region(loop, law):
     # the gain the loop's fast channel runs (its coefficients on the fast estimate)
     n = loop.model.n_modes
     gain = -np.asarray(loop.fast_channel.C, dtype=float)[:2 * n].reshape(1, -1)
-    sys = loop.model.fast
+    sys = loop.model.fast_data
     b_v = np.asarray(sys.B, dtype=float)[:, [sys.find_input("v_pa")]]
     poles = np.linalg.eigvals(np.asarray(sys.A, dtype=float) - b_v @ gain)
     got = closed_loop_metrics(poles)

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import math
 
-import control
 import numpy as np
 
 from .. import _validate
+from .._lazy import control
 from ..gains import SlidingModeDesign
 from .base import SampledLoop
 from .discretize import zoh

@@ -204,7 +204,7 @@ class CompositeLoop(SampledLoop):
         else:
             c, tau_gain = law.affine_coefficients()
             v_max = min(law.voltage_limit, self.plant.params.voltage_limit)
-            fast = self.model.fast
+            fast = self.model.fast_data
             b_v = fast.B[:, [fast.find_input("v_pa")]]
             poles.append(np.linalg.eigvals(fast.A - b_v @ law.gain))
         # the sensor's feedthrough of the previous commands is taken out of the measurement

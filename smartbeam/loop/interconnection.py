@@ -5,9 +5,9 @@ from the same objects the step runs."""
 
 from __future__ import annotations
 
-import control
 import numpy as np
 
+from .._lazy import control
 from .discretize import zoh
 from .disturbances import Disturbances
 from .layout import EXTERNAL_INPUTS

@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import math
 
-import control
 import numpy as np
 
+from .._lazy import control
 from ..gains import affine_coefficients
 from .layout import EXTERNAL_INPUTS, SCALARS
 
@@ -86,9 +86,14 @@ def linearized_system(loop, *, name=None):
     theta, v_ps, *_, tip = lay.C
     c = np.vstack([theta, tip, v_ps, n[0], n[2]])
     d = np.vstack([np.zeros((3, len(EXTERNAL_INPUTS))), r[0], r[2]])
-    return control.ss(lay.A + lay.B @ n, lay.B @ r, c, d, loop.dt,
+    return control.ss(_closed_loop_a(lay, n), lay.B @ r, c, d, loop.dt,
                       name=name or f"{loop.kind}_lin", inputs=list(EXTERNAL_INPUTS),
                       outputs=["theta", "tip", "v_ps", "tau", "v_pa"])
+
+
+def _closed_loop_a(lay, n):
+    """The linearised loop's state matrix: the step's A with the scalars' linear laws."""
+    return lay.A + lay.B @ n
 
 
 def linearized_poles(loop):
@@ -97,7 +102,9 @@ def linearized_poles(loop):
     ``log(z) / dt``, sorted by magnitude: whether the design is stable on this
     plant, spillover of the modes the design model leaves out included.
     """
-    z = np.linalg.eigvals(linearized_system(loop).A).astype(complex)
+    # the state matrix of linearized_system, without building the system
+    z = np.linalg.eigvals(_closed_loop_a(loop.step_layout, linear_scalars(loop)[0]))
+    z = z.astype(complex)
     # the held inputs are pure one-sample delays (z = 0, no continuous equivalent)
     z = z[np.abs(z) > 1e-12]
     poles = np.log(z) / loop.dt

@@ -54,11 +54,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import control
 import numpy as np
 import scipy.linalg
 
 from .. import _validate
+from .._lazy import control
 from ..design.super_twisting import certified_super_twisting_gains, super_twisting_gains
 from ..gains import super_twisting_injection
 from .discretize import zoh
@@ -359,7 +359,7 @@ def slow_observer(model, gain, *, boundary=1e-4, eta=1.0, switching=None,
     observer from given gains does not warn again.
     """
     gain = np.asarray(gain, dtype=float).ravel()
-    slow = model.slow
+    slow = model.slow_data
     rho = _default_switching(slow.A, slow.C[0], gain, boundary, eta) \
         if switching is None else switching
     observer = SlidingModeObserver(
@@ -393,7 +393,7 @@ def fast_observer(model, gain, *, boundary=0.05, eta=1.0, switching=None):
         Model inputs ``v_pa`` (if present) and ``tau``; states ``z1..n``,
         ``eps_dz1..n``.
     """
-    fast = model.fast
+    fast = model.fast_data
     if "v_ps" not in fast.output_labels:
         raise ValueError("the fast observer needs the sensor voltage: the arm has no sensor")
     gain = np.asarray(gain, dtype=float).ravel()
@@ -619,7 +619,7 @@ def fast_matching_ranks(model):
         ``'modal_force'``; ``'C_rate_part'``: the largest ``|C|`` entry on the rate states
         (zero: the sensor reads positions only).
     """
-    fast = model.fast
+    fast = model.fast_data
     row = fast.find_output("v_ps")
     if row is None:
         raise ValueError("the arm has no sensor: no v_ps output")

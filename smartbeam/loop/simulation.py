@@ -34,9 +34,9 @@ from __future__ import annotations
 import math
 import warnings
 
-import control
 import numpy as np
 
+from .._lazy import control
 from .._validate import real
 from ..exceptions import InputTypeError, SimulationDivergedError
 from ..trajectory import QuinticTrajectory
@@ -414,7 +414,7 @@ def response(loop, t, hist, sigma, theta_d, theta_d_dot, engine="numpy"):
     n_x, n_p = lay.n_states, lay.n_plant
     h = hist.T  # one row per state or scalar (contiguous when hist is column-major)
     x_p = h[:n_p]
-    sys = loop.plant_system()
+    sys = loop.plant_data()
     labels = list(sys.output_labels)
     # per sample the same sum whatever the number of samples (a BLAS product's rounding can
     # depend on it): a decimated run ends on the full run's last bit

@@ -20,10 +20,10 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-import control
 import numpy as np
 
 from .. import _validate
+from .._lazy import control
 from ..exceptions import InputTypeError
 from .arm import FlexibleArm
 from .timescale import SEPARATION_THRESHOLDS, TwoTimeScaleModel, split

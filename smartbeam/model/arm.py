@@ -24,13 +24,13 @@ from __future__ import annotations
 import dataclasses
 from functools import cached_property
 
-import control
 import numpy as np
 import scipy.linalg
 import scipy.sparse.linalg
 
 from .. import _validate
-from .._pickle import PicklesSystems
+from .._lazy import control
+from .._pickle import PicklesSystems, StateSpaceData
 from ..exceptions import InputTypeError, SmartbeamError
 from .parameters import ArmParameters
 from .shapes import (
@@ -641,11 +641,46 @@ class FlexibleArm(PicklesSystems):
             the outputs and inputs present (zero with ``correction='none'``).
             With all arguments at their defaults the same (cached) object is
             returned on every call; python-control treats systems as immutable.
+
+        See Also
+        --------
+        linear_data : the same model's matrices and names, without python-control.
+        """
+        return self.linear_data(name=name, inputs=inputs, outputs=outputs, states=states,
+                                absolute_tip=absolute_tip, all_patches=all_patches).system()
+
+    def linear_data(self, *, name="arm", inputs=None, outputs=None, states=None,
+                    absolute_tip=False, all_patches=False):
+        """:meth:`linear_system`'s matrices and signal names, without python-control.
+
+        What numerical code reads of the model (a loop's plant: ``.A``, ``.B``, ``.C``,
+        ``.D``, ``.output_labels``, ``.find_output``); ``.system()`` is the
+        ``control.StateSpace`` :meth:`linear_system` returns.
+
+        Parameters
+        ----------
+        name, inputs, outputs, states, absolute_tip, all_patches : optional
+            As for :meth:`linear_system`.
+
+        Returns
+        -------
+        smartbeam._pickle.StateSpaceData
+            With all arguments at their defaults the same (cached) object on every call.
+
+        Examples
+        --------
+        >>> from smartbeam import ArmParameters, FlexibleArm
+        >>> arm = FlexibleArm(ArmParameters.paper(), 2)
+        >>> data = arm.linear_data()
+        >>> data.input_labels, data.output_labels, data.nstates
+        (['tau', 'v_pa'], ['theta', 'v_ps', 'tip'], 6)
+        >>> bool((data.system().A == data.A).all()) and data.system() is arm.linear_system()
+        True
         """
         default = (name == "arm" and inputs is None and outputs is None and states is None
                    and not absolute_tip and not all_patches)
-        if default and getattr(self, "_default_system", None) is not None:
-            return self._default_system
+        if default and getattr(self, "_default_data", None) is not None:
+            return self._default_data
         n = self.n_modes + 1
         m_inv = np.linalg.inv(self.M)
         a = np.block([[np.zeros((n, n)), np.eye(n)],
@@ -690,15 +725,15 @@ class FlexibleArm(PicklesSystems):
             d = full
             in_names = in_names + [f"v_pa_{self.actuator_names[k]}" for k in extra_in]
             out_names = out_names + [f"v_ps_{self.sensor_names[k]}" for k in extra_out]
-        system = control.ss(
+        data = StateSpaceData.from_parts(
             a, b, c, d, name=name,
             inputs=inputs if inputs is not None else in_names,
             outputs=outputs if outputs is not None else out_names,
             states=states if states is not None else self.state_labels,
         )
         if default:
-            self._default_system = system
-        return system
+            self._default_data = data
+        return data
 
     def _array_residual(self):
         """Static residual of every patch channel: rows ``[theta, sensors..., tip,

@@ -42,10 +42,6 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-import scipy.linalg
-import scipy.optimize
-import scipy.signal
-import scipy.stats
 
 from .. import _files
 from ..exceptions import SmartbeamError
@@ -668,6 +664,7 @@ def _strongest_peak(t, y, max_frequency, exclude):
     """Frequency [Hz] of the strongest peak of the record's spectrum (half-Hann window,
     zero padding) that stands 10 times above the spectrum's median and lies more than
     two frequency bins from every frequency of ``exclude``; None if there is none."""
+    import scipy.signal  # not at the top: 0.4 s to import (with scipy.stats)
     dt = t[1] - t[0]
     yd = scipy.signal.detrend(y)
     n_fft = 1 << math.ceil(math.log2(8 * y.size))
@@ -826,6 +823,8 @@ def _greedy_modes(t, tau, yn, fmax, max_modes):
 def _fit_decay(tau, yn, f0):
     """Variable-projection fit of damped sinusoids: (f, zeta, f_std, zeta_std, amps,
     residual)."""
+    import scipy.optimize  # not at the top: 0.2 s to import
+
     k = f0.size
 
     def residual(x):
@@ -1080,6 +1079,7 @@ def _resonance_peaks(data, arm):
     magnitude at least 6 dB above their surroundings, placed by a parabola through the
     three points around each) as :class:`FrequencyData` matched to the nearest modes of
     ``arm``; None if there is none."""
+    import scipy.signal  # not at the top: 0.4 s to import (with scipy.stats)
     logmag = np.log(np.abs(data.response))
     found, _ = scipy.signal.find_peaks(logmag, prominence=np.log(2.0))
     found = found[(found > 0) & (found < logmag.size - 1)]
@@ -1455,6 +1455,8 @@ def calibrate(params, measurements, free, *, n_modes=None, bounds=None, level=0.
         r = residuals(x)
         return np.full(size, 1e6) if r is None else r
 
+    import scipy.optimize  # not at the top: 0.2 s to import
+
     def solve(fun, start):
         return scipy.optimize.least_squares(fun, start, bounds=(lower, upper), x_scale=1.0,
                                             method="trf", xtol=1e-12, ftol=1e-12,
@@ -1523,6 +1525,8 @@ def calibrate(params, measurements, free, *, n_modes=None, bounds=None, level=0.
         for j in range(p):
             if any(names[j] in q for q in problems):
                 std_x[j] = math.inf
+    import scipy.stats  # not at the top: 0.4 s to import
+
     quantile = float(scipy.stats.t.ppf(0.5 + level / 2, dof)) if dof > 0 and not \
         absolute_sigma else float(scipy.stats.norm.ppf(0.5 + level / 2))
     values = {n: float(v) for n, v in zip(names, x * ref, strict=True)}

@@ -15,13 +15,13 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import control
 import matplotlib as mpl
 import numpy as np
 from matplotlib.figure import Figure
 
 from .. import _files, _validate
 from .._compat import renamed_keywords
+from .._lazy import control
 from .analysis import (
     as_arm,
     as_model,

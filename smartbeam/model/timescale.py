@@ -22,16 +22,17 @@ The state equations do not change.
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from dataclasses import dataclass
 
-import control
 import numpy as np
 import scipy.linalg
 
 from .. import _validate
-from .._pickle import PicklesSystems
+from .._lazy import control
+from .._pickle import PicklesSystems, StateSpaceData
 from ..exceptions import InputTypeError, SeparationWarning, SplitError
 from ..trajectory import QuinticTrajectory
 
@@ -158,22 +159,9 @@ class TwoTimeScaleModel(PicklesSystems):
         so eps is in seconds (``1/omega_c1``).
     k_m : float
         Smallest diagonal entry of ``K_qq`` (eq. 8).
-    slow : control.StateSpace
-        Eq. (9): states ``theta``, ``theta_dot``; input ``tau``; outputs
-        ``theta``, ``theta_dot``.
-    fast : control.StateSpace
-        Eq. (10) in real time: states ``z_f1..z_fn``, ``eps_dz_f1..eps_dz_fn``;
-        inputs ``v_pa`` (if the arm has an actuator) and ``tau_f``; output
-        ``v_ps`` (if the arm has a sensor, else ``tip``). ``fast.D`` is the
-        truncation correction of that output (:meth:`fast_feedthrough`):
-        ``v_ps = fast.C @ x_f + fast.D @ [v_pa, tau_f]``, with
-        ``fast.D = [[D_vps_vpa, D_vps_tau]]`` taken from
-        ``arm.D_residual``; zero for an arm built with ``correction='none'``.
-        The same D applies when the fast model is run in the unshifted
-        coordinate ``z`` with the whole torque ``tau`` in place of ``tau_f``
-        (as an observer of z does): ``v_ps = C K^-1 z + D [v_pa, tau]``,
-        because ``D_vps_tau tau_s`` is the feedthrough part of the quasi-steady
-        sensor reading.
+    slow, fast : control.StateSpace
+        The slow (eq. 9) and the fast (eq. 10) subsystem, each built at its first read
+        (the properties of the same names).
     slow_inertia : float
         ``M_tt`` [kg m^2], the slow subsystem's inertia.
 
@@ -254,12 +242,49 @@ class TwoTimeScaleModel(PicklesSystems):
         self.slowest_fast_frequency = float(np.min(wn))
         self.fast_damping = float(max(0.0, np.min(-poles.real / wn)))
 
-        self.slow = control.ss(
+
+    # the two systems are built at their first read: a study that only simulates the
+    # split's loops on the batched engine reads their matrices (slow_data, fast_data),
+    # not python-control's objects
+    @functools.cached_property
+    def slow(self):
+        """Eq. (9) as a ``control.StateSpace``: states ``theta``, ``theta_dot``; input
+        ``tau``; outputs ``theta``, ``theta_dot``."""
+        return self.slow_data.system()
+
+    @functools.cached_property
+    def slow_data(self):
+        """:attr:`slow`'s matrices and names without python-control (a
+        ``smartbeam._pickle.StateSpaceData``: ``.A``, ``.B``, ``.C``, ``.D``, the labels,
+        ``.system()``)."""
+        return StateSpaceData.from_parts(
             [[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0 / self.slow_inertia]], np.eye(2),
             np.zeros((2, 1)), name="slow", inputs=["tau"], outputs=["theta", "theta_dot"],
             states=["theta", "theta_dot"],
         )
-        self.fast = self.fast_model()
+
+    @functools.cached_property
+    def fast(self):
+        """Eq. (10) in real time as a ``control.StateSpace`` (:meth:`fast_model`).
+
+        States ``z_f1..z_fn``, ``eps_dz_f1..eps_dz_fn``; inputs ``v_pa`` (if the arm has
+        an actuator) and ``tau_f``; output ``v_ps`` (if the arm has a sensor, else
+        ``tip``). ``fast.D`` is the truncation correction of that output
+        (:meth:`fast_feedthrough`): ``v_ps = fast.C @ x_f + fast.D @ [v_pa, tau_f]``,
+        with ``fast.D = [[D_vps_vpa, D_vps_tau]]`` taken from ``arm.D_residual``; zero
+        for an arm built with ``correction='none'``. The same D applies when the fast
+        model is run in the unshifted coordinate ``z`` with the whole torque ``tau`` in
+        place of ``tau_f`` (as an observer of z does): ``v_ps = C K^-1 z + D [v_pa,
+        tau]``, because ``D_vps_tau tau_s`` is the feedthrough part of the quasi-steady
+        sensor reading.
+        """
+        return self.fast_data.system()
+
+    @functools.cached_property
+    def fast_data(self):
+        """:attr:`fast`'s matrices and names without python-control
+        (:meth:`fast_model_data` with its defaults)."""
+        return self.fast_model_data()
 
     # ----------------------------------------------------------------- models
     def fast_output_matrix(self, output):
@@ -321,6 +346,12 @@ class TwoTimeScaleModel(PicklesSystems):
             ``D`` from :meth:`fast_feedthrough` (the same in both time scales:
             the output equation is algebraic).
         """
+        return self.fast_model_data(time_scale, outputs, name=name).system()
+
+    def fast_model_data(self, time_scale="real", outputs=None, *, name=None):
+        """:meth:`fast_model`'s matrices and names without python-control (a
+        ``smartbeam._pickle.StateSpaceData``; its ``.system()`` is the
+        ``control.StateSpace``). Same parameters as :meth:`fast_model`."""
         if time_scale not in ("real", "fast"):
             raise ValueError(f"time_scale must be 'real' or 'fast', got {time_scale!r}")
         if outputs is None:
@@ -329,7 +360,7 @@ class TwoTimeScaleModel(PicklesSystems):
         c = np.vstack([self.fast_output_matrix(o) for o in outputs])
         d = np.vstack([self.fast_feedthrough(o) for o in outputs])
         factor = 1.0 if time_scale == "real" else self.epsilon
-        return control.ss(
+        return StateSpaceData.from_parts(
             factor * self._fast_a, factor * self._fast_b, c, d,
             name=name or ("fast" if time_scale == "real" else "fast_T"),
             inputs=self._fast_inputs, outputs=outputs, states=self._fast_states,

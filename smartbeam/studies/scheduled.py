@@ -29,12 +29,12 @@ import dataclasses
 import itertools
 import math
 
-import control
 import numpy as np
 import scipy.linalg
 from matplotlib.figure import Figure
 
 from .. import _validate
+from .._lazy import control
 from ..design.scheduled import ScheduledDesign
 from ..design.uncertainty import apply_plant_values, default_uncertainty, uncertainty_box
 from ..exceptions import InputTypeError, SimulationDivergedError
