@@ -1529,7 +1529,8 @@ def build_parser() -> argparse.ArgumentParser:
                             "linear part, when the frequency drifts with the amplitude)")
     p_fit.add_argument("--decay-modes", type=int, default=None, metavar="N",
                        help="modes to identify in a free decay, 1 to 8 (default: every "
-                            "visible one, at most 4)")
+                            "visible one, at most 4, leaving out components weaker than a "
+                            "tenth of the strongest or far from every model mode)")
     p_fit.add_argument("--modes", type=int, default=None,
                        help="assumed modes of the model (default: automatic)")
     p_fit.add_argument("--out", required=True, metavar="FILE",

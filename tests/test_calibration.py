@@ -270,3 +270,28 @@ def test_two_estimates_on_one_model_mode_keep_the_stronger():
         warnings.simplefilter("ignore", CalibrationWarning)
         model = FlexibleArm(result.params, result.n_modes).clamped_frequencies()[0]
     assert model == pytest.approx(fitted.frequencies[0], rel=1e-6)
+
+
+def test_the_automatic_count_leaves_out_a_component_far_from_every_model_mode():
+    """A decay of the paper's clamped beam (first mode 2 % above the model's) with a
+    component at 17 Hz, far from the model's modes (4.12 and 23.7 Hz: a factor 1.39
+    from the nearest): counted automatically it is left out with a warning, not matched
+    to mode 2, and the fit puts the model's first mode on the record's; asked for two
+    modes, the fit takes it as mode 2 (the user's count)."""
+    from smartbeam.model.calibration import MODEL_MATCH_FACTOR, CalibrationWarning
+
+    paper = ArmParameters.paper()
+    f1 = 1.02 * FlexibleArm(paper, 6).clamped_frequencies()[0]
+    t = np.arange(0.0, 10.0, 0.01)
+    y = (np.exp(-0.1 * t) * np.cos(2 * np.pi * f1 * t)
+         + 0.3 * np.exp(-0.3 * t) * np.cos(2 * np.pi * 17.0 * t + 1.0))
+    y = y + 1e-3 * np.random.default_rng(1).standard_normal(t.size)
+    assert 23.7 / 17.0 > MODEL_MATCH_FACTOR
+    with pytest.warns(CalibrationWarning, match=r"17 Hz is left out: no mode of the model"):
+        result = calibrate(paper, FreeDecayData(t, y, hub="locked"), free=["youngs_modulus"])
+    assert list(result.measurements[0].modes) == [1]
+    fitted = FlexibleArm(result.params, result.n_modes).clamped_frequencies()[0]
+    assert fitted == pytest.approx(f1, rel=1e-4)
+    told = calibrate(paper, FreeDecayData(t, y, hub="locked", n_modes=2),
+                     free=["youngs_modulus"], on_unidentifiable="warn")
+    assert list(told.measurements[0].modes) == [1, 2]

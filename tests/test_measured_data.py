@@ -86,10 +86,10 @@ def test_one_mode_cannot_separate_modulus_and_clamp(published, linear_part):
 
 @pytest.mark.slow
 def test_an_estimate_without_a_model_mode_is_left_out(published, record):
-    """Left to find every visible mode, the identification splits the amplitude-dependent
-    first mode in two; the second estimate has no model mode near it and is dropped
-    (not matched to the 51 Hz second mode)."""
-    data = FreeDecayData(record.time, record.signal, hub="locked")
+    """Asked for two modes, the identification splits the amplitude-dependent first mode
+    of the whole record in two; the second estimate has no model mode near it and is
+    dropped (not matched to the 51 Hz second mode)."""
+    data = FreeDecayData(record.time, record.signal, hub="locked", n_modes=2)
     with pytest.warns(CalibrationWarning, match="is left out"):
         result = calibrate(published, data, free=["youngs_modulus"])
     assert list(result.measurements[0].modes) == [1]
@@ -97,6 +97,25 @@ def test_an_estimate_without_a_model_mode_is_left_out(published, record):
         warnings.simplefilter("ignore", CalibrationWarning)
         model = FlexibleArm(result.params, result.n_modes).clamped_frequencies()[0]
     assert model == pytest.approx(result.measurements[0].frequencies[0], rel=1e-6)
+
+
+#: The README's first mode of the small-amplitude part (one mode from 10 s on at 8.242
+#: Hz); the second (about 51 Hz) lies above the record's 50 Hz Nyquist frequency: the
+#: record holds one mode.
+DOCUMENTED_FIRST = 8.242
+
+
+@pytest.mark.parametrize("start", [pytest.param(0.0, marks=pytest.mark.slow), LINEAR_FROM])
+def test_the_automatic_count_finds_the_one_mode_below_nyquist(record, start):
+    """Without n_modes the identification counts the modes itself: the whole record (whose
+    frequency drifts with the amplitude) and its small-amplitude part each hold one mode,
+    near the documented first frequency -- not the drifting mode split in two, nor the
+    weak component near 36 Hz of the small-amplitude part."""
+    keep = record.time >= start
+    data = FreeDecayData(record.time[keep], record.signal[keep], hub="locked")
+    est = identify_modes(data)
+    assert est.frequencies.size == 1, est.frequencies
+    assert est.frequencies[0] == pytest.approx(DOCUMENTED_FIRST, rel=0.005)
 
 
 def test_the_command_line_fit_of_the_record(tmp_path, capsys, linear_part):
@@ -107,7 +126,14 @@ def test_the_command_line_fit_of_the_record(tmp_path, capsys, linear_part):
     out = tmp_path / "calibrated.toml"
     assert main([*base, "--kind", "free-decay", "--decay-start", "10", "--decay-modes", "1",
                  "--out", str(out)]) == 0
-    assert "identified modes: 8.2421 Hz" in capsys.readouterr().out
+    told = [line for line in capsys.readouterr().out.splitlines() if "identified" in line]
+    assert len(told) == 1 and "identified modes: 8.2421 Hz" in told[0]
+    # the same without --decay-modes: the automatic count finds the one mode
+    auto = tmp_path / "auto.toml"
+    assert main([*base, "--kind", "free-decay", "--decay-start", "10", "--out", str(auto)]) == 0
+    found = [line for line in capsys.readouterr().out.splitlines() if "identified" in line]
+    assert found == told
+    assert ArmParameters.from_file(auto) == ArmParameters.from_file(out)
     fitted = FlexibleArm(ArmParameters.from_file(out), 6).clamped_frequencies()[0]
     assert fitted == pytest.approx(identify_modes(linear_part).frequencies[0], rel=5e-3)
     for extra, message in ((["--kind", "frf", "--decay-start", "10"],

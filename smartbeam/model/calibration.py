@@ -53,6 +53,8 @@ __all__ = [
     "CALIBRATION_PARAMETERS",
     "FRF_CHANNELS",
     "MEASUREMENT_FILE_LIMIT",
+    "MIN_MODE_AMPLITUDE",
+    "MODEL_MATCH_FACTOR",
     "CalibrationResult",
     "CalibrationWarning",
     "FreeDecayData",
@@ -66,6 +68,16 @@ __all__ = [
     "model_response",
     "read_measurement",
 ]
+
+#: The automatic mode count of a free decay (no ``n_modes``) does not count a component
+#: whose amplitude is below this fraction of the strongest mode's: a weak component of a
+#: measured record (a nonlinearity, the sensor, the mounting) more often than a mode the
+#: fit can determine. Set ``n_modes`` to identify weaker modes.
+MIN_MODE_AMPLITUDE = 0.1
+#: The automatic mode count of a free decay in :func:`calibrate` (no ``n_modes``) leaves
+#: out an identified mode whose nearest mode of the start model lies more than this factor
+#: above or below it: a component the beam model has no mode for.
+MODEL_MATCH_FACTOR = 1.25
 
 #: Parameters :func:`calibrate` can free: name -> (what it changes, unit).
 #: ``coupling_scale`` multiplies the d31 of every patch (the actuator's force and the
@@ -311,7 +323,8 @@ class FreeDecayData:
     hub : {'locked', 'free'}, optional
         Hub clamped (the clamped-free beam) or free (the arm on its motor).
     n_modes : int, optional
-        Number of modes to identify (default: every visible one, at most 4).
+        Number of modes to identify (default: every visible one, at most 4: see
+        :func:`identify_modes` for what counts as one).
     max_frequency : float, optional
         Highest frequency [Hz] to look for modes at; must lie below 0.4 times the
         sample rate.
@@ -660,10 +673,11 @@ def _saturated_start(y):
     return last
 
 
-def _strongest_peak(t, y, max_frequency, exclude):
+def _strongest_peak(t, y, max_frequency, exclude, guard=2):
     """Frequency [Hz] of the strongest peak of the record's spectrum (half-Hann window,
     zero padding) that stands 10 times above the spectrum's median and lies more than
-    two frequency bins from every frequency of ``exclude``; None if there is none."""
+    ``guard`` frequency bins (of the record, ``1 / T``) from every frequency of
+    ``exclude``; None if there is none."""
     import scipy.signal  # not at the top: 0.4 s to import (with scipy.stats)
     dt = t[1] - t[0]
     yd = scipy.signal.detrend(y)
@@ -676,7 +690,7 @@ def _strongest_peak(t, y, max_frequency, exclude):
     df_record = 1.0 / (t[-1] - t[0])
     keep = (freq >= 3 * df_record) & (freq <= max_frequency)
     for f in exclude:
-        keep &= np.abs(freq - f) > 2 * df_record
+        keep &= np.abs(freq - f) > guard * df_record
     if not keep.any():
         return None
     floor = np.median(spec[(freq >= 3 * df_record) & (freq <= max_frequency)])
@@ -704,6 +718,19 @@ def identify_modes(data: FreeDecayData, *, frequencies=None):
     by variable projection: the amplitudes, offset and trend are linear least squares
     inside a nonlinear least-squares fit of the frequencies and damping ratios, started
     from the spectrum's peaks.
+
+    The modes are added one at a time, the strongest spectral peak of the residual first,
+    each kept if the fit determines it (frequency to 1 %, damping ratio below 0.45) and
+    it lowers the residual by more than 50 noise variances. Without ``data.n_modes`` (the
+    automatic count) a component is not counted as a mode either if its frequency lies
+    within the record's frequency resolution ``1 / T`` (``T`` the record's length) of a
+    stronger mode's (two components a record of that length cannot resolve: one mode
+    whose frequency drifts with the amplitude), or if its amplitude is below
+    :data:`MIN_MODE_AMPLITUDE` times the strongest mode's (and then the search stops:
+    the peaks left are weaker still); a spectral peak within ``3 / T`` of a mode found is
+    not tried (its side lobe, or its drift). :func:`calibrate` also leaves out, in the
+    automatic count, a mode farther than :data:`MODEL_MATCH_FACTOR` from every mode of
+    the model.
 
     Parameters
     ----------
@@ -741,7 +768,8 @@ def identify_modes(data: FreeDecayData, *, frequencies=None):
     scale = np.std(y) or 1.0
     yn = y / scale
     if frequencies is None:
-        est = _greedy_modes(t, tau, yn, fmax, data.n_modes or 4)
+        est = _greedy_modes(t, tau, yn, fmax, data.n_modes or 4,
+                            automatic=data.n_modes is None)
     else:
         f0 = np.sort(_vector("frequencies", frequencies, positive=True))
         data.check_rate(float(f0.max()), "the modes asked for")
@@ -795,17 +823,22 @@ def _decay_jacobian(tau, yn, x, k):
     return out
 
 
-def _greedy_modes(t, tau, yn, fmax, max_modes):
+def _greedy_modes(t, tau, yn, fmax, max_modes, automatic=False):
     """Modes one at a time: the strongest spectral peak of what the modes found so far
     leave unexplained is added if the fit then determines it (frequency to 1 %, damping
-    below 0.45) and it lowers the residual by more than 50 noise variances."""
+    below 0.45) and it lowers the residual by more than 50 noise variances; with
+    ``automatic`` also if no other mode lies within the record's resolution of it and its
+    amplitude is at least :data:`MIN_MODE_AMPLITUDE` of the strongest (else the search
+    ends)."""
     found, est, tried = np.array([]), None, []
+    resolution = 1.0 / (t[-1] - t[0])
     rss = float(np.sum((yn - np.polyval(np.polyfit(tau, yn, 1), tau)) ** 2))
     for _ in range(max_modes + 6):
         if found.size == max_modes:
             break
         resid = yn if est is None else est[5]
-        peak = _strongest_peak(t, resid, fmax, [*found, *tried])
+        # automatic: a peak within 3 bins of a mode found is its side lobe or its drift
+        peak = _strongest_peak(t, resid, fmax, [*found, *tried], guard=3 if automatic else 2)
         if peak is None:
             break
         trial = _fit_decay(tau, yn, np.r_[found, peak])
@@ -813,11 +846,26 @@ def _greedy_modes(t, tau, yn, fmax, max_modes):
         s2 = float(r @ r) / max(r.size - 4 * f.size - 2, 1)
         determined = np.all(fstd < 0.01 * f) and np.all(z < 0.45) \
             and np.all(amps > 1e-3 * amps.max())
+        if determined and automatic and found.size:
+            new = _new_component(f, found)
+            others = np.delete(f, new)
+            if amps[new] < MIN_MODE_AMPLITUDE * amps.max():
+                break  # the remaining peaks are weaker still
+            determined = np.min(np.abs(others - f[new])) > resolution
         if determined and rss - float(r @ r) > 50 * s2:
             found, est, rss = f, trial, float(r @ r)
         else:
             tried.append(peak)
     return est
+
+
+def _new_component(f, found):
+    """Index in ``f`` (a fit's frequencies) of the component added to the modes ``found``
+    before: the one left when each of those takes its nearest component."""
+    left = list(range(len(f)))
+    for old in found:
+        left.remove(min(left, key=lambda i: abs(f[i] - old)))
+    return left[0]
 
 
 def _fit_decay(tau, yn, f0):
@@ -1004,22 +1052,32 @@ def _check_free(base, free):
 _NEXT_MODE_FACTOR = 1.5
 
 
-def _match_modes(est, model_f, source):
+def _match_modes(est, model_f, source, automatic=False):
     """Match the modes of a free decay to the model's (strongest first): each to its
     nearest model mode, or, if a stronger one took it, to the nearest free one within
     :data:`_NEXT_MODE_FACTOR`; an estimate with neither is left out with a warning (two
     estimates on one mode: an amplitude-dependent frequency, or close modes the beam
-    model has not, such as torsion). Returns (indices kept, ascending; their modes)."""
+    model has not, such as torsion). With ``automatic`` (the record's modes counted
+    automatically) an estimate farther than :data:`MODEL_MATCH_FACTOR` from every model
+    mode is left out too, with a warning. Returns (indices kept, ascending; their
+    modes)."""
     taken = {}
     for k in np.argsort(-np.asarray(est.amplitudes)):
         f = est.frequencies[k]
         order = np.argsort(np.abs(np.log(model_f / f)))
+        near = float(model_f[order[0]])
+        if automatic and abs(math.log(near / f)) > math.log(MODEL_MATCH_FACTOR):
+            warnings.warn(f"{source}: the identified mode at {f:.4g} Hz is left out: no mode "
+                          f"of the model lies within a factor {MODEL_MATCH_FACTOR:g} of it "
+                          f"(the nearest: {near:.4g} Hz), so it is a component the beam "
+                          "model has not; set n_modes (--decay-modes) to count it",
+                          CalibrationWarning, stacklevel=3)
+            continue
         free = [int(i) for i in order if int(i) not in taken.values()]
         if free and (free[0] == int(order[0])
                      or abs(math.log(model_f[free[0]] / f)) <= math.log(_NEXT_MODE_FACTOR)):
             taken[int(k)] = free[0]
             continue
-        near = float(model_f[order[0]])
         warnings.warn(f"{source}: the identified mode at {f:.4g} Hz is left out: the model's "
                       f"nearest mode ({near:.4g} Hz) matches a stronger identified mode and "
                       f"no other model mode lies within a factor {_NEXT_MODE_FACTOR:g} (an "
@@ -1389,7 +1447,15 @@ def calibrate(params, measurements, free, *, n_modes=None, bounds=None, level=0.
     for data, est in zip(measurements, estimates, strict=True):
         if isinstance(data, FreeDecayData):
             model_f, _ = _modes_of(start_arm, data.hub, False)
-            keep, modes = _match_modes(est, model_f, data.source)
+            keep, modes = _match_modes(est, model_f, data.source,
+                                       automatic=data.n_modes is None)
+            if keep.size == 0:
+                raise MeasurementError(
+                    f"{data.source}: none of the identified modes "
+                    f"({', '.join(f'{x:.4g}' for x in est.frequencies)} Hz) lies within a "
+                    f"factor {MODEL_MATCH_FACTOR:g} of a mode of the model ("
+                    f"{', '.join(f'{x:.4g}' for x in model_f[:3])}, ... Hz): check the arm "
+                    "file and the hub (locked or free), or set n_modes (--decay-modes)")
             sigma = np.maximum(est.frequency_std, 1e-6 * est.frequencies)[keep]
             zsig = np.maximum(est.damping_std, 1e-5)[keep]
             fitted.append(FrequencyData(est.frequencies[keep], hub=data.hub, modes=modes,
