@@ -76,7 +76,7 @@ def plant_data(plant):
                                      name=sys.name)
 
 
-def assemble_layout(sys, slow_observer, fast_channel, dt, computation_delay, *,
+def assemble_layout(sys, slow_observer, fast_channel, dt, delay_samples, *,
                     plant_step=True):
     """The step layout of a loop: plant (exact zero-order hold), slow observer, fast
     channel, delay and held-input states stacked into one discrete linear system in the
@@ -90,7 +90,7 @@ def assemble_layout(sys, slow_observer, fast_channel, dt, computation_delay, *,
     fast_channel : FastChannel
     dt : float
         Sample time [s].
-    computation_delay : float
+    delay_samples : float
         Samples from a measurement to its command acting, from 0 to 1 (a fraction of the
         sample: ``delayed_zoh`` for the plant).
     plant_step : bool, optional
@@ -119,7 +119,7 @@ def assemble_layout(sys, slow_observer, fast_channel, dt, computation_delay, *,
     d_plant = np.asarray(sys.D, dtype=float)
     n_h = 3 if (np.any(d_plant != 0) or np.any(fc.held_gain != 0)
                 or np.any(fc.held_output != 0)) else 0
-    n_d = 2 if computation_delay else 0
+    n_d = 2 if delay_samples else 0
     n_f = fc.n_states
     n_x = n_p + 2 + n_f + n_d + n_h
     a = np.zeros((n_x, n_x))
@@ -160,14 +160,14 @@ def assemble_layout(sys, slow_observer, fast_channel, dt, computation_delay, *,
         a[f, tau_h], a[f, v_h] = fc.held_gain[:, 0], fc.held_gain[:, 1]
         c[5, tau_h], c[5, v_h] = fc.held_output  # the controller knows its commands only
     if n_d:
-        # the commands computed at t_k act from t_k + f dt (f = computation_delay); two
+        # the commands computed at t_k act from t_k + f dt (f = delay_samples); two
         # states hold the pending [tau, v_pa] of the last sample. The plant: exactly
         # (delayed_zoh: Gamma_0 on the new commands, Gamma_1 on the pending ones). The
         # observers and the held inputs read the commands as applied: the fraction f of
         # the pending ones and 1 - f of the new ones (exact at f = 1; for f < 1 a
         # first-order split of their own zero-order hold, whose poles are at most a
         # tenth of the sample rate). The disturbance acts at once.
-        f = float(computation_delay)
+        f = float(delay_samples)
         dl = n_x - n_h - n_d
         if f < 1.0:
             h_rows = np.zeros(n_x, dtype=bool)
