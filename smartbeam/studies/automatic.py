@@ -63,6 +63,23 @@ __all__ = ["AutoDesignResult", "auto_design", "nonlinear_check"]
 INTERIOR_POINTS = 6
 #: How far the search relaxes an unreachable fast-loop decay rate (factor per step).
 RELAX_FACTOR = 0.6
+#: Designs tried at the relaxed targets ``RELAX_FACTOR ** k`` (k = 0, 1, ...) before the
+#: search looks for the patch's own limit.
+RELAX_STEPS = 5
+#: Bisection steps between the last relaxed target the patch cannot give and the design
+#: model's structural damping (no voltage needed): the fast loop then asks for the most
+#: the patch gives within ``v_max``, to within a few per cent.
+AUTHORITY_STEPS = 3
+#: Voltage factors of the saturating candidates, tried when no candidate within the
+#: voltage limit is certified: the fast loop is designed for ``factor * v_max`` (so
+#: its linear voltage certificate holds for torque jumps up to ``1 / factor`` of the
+#: maneuver's peak torque), the amplifier clips it at ``v_max`` while the maneuver
+#: drives it harder, and the candidate is accepted only if the nonlinear runs at the
+#: box's worst points pass with the PZT off its limit within SATURATION_TIME of t_f.
+SATURATION_FACTORS = (3.0, 9.0)
+#: The time after ``t_f`` [in units of the requirements' ``settling_time``] by which
+#: a saturating candidate's PZT must be off its voltage limit for good.
+SATURATION_TIME = 0.5
 #: Largest design-model mode count whose fast observer the search designs with one
 #: Lyapunov matrix per vertex of the box (beyond it the LMI costs minutes).
 MAX_VERTEX_MODES = 2
@@ -126,6 +143,9 @@ class AutoDesignResult:
                  f"binding: {self.binding}"]
         for name, (asked, got) in self.relaxed.items():
             lines.append(f"relaxed {name}: asked {asked:.4g}, certified {got:.4g}")
+        saturation = d.metadata.extra.get("pzt_saturation")
+        if saturation:
+            lines.append(saturation["text"])
         lines.append(f"search: {len(self.table)} candidates in {self.search_time:.1f} s")
         return "\n".join(lines)
 
@@ -144,8 +164,13 @@ def format_table(rows):
         worst = "-" if worst is None or not math.isfinite(worst) else f"{worst:.3g}"
         out.append(f"{r['n_modes']:>5} {r['bandwidth']:>6.3g} {r['decay_rate']:>6.3g} "
                    f"{r['min_damping']:>5.3g} {r['fast_observer_decay_rate']:>6.3g} "
-                   f"{r['robust']:>7} {worst:>8}  {r['result']}")
+                   f"{r['robust']:>7} {worst:>8}  {_saturation_tag(r)}{r['result']}")
     return "\n".join(out)
+
+
+def _saturation_tag(row):
+    factor = row.get("voltage_factor", 1.0)
+    return "" if factor == 1.0 else f"[fast loop for {factor:g} x v_max, clipped] "
 
 
 # --------------------------------------------------------------------- certification
@@ -175,7 +200,7 @@ def _linear_certificates(design, params, req, points, plants):
     return base, certs
 
 
-def nonlinear_check(loop, requirements, *, seed=0):
+def nonlinear_check(loop, requirements, *, seed=0, saturation_time=0.0):
     """Run the maneuver on ``loop`` with the requirements' sensors and check it.
 
     Parameters
@@ -187,6 +212,10 @@ def nonlinear_check(loop, requirements, *, seed=0):
         ``settling_time``).
     seed : int, optional
         Seed of the sensor noise.
+    saturation_time : float, optional
+        Time [s] after ``t_f`` during which the PZT may still be at its voltage limit
+        (a fast loop that the amplifier clips during the maneuver; default 0: never
+        after ``t_f``). The motor torque may never be at its limit after ``t_f``.
 
     Returns
     -------
@@ -194,7 +223,8 @@ def nonlinear_check(loop, requirements, *, seed=0):
         ``passed`` (bool), ``failed`` (the criteria that failed), and the numbers:
         ``final_error`` [rad] (largest hub error from ``t_f + settling_time`` on),
         ``peak_voltage`` [V], ``peak_torque`` [N m], ``pinned`` (fraction of samples after
-        ``t_f`` at a limit), ``sigma_out_time`` [s]
+        ``t_f`` at a limit), ``voltage_saturated_time`` [s] (last time the PZT is at its
+        voltage limit, minus ``t_f``; 0 if not after ``t_f``), ``sigma_out_time`` [s]
         (:func:`~smartbeam.loop.sigma_out_of_layer_time`: last time after ``t_f`` that
         sigma is outside its boundary layer, minus ``t_f``), ``tip_ratio`` (late over
         early residual tip amplitude after ``t_f``).
@@ -226,7 +256,10 @@ def nonlinear_check(loop, requirements, *, seed=0):
     v = np.abs(np.asarray(out["v_pa"]))
     tau = np.abs(np.asarray(out["tau"]))
     v_lim, tau_lim = req.voltage_limit, req.torque_limit
-    pinned = float(np.mean((v[after] >= 0.999 * v_lim) | (tau[after] >= 0.999 * tau_lim)))
+    at_v, at_tau = v >= 0.999 * v_lim, tau >= 0.999 * tau_lim
+    pinned = float(np.mean(at_v[after] | at_tau[after]))
+    saturated = t[after & at_v]
+    saturated = float(saturated[-1] - traj.t_f) if saturated.size else 0.0
     sigma_out = sigma_out_of_layer_time(t, out["sigma"], traj.t_f,
                                         float(loop.controller.slow.boundary_layer))
     tip = np.abs(np.asarray(out["tip"]))
@@ -238,7 +271,15 @@ def nonlinear_check(loop, requirements, *, seed=0):
     if final_error > req.final_error:
         failed.append(f"final error {math.degrees(final_error):.3g} deg > "
                       f"{math.degrees(req.final_error):.3g} deg")
-    if pinned > 0:
+    if saturation_time > 0:
+        torque_pinned = float(np.mean(at_tau[after]))
+        if torque_pinned > 0:
+            failed.append(f"motor torque at its limit {100 * torque_pinned:.2g} % of the "
+                          f"time after t_f")
+        if saturated > saturation_time:
+            failed.append(f"PZT at its voltage limit {saturated:.3g} s after t_f > "
+                          f"{saturation_time:.3g} s")
+    elif pinned > 0:
         failed.append(f"at a limit {100 * pinned:.2g} % of the time after t_f")
     if sigma_out > req.settling_time:
         failed.append(f"sigma outside its layer {sigma_out:.3g} s after t_f > "
@@ -247,7 +288,8 @@ def nonlinear_check(loop, requirements, *, seed=0):
         failed.append(f"tip residual not decaying (late/early {tip_ratio:.2g})")
     return {"passed": not failed, "failed": failed, "final_error": final_error,
             "peak_voltage": float(np.max(v)), "peak_torque": float(np.max(tau)),
-            "pinned": pinned, "sigma_out_time": sigma_out, "tip_ratio": tip_ratio}
+            "pinned": pinned, "voltage_saturated_time": saturated,
+            "sigma_out_time": sigma_out, "tip_ratio": tip_ratio}
 
 
 # ------------------------------------------------------------------------- search
@@ -259,12 +301,37 @@ class _Choice:
     min_damping: float
     fast_observer_decay_rate: float
     robust: str = "nominal"  # 'nominal', 'common' or 'vertex'
+    #: > 1: the fast loop is designed for this many times the voltage limit (its
+    #: certificate holds for an initial set this many times smaller) and the amplifier
+    #: clips it at the limit during the maneuver (see SATURATION_FACTORS)
+    voltage_factor: float = 1.0
 
 
 def _key(choice):
     """A choice to 9 significant digits (a relaxation reached by two paths is one)."""
     return tuple(float(f"{v:.9g}") if isinstance(v, float) else v
                  for v in dataclasses.astuple(choice))
+
+
+class _RememberedDesigns:
+    """A :class:`~smartbeam.design.FastFeedbackProblem` that designs each specification
+    once: the search's candidates differ in the slow loop and the observers far more
+    often than in the fast loop (and a relaxation reached again asks again)."""
+
+    def __init__(self, problem):
+        self.problem, self.outcomes = problem, {}
+
+    def design(self, **spec):
+        key = tuple(sorted(spec.items()))
+        if key not in self.outcomes:
+            try:
+                self.outcomes[key] = (self.problem.design(**spec), None)
+            except DesignInfeasibleError as err:
+                self.outcomes[key] = (None, err)
+        design, err = self.outcomes[key]
+        if err is not None:
+            raise err
+        return design
 
 
 class _Search:
@@ -288,15 +355,17 @@ class _Search:
     def model(self, n):
         if n not in self.models:
             self.models[n] = split(FlexibleArm(self.params, n))
-            self.problems[n] = FastFeedbackProblem(
+            self.problems[n] = _RememberedDesigns(FastFeedbackProblem(
                 self.models[n], trajectory=sizing_trajectory(self.req.maneuver,
-                                                             self.models[n]))
+                                                             self.models[n])))
         return self.models[n]
 
     def design(self, choice):
         """The design of a choice, relaxing an unreachable decay rate; (design, choice)."""
         model = self.model(choice.n_modes)
+        v_max = self.req.voltage_limit
         base = dataclasses.replace(self.req, bandwidth=choice.bandwidth,
+                                   voltage_limit=v_max * choice.voltage_factor,
                                    decay_rate=choice.decay_rate,
                                    min_damping=choice.min_damping,
                                    fast_observer_decay_rate=choice.fast_observer_decay_rate,
@@ -307,26 +376,56 @@ class _Search:
         else:  # the fast observer and the sliding surface for the whole box
             kw["uncertainty"] = self.req.uncertainty
             kw["lyapunov"] = choice.robust
-        for _ in range(5):
-            req = base.resolve(model)
+        problem = self.problems[choice.n_modes]
+        first = choice
+
+        def scaled(c, scale):
+            return dataclasses.replace(
+                c, decay_rate=c.decay_rate * scale, min_damping=c.min_damping * scale,
+                fast_observer_decay_rate=c.fast_observer_decay_rate * scale)
+
+        def attempt(c):
+            req = dataclasses.replace(base, decay_rate=c.decay_rate, min_damping=c.min_damping,
+                                      fast_observer_decay_rate=c.fast_observer_decay_rate
+                                      ).resolve(model)
             try:
-                return design_all(model, req, fast_problem=self.problems[choice.n_modes],
-                                  **kw), choice
+                design = design_all(model, req, fast_problem=problem, **kw)
             except DesignInfeasibleError as err:
                 if err.requirement not in ("v_max", "decay_rate", "min_damping") and \
                         err.status not in ("v_max",):
                     raise
-                choice = dataclasses.replace(choice, decay_rate=choice.decay_rate * RELAX_FACTOR,
-                                             min_damping=choice.min_damping * RELAX_FACTOR,
-                                             fast_observer_decay_rate=choice.
-                                             fast_observer_decay_rate * RELAX_FACTOR)
-                base = dataclasses.replace(base, decay_rate=choice.decay_rate,
-                                           min_damping=choice.min_damping,
-                                           fast_observer_decay_rate=choice.
-                                           fast_observer_decay_rate)
-        raise DesignInfeasibleError(
-            f"no fast loop within v_max = {self.req.voltage_limit:.4g} V down to a decay of "
-            f"{choice.decay_rate:.3g} 1/s", requirement="v_max", status="v_max")
+                return None
+            if c.voltage_factor != 1.0:
+                design = _saturating(design, v_max, c.voltage_factor)
+            return design, c
+
+        for _ in range(RELAX_STEPS):
+            out = attempt(choice)
+            if out is not None:
+                return out
+            choice = scaled(choice, RELAX_FACTOR)
+        # the patch cannot give even that: the largest fast-loop target within v_max,
+        # by bisection (geometric) down to the design model's own structural damping,
+        # where no PZT voltage is needed at all
+        failed = RELAX_FACTOR ** (RELAX_STEPS - 1)
+        floor = _open_loop_scale(model, first)
+        if not 0.0 < floor < failed:
+            floor = failed * RELAX_FACTOR**3
+        best = attempt(scaled(first, floor))
+        if best is None:
+            raise DesignInfeasibleError(
+                f"no fast loop within v_max = {base.voltage_limit:.4g} V down to a decay "
+                f"of {first.decay_rate * floor:.3g} 1/s and a damping of "
+                f"{first.min_damping * floor:.3g}", requirement="v_max", status="v_max")
+        ok = floor
+        for _ in range(AUTHORITY_STEPS):
+            mid = math.sqrt(ok * failed)
+            out = attempt(scaled(first, mid))
+            if out is None:
+                failed = mid
+            else:
+                ok, best = mid, out
+        return best
 
     def evaluate(self, choice):
         """Design and certify (linearised) one choice; the table row."""
@@ -335,7 +434,8 @@ class _Search:
         row = {"n_modes": choice.n_modes, "bandwidth": choice.bandwidth,
                "decay_rate": choice.decay_rate, "min_damping": choice.min_damping,
                "fast_observer_decay_rate": choice.fast_observer_decay_rate,
-               "robust": choice.robust, "worst_decay": None, "result": "", "design": None}
+               "robust": choice.robust, "voltage_factor": choice.voltage_factor,
+               "worst_decay": None, "result": "", "design": None}
         try:
             design, used = self.design(choice)
             row.update(decay_rate=used.decay_rate, min_damping=used.min_damping,
@@ -378,12 +478,15 @@ class _Search:
             inertias = [FlexibleArm(apply_plant_values(self.params, v), 1).rigid_inertia
                         for _, v in self.points]
             order += [int(np.argmin(inertias)), int(np.argmax(inertias))]
+        allowed = 0.0 if row["voltage_factor"] == 1.0 else \
+            SATURATION_TIME * row["design"].requirements.settling_time
         seen, runs = set(), []
         for i in order:
             if i in seen:
                 continue
             seen.add(i)
-            run = nonlinear_check(loop.replace(plant=self.plants[i]), row["design"].requirements)
+            run = nonlinear_check(loop.replace(plant=self.plants[i]), row["design"].requirements,
+                                  saturation_time=allowed)
             run["point"] = self.points[i][1]
             runs.append(run)
             if not run["passed"]:
@@ -394,7 +497,60 @@ class _Search:
             f"nonlinear: {'; '.join(failed[0]['failed'])} at {_point_text(failed[0]['point'])}")
         if failed:
             row["limit"] = "nonlinear"
+        elif row["voltage_factor"] != 1.0:  # what the runs showed, in the design's record
+            row["design"] = _saturation_record(row["design"], runs)
         return not failed
+
+
+def _saturating(design, v_max, factor):
+    """A design whose fast loop was made for ``factor * v_max``, as the amplifier runs it:
+    clipped at ``v_max``. Its fast design says so (``achieved['voltage_certificate']``
+    'saturating'; ``requirements['v_max']`` the limit, ``['designed_v_max']`` the
+    voltage it was designed for) and so do its requirements (the voltage limit)."""
+    fast = design.fast_feedback
+    achieved = dict(fast.achieved, voltage_certificate="saturating")
+    fast = dataclasses.replace(
+        fast, voltage_limit=v_max, achieved=achieved,
+        requirements=dict(fast.requirements, v_max=v_max, designed_v_max=factor * v_max))
+    meta = design.metadata
+    meta = dataclasses.replace(
+        meta, requirements=dataclasses.replace(meta.requirements, voltage_limit=v_max))
+    return dataclasses.replace(design, fast_feedback=fast, metadata=meta)
+
+
+def _saturation_record(design, runs):
+    """The design with ``metadata.extra['pzt_saturation']``: what is certified of a
+    saturating fast loop (see :data:`SATURATION_FACTORS`)."""
+    fast = design.fast_feedback
+    v_max = fast.voltage_limit
+    factor = fast.requirements["designed_v_max"] / v_max
+    command = fast.achieved.get("maneuver_peak_voltage")
+    command = math.nan if command is None else float(command)
+    after = max(r["voltage_saturated_time"] for r in runs)
+    record = {
+        "voltage_limit": v_max, "designed_v_max": factor * v_max,
+        "peak_command": command, "certified_torque_fraction": 1.0 / factor,
+        "saturated_after_t_f": after,
+        "text": (f"the PZT saturates during the maneuver: the fast loop is designed for "
+                 f"{factor * v_max:.4g} V and clipped at {v_max:.4g} V (its linear command "
+                 f"over the design maneuver peaks at {command:.4g} V); its linear voltage "
+                 f"certificate holds for torque jumps up to 1/{factor:g} of the maneuver's "
+                 f"peak torque; the nonlinear runs at the box's worst points pass, the PZT "
+                 f"off its limit {after:.3g} s after t_f at most")}
+    meta = dataclasses.replace(design.metadata,
+                               extra={**design.metadata.extra, "pzt_saturation": record})
+    return dataclasses.replace(design, metadata=meta)
+
+
+def _open_loop_scale(model, choice):
+    """The largest factor on a choice's fast-loop decay rate and damping that the design
+    model's open fast loop (its structural damping, no PZT) already meets (0 if none)."""
+    poles = np.linalg.eigvals(np.asarray(model.fast.A, dtype=float))
+    decay = float(np.min(-poles.real))
+    damping = float(np.min(-poles.real / np.maximum(np.abs(poles), 1e-300)))
+    if not (decay > 0 and damping > 0):
+        return 0.0
+    return 0.98 * min(decay / choice.decay_rate, damping / choice.min_damping)
 
 
 def _choices_first(req, max_modes):
@@ -495,7 +651,32 @@ def _run_search(params, req, plant_modes, max_modes, interior, budget, skip=Fals
             break
         if s.elapsed() > 2 * budget:
             break
+    # 4. nothing certified within the voltage limit, and the limit shaped the fast loop:
+    #    let the amplifier saturate during the maneuver (SATURATION_FACTORS)
+    if chosen is None and s.elapsed() < budget:
+        chosen = _saturating_stage(s, req, ranked(), budget)
     return s, chosen
+
+
+def _saturating_stage(s, req, ranked, budget):
+    """Saturating candidates of the leading rows (their mode count, bandwidth and
+    robustness; the requirements' fast-loop targets); the first certified one or None.
+    Tried only when the voltage limit relaxed a leading row's fast loop."""
+    leads = []
+    for r in ranked[:4]:
+        key = (r["n_modes"], r["bandwidth"], r["robust"])
+        if r["decay_rate"] < req.decay_rate * (1 - 1e-9) and key not in leads:
+            leads.append(key)
+    for factor in SATURATION_FACTORS:
+        for n, bandwidth, robust in leads[:2]:
+            if s.elapsed() > 1.5 * budget:
+                return None
+            row = s.evaluate(_Choice(n, bandwidth, req.decay_rate, req.min_damping,
+                                     req.fast_observer_decay_rate, robust, factor))
+            if row["worst_decay"] is not None and row["worst_decay"] >= MIN_DECAY_RATE \
+                    and s.nonlinear(row):
+                return row
+    return None
 
 
 def _binding(row, req):
@@ -602,6 +783,10 @@ def auto_design(arm, requirements=None, *, plant_modes=10, max_modes=4,
         return _auto_scheduled(arm, requirements, schedule, plant_modes, max_modes)
     start = time.process_time()
     req = requirements.resolve(arm, split(FlexibleArm(arm, min(3, max_modes))))
+    if req.voltage_limit != arm.voltage_limit:
+        # the requirements' limit is the amplifier's: the plants flown clip v_pa there
+        # (a loop clips at the lower of the design's and its plant's limit)
+        arm = dataclasses.replace(arm, voltage_limit=req.voltage_limit)
     # a cheap physical limit first: the rigid-body torque of the move at the box's
     # heaviest arm, plus the disturbance, above the motor's limit -- no design can fly it
     hard = _rigid_torque_needed(arm, req) > req.torque_limit
@@ -733,11 +918,20 @@ def physical_limits(params, req, search=None):
                 f"{req.bandwidth / omega_1:.2g} x the first flexible frequency "
                 f"{omega_1:.3g} rad/s"}
     # the most damping of mode 1 the patch gives within v_max at the worst point
-    zeta_1 = _pzt_authority(params, req, box)
-    out["pzt_authority"] = {
-        "mode1_damping": zeta_1, "v_max": req.voltage_limit,
-        "text": f"PZT authority: within {req.voltage_limit:.3g} V the patch damps mode 1 to "
-                f"at most {zeta_1:.3g} at the worst arm of the box"}
+    auth = _pzt_authority(params, req, box)
+    zeta_1, zeta_0 = auth["mode1_damping"], auth["structural_damping"]
+    if zeta_1 <= zeta_0 * 1.01:
+        what = (f"within {req.voltage_limit:.3g} V the patch adds no measurable damping to "
+                f"mode 1 at the worst arm of the box (its structural damping ratio "
+                f"{zeta_0:.3g})")
+    else:
+        what = (f"within {req.voltage_limit:.3g} V the patch damps mode 1 to at most "
+                f"{zeta_1:.3g} at the worst arm of the box ({zeta_0:.3g} structural, "
+                f"+{zeta_1 - zeta_0:.2g} from the patch)")
+    if auth["needed_voltage"] is not None:
+        what += (f"; the asked fast loop (decay {req.decay_rate:.3g} 1/s, damping "
+                 f"{req.min_damping:.3g}) needs {auth['needed_voltage']:.4g} V")
+    out["pzt_authority"] = dict(auth, v_max=req.voltage_limit, text=f"PZT authority: {what}")
     rows = search.table if search is not None else []
     spill = [r for r in rows if r.get("limit") == "spillover" and r.get("mode")]
     if spill:
@@ -753,30 +947,70 @@ def physical_limits(params, req, search=None):
     return out
 
 
+def _authority_arms(params, box):
+    """The lightest and heaviest arms of the box, each with its weakest patch and least
+    structural damping (the vertices of extreme rigid inertia, then smallest |d31| and
+    modal damping)."""
+    if box is None or not box.dim:
+        return [params]
+    rows = []
+    for v in box.vertices():
+        p = apply_plant_values(params, v)
+        patch = p.actuator
+        rows.append((FlexibleArm(p, 1).rigid_inertia,
+                     abs(patch.d31) if patch is not None else 0.0,
+                     p.modal_damping if p.uniform_damping else 0.0, p))
+    light = min(r[0] for r in rows)
+    heavy = max(r[0] for r in rows)
+    pick = []
+    for m in (light, heavy):
+        same = [r for r in rows if math.isclose(r[0], m, rel_tol=1e-9)]
+        pick.append(min(same, key=lambda r: (r[1], r[2]))[3])
+    return pick
+
+
 def _pzt_authority(params, req, box):
-    """Largest mode-1 damping ratio a 1-mode fast feedback reaches within v_max over the
-    lightest and heaviest arms of the box (bisection on the damping of the pole region)."""
-    arms = [params]
-    if box is not None and box.dim:
-        inertias = [(FlexibleArm(apply_plant_values(params, v), 1).rigid_inertia, v)
-                    for v in box.vertices()]
-        arms = [apply_plant_values(params, min(inertias, key=lambda x: x[0])[1]),
-                apply_plant_values(params, max(inertias, key=lambda x: x[0])[1])]
-    worst = math.inf
-    for p in arms:
+    """The patch's authority on mode 1 at the box's worst arms (:func:`_authority_arms`):
+    the largest mode-1 damping ratio a 1-mode fast feedback reaches within v_max
+    (bisection on the pole region's damping, from the structural damping up), the
+    structural damping itself, and the peak voltage the asked fast-loop targets need."""
+    worst = None
+    for p in _authority_arms(params, box):
         model = split(FlexibleArm(p, 1))
+        omega = float(model.slowest_fast_frequency)
         problem = FastFeedbackProblem(model, trajectory=sizing_trajectory(req.maneuver, model))
-        lo, hi = 0.0, 0.9
-        for _ in range(7):
-            mid = 0.5 * (lo + hi)
+        poles = np.linalg.eigvals(np.asarray(model.fast.A, dtype=float))
+        zeta_0 = float(np.min(-poles.real / np.maximum(np.abs(poles), 1e-300)))
+
+        def fits(zeta, problem=problem, omega=omega):
             try:
-                problem.design(decay_rate=mid * model.slowest_fast_frequency, min_damping=mid,
+                problem.design(decay_rate=zeta * omega, min_damping=zeta,
                                v_max=req.voltage_limit, objective="feasibility")
-                lo = mid
+                return True
             except (DesignInfeasibleError, ValueError):
-                hi = mid
-        worst = min(worst, lo)
-    return float(worst)
+                return False
+
+        lo, hi = max(zeta_0, 1e-6) * 0.999, 0.9
+        if fits(hi):
+            lo = hi
+        for _ in range(8):
+            mid = math.sqrt(lo * hi)
+            lo, hi = (mid, hi) if fits(mid) else (lo, mid)
+        needed = None
+        try:
+            problem.design(decay_rate=req.decay_rate, min_damping=req.min_damping,
+                           v_max=req.voltage_limit, objective="feasibility")
+        except DesignInfeasibleError as err:
+            needed = err.relaxations.get("v_max")
+        except ValueError:
+            pass
+        out = {"mode1_damping": float(lo), "structural_damping": zeta_0,
+               "needed_voltage": None if needed is None else float(needed),
+               "arm": {k: float(getattr(p, k)) for k in ("hub_inertia", "tip_mass")}}
+        if worst is None or out["mode1_damping"] - out["structural_damping"] < \
+                worst["mode1_damping"] - worst["structural_damping"]:
+            worst = out
+    return worst
 
 
 def _suggestions(params, asked, req, search, plant_modes, max_modes, interior, budget):
