@@ -462,11 +462,14 @@ def _cmd_design(args):
           f"{np.min(-np.real(designs.fast_observer.error_poles)):.4g} 1/s")
     report = check_maneuver(designs, trajectory, warn=False)  # the design's own maneuver
     bound, kind = certified_voltage_bound(fast)
+    saturation = designs.metadata.extra.get("pzt_saturation")
+    voltage = (f"certified PZT peak voltage {bound:.4g} V ({_CERTIFICATE_NAMES.get(kind, kind)}"
+               f"; limit {fast.voltage_limit:g})" if not saturation else
+               f"PZT clipped at its limit {fast.voltage_limit:g} V during the maneuver (fast "
+               f"loop designed for {saturation['designed_v_max']:.4g} V)")
     print(f"  sized for {theta:g} deg in {t_f:g} s: peak acceleration "
           f"{report.design_acceleration:.4g} rad/s^2, sliding-mode torque bound "
-          f"{report.design_torque_bound:.4g} N m (limit {params.torque_limit:g}), certified "
-          f"PZT peak voltage {bound:.4g} V ({_CERTIFICATE_NAMES.get(kind, kind)}; limit "
-          f"{fast.voltage_limit:g})")
+          f"{report.design_torque_bound:.4g} N m (limit {params.torque_limit:g}), {voltage}")
     plant_modes = max(args.plant_modes, n_modes)
     loop = build_loop(designs, params, plant_modes=plant_modes, sample_rate=args.rate,
                       certify="off")

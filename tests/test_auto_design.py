@@ -195,3 +195,133 @@ def test_design_command_searches_by_default(tmp_path, capsys):
     assert box["hub_inertia"] == pytest.approx((0.09, 0.11))
     assert box["youngs_modulus"] == pytest.approx((0.9 * 76e9, 1.1 * 76e9))
     assert back.requirements.sample_rate == RATE and back.certified
+
+
+# ------------------------------------------------------------------ the PZT's voltage
+def _search(v_max, box, max_modes=1):
+    """A search's state for the paper arm with a v_max-volt amplifier (plants and all)."""
+    from smartbeam.studies.automatic import _Search
+
+    arm = dataclasses.replace(P, voltage_limit=v_max)
+    req = DesignRequirements(sample_rate=RATE, uncertainty=box, voltage_limit=v_max)
+    req = req.resolve(arm, split(FlexibleArm(arm, 1)))
+    return arm, req, _Search(arm, req, PLANT, max_modes, 0, 30.0)
+
+
+def test_open_loop_scale_is_the_structural_damping_over_the_targets():
+    """One mode with modal damping zeta at omega_1: the open fast loop decays at
+    zeta omega_1 with damping ratio zeta (a damped oscillator), so the largest factor
+    on (decay, damping) it already meets is min(zeta omega_1 / decay, zeta / damping)."""
+    from smartbeam.studies.automatic import _Choice, _open_loop_scale
+
+    model = split(FlexibleArm(P, 1))
+    omega, zeta = model.slowest_fast_frequency, P.modal_damping
+    for decay, damping in ((4.0, 0.1), (0.01, 0.5)):
+        want = 0.98 * min(zeta * omega / decay, zeta / damping)
+        got = _open_loop_scale(model, _Choice(1, 1.0, decay, damping, 1.0))
+        assert got == pytest.approx(want, rel=1e-3)
+
+
+@pytest.mark.slow  # nine fast-loop designs: about 3 s
+def test_a_patch_too_weak_for_the_targets_gets_the_most_it_gives_within_v_max():
+    """Half a volt: the geometric relaxation's five steps all need more; the search then
+    asks for the most the patch gives. Checked against the LMI problem (a quarter more
+    is infeasible within v_max) and numpy (the fast loop's poles)."""
+    from smartbeam.design import FastFeedbackProblem, sizing_trajectory
+    from smartbeam.studies.automatic import RELAX_FACTOR, RELAX_STEPS, _Choice
+
+    arm, req, s = _search(0.5, {})
+    design, used = s.design(_Choice(1, req.bandwidth, req.decay_rate, req.min_damping,
+                                    req.fast_observer_decay_rate))
+    scale = used.decay_rate / req.decay_rate
+    assert scale < RELAX_FACTOR ** (RELAX_STEPS - 1)  # past the geometric steps
+    fast = design.fast_feedback
+    assert fast.voltage_limit == 0.5 and fast.achieved["voltage_certificate"] != "saturating"
+    model = split(FlexibleArm(arm, 1))
+    poles = np.linalg.eigvals(np.asarray(model.fast.A) - np.asarray(
+        model.fast.B)[:, [model.fast.find_input("v_pa")]] @ fast.gain)
+    assert np.min(-poles.real) >= used.decay_rate * (1 - 1e-6)
+    problem = FastFeedbackProblem(model, trajectory=sizing_trajectory(req.maneuver, model))
+    with pytest.raises(smartbeam.DesignInfeasibleError):
+        problem.design(decay_rate=1.25 * used.decay_rate, min_damping=1.25 * used.min_damping,
+                       v_max=0.5)
+    # and it asks for more than the structural damping gives by itself
+    omega, zeta = model.slowest_fast_frequency, arm.modal_damping
+    assert used.decay_rate > 1.05 * zeta * omega
+
+
+def test_nonlinear_check_allows_the_stated_saturation_time_only():
+    """A 3-volt fast loop on the paper case: the PZT sits at its limit after t_f. Only a
+    saturation that lasts longer than the allowance fails; the time reported is read
+    from the same run."""
+    from smartbeam.studies.automatic import nonlinear_check
+
+    base = smartbeam.paper_loop(plant_modes=4, sample_rate=RATE)
+    law = base.controller
+    fast = dataclasses.replace(law.fast, voltage_limit=3.0)
+    loop = base.replace(controller=dataclasses.replace(law, fast=fast))
+    req = dataclasses.replace(DesignRequirements.paper().resolve(P), voltage_limit=3.0)
+    move = req.maneuver
+    t_end = move.t_f + req.settling_time + max(1.0, 0.5 * req.settling_time)
+    resp = loop.simulate(move, t_end, disturbances=Disturbances(seed=1))
+    t, v = resp.time, np.abs(resp.outputs["v_pa"])
+    at = (t >= move.t_f) & (v >= 0.999 * 3.0)
+    assert at.any() and np.max(v) <= 3.0 * (1 + 1e-12)
+    last = float(t[at][-1] - move.t_f)
+    loose = nonlinear_check(loop, req, seed=1, saturation_time=last + 0.01)
+    assert loose["voltage_saturated_time"] == pytest.approx(last)
+    assert not any("voltage limit" in f or "at a limit" in f for f in loose["failed"])
+    short = nonlinear_check(loop, req, seed=1, saturation_time=0.5 * last)
+    assert any("PZT at its voltage limit" in f for f in short["failed"])
+
+
+@pytest.mark.slow  # two candidates of a search and their nonlinear runs: about 4 s
+def test_a_saturating_fast_loop_is_certified_and_says_so():
+    """A 5-volt amplifier on the paper arm: the fast loop within 5 V leaves the loop
+    unstable at a vertex; the one designed for 15 V and clipped at 5 V is certified.
+    Checked independently: numpy eigenvalues of the sampled loop at every vertex, a
+    nonlinear run at the worst vertex (the PZT at its limit during the maneuver, off it
+    within the stated time after t_f), and the file's record."""
+    from smartbeam.studies.automatic import SATURATION_TIME, _Choice
+
+    arm, req, s = _search(5.0, BOX)
+    choice = _Choice(1, req.bandwidth, req.decay_rate, req.min_damping,
+                     req.fast_observer_decay_rate)
+    within = s.evaluate(choice)
+    assert within["worst_decay"] < smartbeam.loop.certify.MIN_DECAY_RATE
+    row = s.evaluate(dataclasses.replace(choice, voltage_factor=3.0))
+    assert s.nonlinear(row) and row["result"] == "certified"
+    design = row["design"]
+    fast, used = design.fast_feedback, design.requirements
+    assert fast.voltage_limit == 5.0 and used.voltage_limit == 5.0
+    assert fast.achieved["voltage_certificate"] == "saturating"
+    record = design.metadata.extra["pzt_saturation"]
+    assert record["designed_v_max"] == 15.0 and "saturates" in record["text"]
+    back = smartbeam.DesignSet.from_dict(design.to_dict())
+    assert back.metadata.extra["pzt_saturation"]["designed_v_max"] == 15.0
+    assert back.fast_feedback.voltage_limit == 5.0
+    decays = {}
+    for values in smartbeam.uncertainty_box(BOX).vertices():
+        loop = build_loop(design, arm, plant_modes=PLANT, sample_rate=RATE,
+                          plant_params=apply_plant_values(arm, values), certify="off")
+        z = np.abs(np.linalg.eigvals(np.asarray(loop.linearized_system().A)))
+        decays[tuple(values.items())] = float(np.min(-np.log(z[z > 0]) * RATE))
+    assert min(decays.values()) >= smartbeam.loop.certify.MIN_DECAY_RATE
+    worst = dict(min(decays, key=decays.get))
+    loop = build_loop(design, arm, plant_modes=PLANT, sample_rate=RATE,
+                      plant_params=apply_plant_values(arm, worst), certify="off")
+    move = used.maneuver
+    t_end = move.t_f + used.settling_time + 1.0
+    resp = loop.simulate(move, t_end, disturbances=Disturbances(
+        sensor_noise=used.sensor_noise, encoder_resolution=used.encoder_resolution, seed=3))
+    t, v = resp.time, np.abs(resp.outputs["v_pa"])
+    assert np.max(v) <= 5.0 * (1 + 1e-12)
+    assert np.any(v[t < move.t_f] >= 0.999 * 5.0)  # clipped during the maneuver
+    at = (t >= move.t_f) & (v >= 0.999 * 5.0)
+    if at.any():
+        assert t[at][-1] - move.t_f <= SATURATION_TIME * used.settling_time
+    theta = resp.outputs["theta"]
+    late = t >= move.t_f + used.settling_time
+    assert np.max(np.abs(theta[late] - move.theta_f)) <= used.final_error
+    tip = np.abs(resp.outputs["tip"])
+    assert np.max(tip[t > t_end - 0.3]) < 0.5 * np.max(tip[t > move.t_f])

@@ -180,6 +180,9 @@ CLAIMS = {
          "encoder_example"),
         (r"e\.g\. 20 V/V: 10 V of DAC for 200 V", "amplifier_example"),
         (r"10 MOhm: 0\.09 Hz; 1 MOhm: 0\.9 Hz", "high_pass"),
+        (r"fall by a factor 0\.6 per step, and when five steps", "search_constants"),
+        (r"designed for 3 or 9 times \(its linear voltage certificate then holds for "
+         r"torque jumps up to 1/3 or 1/9 of", "search_constants"),
     ],
 }
 
@@ -497,6 +500,13 @@ def check_encoder_example(f):
 
 def check_amplifier_example(f):
     assert 20 * 10 == STEEL.voltage_limit
+
+
+def check_search_constants(f):
+    from smartbeam.studies import automatic
+
+    assert automatic.RELAX_FACTOR == 0.6 and automatic.RELAX_STEPS == 5
+    assert automatic.SATURATION_FACTORS == (3.0, 9.0) and automatic.SATURATION_TIME == 0.5
 
 
 def check_high_pass(f):

@@ -20,7 +20,12 @@ box (with one common Lyapunov matrix or one per vertex). Each candidate is certi
 *Best* means: certified, then the largest worst-case linearised decay rate over the box,
 then the lowest peak PZT voltage of the nonlinear runs. Performance targets the arm
 cannot reach (a fast-loop decay the patch cannot give within its voltage) are relaxed,
-and the relaxation is reported. When no candidate certifies,
+down to the most the patch gives within ``v_max``, and the relaxation is reported.
+When no candidate whose fast loop stays within ``v_max`` for the whole maneuver is
+certified, saturating candidates are tried (:data:`SATURATION_FACTORS`): the fast loop
+designed for a multiple of ``v_max`` and clipped at ``v_max`` during the maneuver,
+certified by (a) and by (b) with the PZT off its limit within :data:`SATURATION_TIME`
+settling times after ``t_f``; the design records it (``metadata.extra['pzt_saturation']``). When no candidate certifies,
 :class:`~smartbeam.exceptions.NoCertifiedDesignError` names the physical limit with
 numbers and the smallest change that works (each confirmed by running the search again).
 """
