@@ -25,7 +25,8 @@ When no candidate whose fast loop stays within ``v_max`` for the whole maneuver 
 certified, saturating candidates are tried (:data:`SATURATION_FACTORS`): the fast loop
 designed for a multiple of ``v_max`` and clipped at ``v_max`` during the maneuver,
 certified by (a) and by (b) with the PZT off its limit within :data:`SATURATION_TIME`
-settling times after ``t_f``; the design records it (``metadata.extra['pzt_saturation']``). When no candidate certifies,
+settling times after ``t_f``; the design records it (``metadata.extra['pzt_saturation']``).
+When no candidate certifies,
 :class:`~smartbeam.exceptions.NoCertifiedDesignError` names the physical limit with
 numbers and the smallest change that works (each confirmed by running the search again).
 """
