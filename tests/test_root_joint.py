@@ -229,3 +229,42 @@ def test_a_clamp_block_on_a_rigid_joint_is_hub_inertia():
     np.testing.assert_allclose(block.clamped_frequencies(), heavier.clamped_frequencies(),
                                rtol=1e-12)
     assert block.rigid_inertia == pytest.approx(heavier.rigid_inertia, rel=1e-14)
+
+
+def test_a_design_over_a_joint_box_holds_at_every_vertex():
+    """design_all over a box of the joint's stiffness and clamp block (a 2-mode model, the
+    default robust parts): at each vertex numpy's eigenvalues of the fast observer's
+    error ``A - L C`` meet the decay rate and damping asked for (and those of the nominal
+    fast loop ``A - B_v K``, designed for the nominal arm), and the sampled loop on each
+    vertex's own plant is stable; the box does move the models (the stiffness range
+    moves the first frequency by more than 5 %)."""
+    import warnings
+
+    from smartbeam import build_loop, design_all, split
+    from smartbeam.design.robust_models import vertex_models
+
+    k = 20.0 * EI / L
+    arm = ArmParameters.paper().replace(root_stiffness=k)
+    box = {"root_stiffness": (0.7 * k, 1.4 * k), "root_inertia": (0.0, 2e-4)}
+    model = split(FlexibleArm(arm, 2))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ParameterWarning)
+        design = design_all(model, uncertainty=box)
+    assert set(design.metadata.robust_parts) == {"fast_observer", "sliding_mode"}
+    ff, fo = design.fast_feedback, design.fast_observer
+    models = vertex_models(model, box)
+    assert len(models) == 5  # the nominal and the 4 vertices
+    opened = [np.sort(np.abs(np.linalg.eigvals(m.A))) for m in models]
+    assert abs(opened[2][0] / opened[1][0] - 1) > 0.05  # k_lo and k_hi: other arms
+    checks = [(models[0].A - models[0].B_v @ ff.gain, ff.requirements, "nominal")]
+    checks += [(m.A - np.asarray(fo.gain) @ m.C, fo.requirements, m.values) for m in models]
+    for a, req, where in checks:
+        lam = np.linalg.eigvals(a)
+        assert np.max(lam.real) <= -req["decay_rate"] * (1 - 1e-6), where
+        assert np.min(-lam.real / np.abs(lam)) >= req["min_damping"] * (1 - 1e-6), where
+    for values in uncertainty_box(box, arm).vertices():
+        plant = apply_plant_values(arm, values)
+        loop = build_loop(design, arm, plant_modes=2, sample_rate=2000.0,
+                          plant_params=plant, certify="off")
+        z = np.linalg.eigvals(np.asarray(loop.linearized_system().A))
+        assert np.max(np.abs(z)) < np.exp(-0.1 / 2000.0), values  # decay above 0.1 1/s
