@@ -30,7 +30,7 @@ accumulated block by block, so memory stays small; the tip and hub-angle
 traces can be kept decimated. A run that diverges is flagged (its time of
 divergence recorded, its metrics NaN) instead of stopping the batch.
 
-The kernel runs every ``computation_delay`` (the pending commands act through the modal
+The kernel runs every ``delay_samples`` (the pending commands act through the modal
 or dense plant's exact fractional-delay terms) but only the default observers: the
 linear slow observer (:class:`~smartbeam.loop.SlidingModeObserver`) and
 ``observer_form='predictor'``. A loop with another option is refused with a ValueError
