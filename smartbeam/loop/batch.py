@@ -244,13 +244,14 @@ class _NoiseStreams:
     #: costs more than the block's steps; the stream is the same however it is cut).
     BUFFER = 4096
 
-    def _sensor_noise(self, nb):
-        """The next ``nb`` samples of every run's sensor noise, (nb, B): its stream's
-        standard normal draws times its RMS (zeros for runs without sensor noise)."""
-        n_b = len(self.dists)
-        out = np.zeros((nb, n_b))
+    def _sensor_noise(self, out):
+        """The next ``len(out)`` samples of every run's sensor noise into ``out`` (nb, B): its
+        stream's standard normal draws times its RMS (zeros for runs without sensor
+        noise)."""
+        nb, n_b = out.shape[0], len(self.dists)
         if not any(g is not None for g in self.gen_sensor):
-            return out
+            out[:] = 0.0
+            return
         if not hasattr(self, "_buf"):
             self._buf = np.zeros((n_b, min(self.BUFFER, self.n_samples)))
             self._pos = self._buf.shape[1]
@@ -266,20 +267,20 @@ class _NoiseStreams:
                         out=out[done:done + take])
             self._pos += take
             done += take
-        return out
 
-    def block(self, t_block):
-        """(sensor noise, disturbance torque), each (len(t_block), B)."""
-        nb = t_block.size
-        noise = self._sensor_noise(nb)
-        if np.any(self.torque != 0) or np.any(self.rate != 0):
-            torque = step_and_ramp(t_block[:, None], self.torque, self.start, self.rate)
-        else:  # no step or ramp in any run: zero, as step_and_ramp gives
-            torque = np.zeros((nb, len(self.dists)))
+    def block(self, t_block, noise_out, torque_out):
+        """The sensor noise and the disturbance torque of the samples ``t_block`` into
+        ``noise_out`` and ``torque_out``, each (len(t_block), B)."""
+        self._sensor_noise(noise_out)
+        if not (np.any(self.torque != 0) or np.any(self.rate != 0)):
+            torque_out[:] = 0.0  # no step or ramp in any run: zero, as step_and_ramp gives
+        elif not np.any(self.rate != 0) and t_block[0] >= self.start.max():
+            torque_out[:] = self.torque  # every step on and no ramp: step_and_ramp's value
+        else:
+            torque_out[:] = step_and_ramp(t_block[:, None], self.torque, self.start, self.rate)
         for b, g in enumerate(self.gen_torque):
             if g is not None:
-                torque[:, b] += self.torque_noise[b] * g.standard_normal(nb)
-        return noise, torque
+                torque_out[:, b] += self.torque_noise[b] * g.standard_normal(t_block.size)
 
 
 @renamed_keywords(chunk_size="batch_size")
@@ -453,9 +454,7 @@ def _simulate_chunk(loops, modal, trajectory, t_end, dists, initial_states, dive
         while k0 <= n_steps:
             k1 = min(k0 + nblk, n_steps + 1)  # rows k0 .. k1-1 get their nonlinear scalars
             nb = k1 - k0
-            nz, dist_blk = noise.block(t[k0:k1])
-            rblk[:nb, c.rows.d] = dist_blk
-            c.noise_blk[:nb] = nz
+            noise.block(t[k0:k1], c.noise_blk[:nb], rblk[:nb, c.rows.d])
             engine.steps(k0, nb)
             rsl, ysl = rblk[:nb], engine.outputs(nb)
             reducer.reduce(k0, nb, rsl, ysl, diverged, diverged_at)
