@@ -325,3 +325,55 @@ def test_a_saturating_fast_loop_is_certified_and_says_so():
     assert np.max(np.abs(theta[late] - move.theta_f)) <= used.final_error
     tip = np.abs(resp.outputs["tip"])
     assert np.max(tip[t > t_end - 0.3]) < 0.5 * np.max(tip[t > move.t_f])
+
+
+def test_a_slow_observer_that_follows_mode_1_lets_the_hub_torque_damp_it():
+    """Physics the search uses: without the PZT, the hub torque is the only actuator and
+    is collocated with the encoder. A slow observer at the requirements' rule (twice the
+    bandwidth, well below the first flexible frequency) lags the hub's motion in mode 1 and
+    leaves that mode no better than the structure's own damping; one fast enough to follow
+    it (8 x the rule) lets the sliding-mode law's rate term damp it. Poles by numpy from
+    the sampled loop's matrix."""
+    model = split(FlexibleArm(P, 1))
+    req = DesignRequirements(sample_rate=RATE, uncertainty={}).resolve(model)
+    omega_1 = 2 * math.pi * FlexibleArm(P, 3).natural_frequencies()[0]
+    structural = P.modal_damping * omega_1  # the open-loop decay of mode 1 [1/s]
+    decays = []
+    for factor in (1.0, 8.0):
+        r = dataclasses.replace(req, slow_observer_decay_rate=factor *
+                                req.slow_observer_decay_rate)
+        loop = build_loop(smartbeam.design_all(model, r), P, plant_modes=3, sample_rate=RATE,
+                          pzt=False, certify="off")
+        z = np.linalg.eigvals(np.asarray(loop.linearized_system().A))
+        s = np.log(z[np.abs(z) > 1e-12]) * RATE
+        near = s[np.abs(np.abs(s.imag) - omega_1) < 0.3 * omega_1]
+        decays.append(float(-np.max(near.real)))
+    assert decays[0] < structural < 5 * structural < decays[1], (decays, structural)
+
+
+@pytest.mark.slow  # a search of about 4 CPU s
+def test_a_torque_bound_above_the_limit_is_left_to_the_nonlinear_runs():
+    """A torque limit below the sliding surface's peak-torque bound but above what the
+    maneuver needs: the search certifies a design anyway (the law clips at the limit) and
+    says so; checked by numpy eigenvalues at every vertex and a run at the heaviest one that
+    is not at the limit after t_f and ends within the final error."""
+    limit = 0.6
+    req = DesignRequirements(sample_rate=RATE, uncertainty=BOX, torque_limit=limit)
+    res = auto_design(P, req, suggest=False, **SMALL)
+    design = res.design
+    assert design.sliding_mode.peak_torque_bound > limit  # the case is what it says
+    assert design.sliding_mode.torque_limit == limit == design.requirements.torque_limit
+    assert "torque bound" in str(res) and "above the 0.6 N m limit" in str(res)
+    for values in smartbeam.uncertainty_box(BOX).vertices():
+        loop = build_loop(design, P, plant_modes=PLANT, sample_rate=RATE,
+                          plant_params=apply_plant_values(P, values), certify="off")
+        assert np.max(np.abs(np.linalg.eigvals(np.asarray(loop.linearized_system().A)))) < 1
+    heavy = apply_plant_values(P, {"hub_inertia": 0.11, "youngs_modulus": 0.9 * 76e9})
+    loop = build_loop(design, P, plant_modes=PLANT, sample_rate=RATE, plant_params=heavy,
+                      certify="off")
+    move, r = design.requirements.maneuver, design.requirements
+    resp = loop.simulate(move, move.t_f + r.settling_time + 1.0)
+    t, tau = resp.time, np.abs(resp.outputs["tau"])
+    assert np.max(tau[t >= move.t_f]) < 0.999 * limit
+    late = t >= move.t_f + r.settling_time
+    assert np.max(np.abs(resp.outputs["theta"][late] - move.theta_f)) <= r.final_error

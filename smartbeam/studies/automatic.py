@@ -17,6 +17,21 @@ box (with one common Lyapunov matrix or one per vertex). Each candidate is certi
     variable back inside its boundary layer by ``t_f + settling_time``, and the tip's
     residual vibration decaying.
 
+The sliding surface's peak-torque bound (:func:`~smartbeam.design_sliding_surface`)
+is recorded for each candidate but does not refuse one: it takes the reference
+acceleration, the boundary layer's worst error rate and the switching term at their peaks
+at once, several times the torque the runs need. The law clips the torque at the limit,
+and the nonlinear runs at the box's heaviest and lightest arms decide (a certified
+design whose bound exceeds the limit says so in its table row and its summary).
+
+The slow observer's rate is searched too (:data:`SLOW_OBSERVER_FACTORS` times the
+requirements' rule): an observer fast enough for its rate estimate to follow the hub's
+motion in the first flexible mode lets the hub torque, collocated with the encoder, damp
+that mode where the patch has little authority. Such an observer is outside the slow time
+scale (the design records its ratio to the first flexible frequency,
+``DesignMetadata.slow_observer_time_scale_ratio``); the certification on the validation
+plant over the box is what proves the loop.
+
 *Best* means: certified, then the largest worst-case linearised decay rate over the box,
 then the lowest peak PZT voltage of the nonlinear runs. Performance targets the arm
 cannot reach (a fast-loop decay the patch cannot give within its voltage) are relaxed,
@@ -152,6 +167,8 @@ class AutoDesignResult:
         saturation = d.metadata.extra.get("pzt_saturation")
         if saturation:
             lines.append(saturation["text"])
+        lines += [f"note: {r['note']}" for r in self.table
+                  if r["result"] == "certified" and r.get("note")]
         lines.append(f"search: {len(self.table)} candidates in {self.search_time:.1f} s")
         return "\n".join(lines)
 
@@ -162,15 +179,18 @@ def _point_text(point):
 
 def format_table(rows):
     """Fixed-width text of a search table (one line per candidate)."""
-    head = (f"{'modes':>5} {'bw':>6} {'decay':>6} {'zeta':>5} {'f.obs':>6} {'robust':>7} "
-            f"{'worst':>8}  result")
+    head = (f"{'modes':>5} {'bw':>6} {'decay':>6} {'zeta':>5} {'f.obs':>6} {'s.obs':>6} "
+            f"{'robust':>7} {'worst':>8}  result")
     out = [head]
     for r in rows:
         worst = r.get("worst_decay")
         worst = "-" if worst is None or not math.isfinite(worst) else f"{worst:.3g}"
+        slow = r.get("slow_observer_decay_rate")
+        slow = "-" if slow is None else f"{slow:.3g}"
         out.append(f"{r['n_modes']:>5} {r['bandwidth']:>6.3g} {r['decay_rate']:>6.3g} "
                    f"{r['min_damping']:>5.3g} {r['fast_observer_decay_rate']:>6.3g} "
-                   f"{r['robust']:>7} {worst:>8}  {_saturation_tag(r)}{r['result']}")
+                   f"{slow:>6} {r['robust']:>7} {worst:>8}  {_saturation_tag(r)}{r['result']}"
+                   + (f" ({r['note']})" if r.get("note") else ""))
     return "\n".join(out)
 
 
@@ -311,6 +331,33 @@ class _Choice:
     #: certificate holds for an initial set this many times smaller) and the amplifier
     #: clips it at the limit during the maneuver (see SATURATION_FACTORS)
     voltage_factor: float = 1.0
+    #: the slow observer's decay rate over the requirements' rule for the bandwidth
+    #: (``2 bandwidth M_hi / M_tt``; see SLOW_OBSERVER_FACTORS)
+    slow_observer_factor: float = 1.0
+
+
+#: Faster slow observers the search tries (times the rule's rate): an observer whose
+#: rate estimate follows the hub's motion in the first flexible mode lets the hub torque
+#: damp that mode, where a patch with little authority cannot.
+SLOW_OBSERVER_FACTORS = (2.0, 4.0, 8.0)
+
+
+def _with_torque_limit(design, torque_limit):
+    """A design made with no torque limit, with ``torque_limit`` restored (its law clips
+    at it; its requirements record it).
+
+    The sliding surface's peak-torque bound (:func:`~smartbeam.design_sliding_surface`:
+    ``M0 (A + lambda E) + k`` with the layer's worst error rate ``E = 2 alpha``) assumes the
+    reference acceleration, the error rate and the switching term all at their peaks at
+    once; on the random lab arms it is several times the torque the nonlinear runs at the
+    box's worst points need. The search therefore records the bound and leaves the torque
+    to the nonlinear check (the law clips at the limit; a run pinned at it after ``t_f``,
+    or one that misses the final error or the boundary-layer time, fails).
+    """
+    req = dataclasses.replace(design.requirements, torque_limit=torque_limit)
+    smc = dataclasses.replace(design.sliding_mode, torque_limit=torque_limit)
+    return dataclasses.replace(design, sliding_mode=smc, metadata=dataclasses.replace(
+        design.metadata, requirements=req))
 
 
 def _key(choice):
@@ -394,6 +441,11 @@ class _Search:
             req = dataclasses.replace(base, decay_rate=c.decay_rate, min_damping=c.min_damping,
                                       fast_observer_decay_rate=c.fast_observer_decay_rate
                                       ).resolve(model)
+            # the slow observer at its factor of the rule; the torque bound recorded, not
+            # a refusal (_with_torque_limit)
+            req = dataclasses.replace(req, slow_observer_decay_rate=req.
+                                      slow_observer_decay_rate * c.slow_observer_factor,
+                                      torque_limit=math.inf)
             try:
                 design = design_all(model, req, fast_problem=problem, **kw)
             except DesignInfeasibleError as err:
@@ -401,6 +453,7 @@ class _Search:
                         err.status not in ("v_max",):
                     raise
                 return None
+            design = _with_torque_limit(design, self.req.torque_limit)
             if c.voltage_factor != 1.0:
                 design = _saturating(design, v_max, c.voltage_factor)
             return design, c
@@ -441,11 +494,14 @@ class _Search:
                "decay_rate": choice.decay_rate, "min_damping": choice.min_damping,
                "fast_observer_decay_rate": choice.fast_observer_decay_rate,
                "robust": choice.robust, "voltage_factor": choice.voltage_factor,
+               "slow_observer_factor": choice.slow_observer_factor,
+               "slow_observer_decay_rate": None,
                "worst_decay": None, "result": "", "design": None}
         try:
             design, used = self.design(choice)
             row.update(decay_rate=used.decay_rate, min_damping=used.min_damping,
-                       fast_observer_decay_rate=used.fast_observer_decay_rate)
+                       fast_observer_decay_rate=used.fast_observer_decay_rate,
+                       slow_observer_decay_rate=design.requirements.slow_observer_decay_rate)
             if _key(used) in self.designed:  # relaxed onto a candidate already tried
                 self.results[choice] = self.designed[_key(used)]
                 return self.results[choice]
@@ -499,6 +555,11 @@ class _Search:
                 break
         row["nonlinear"] = runs
         failed = [r for r in runs if not r["passed"]]
+        bound = row.get("peak_torque_bound", 0.0)
+        if not failed and bound > self.req.torque_limit:
+            row["note"] = (f"torque bound {bound:.3g} N m above the "
+                           f"{self.req.torque_limit:.3g} N m limit; peak "
+                           f"{max(r['peak_torque'] for r in runs):.3g} N m in the runs")
         row["result"] = "certified" if not failed else (
             f"nonlinear: {'; '.join(failed[0]['failed'])} at {_point_text(failed[0]['point'])}")
         if failed:
@@ -559,6 +620,15 @@ def _open_loop_scale(model, choice):
     return 0.98 * min(decay / choice.decay_rate, damping / choice.min_damping)
 
 
+def _choice_of(row, **changes):
+    """The choice of a table row, with ``changes``."""
+    return dataclasses.replace(
+        _Choice(row["n_modes"], row["bandwidth"], row["decay_rate"], row["min_damping"],
+                row["fast_observer_decay_rate"], row["robust"],
+                row.get("voltage_factor", 1.0), row.get("slow_observer_factor", 1.0)),
+        **changes)
+
+
 def _choices_first(req, max_modes):
     return [_Choice(n, req.bandwidth, req.decay_rate, req.min_damping,
                     req.fast_observer_decay_rate) for n in range(1, max_modes + 1)]
@@ -608,15 +678,22 @@ def _run_search(params, req, plant_modes, max_modes, interior, budget, skip=Fals
         for n in sorted({lead["n_modes"], max(1, lead["n_modes"] - 1)}):
             s.evaluate(_Choice(n, lead["bandwidth"], req.decay_rate * factor,
                                req.min_damping * factor, req.fast_observer_decay_rate * factor))
+    # 2a. still nothing: a faster slow observer, whose rate estimate follows the hub's
+    #     motion in the first flexible mode, so that the hub torque damps that mode (a
+    #     patch with little authority leaves it lightly damped)
+    if ranked() and not certified_linearly():
+        lead = ranked()[0]
+        for f in SLOW_OBSERVER_FACTORS:
+            if s.elapsed() > budget:
+                break
+            s.evaluate(_choice_of(lead, slow_observer_factor=f))
     # 2b. still nothing: a lower bandwidth separates the slow loop further from the
-    #     flexible modes (a patch with little authority leaves mode 1 lightly damped)
+    #     flexible modes
     factor = 1.0
     while ranked() and not certified_linearly() and factor > 0.2 and s.elapsed() < budget:
         factor *= RELAX_FACTOR
         lead = ranked()[0]
-        s.evaluate(_Choice(lead["n_modes"], lead["bandwidth"] * RELAX_FACTOR,
-                           lead["decay_rate"], lead["min_damping"],
-                           lead["fast_observer_decay_rate"]))
+        s.evaluate(_choice_of(lead, bandwidth=lead["bandwidth"] * RELAX_FACTOR))
     # 3. still nothing: the fast observer and sliding surface for the whole box (the
     #    light and heavy arms' slow loops), with one common Lyapunov matrix, or one per
     #    vertex for the small fast models (its LMI grows with the vertices times the
@@ -628,13 +705,11 @@ def _run_search(params, req, plant_modes, max_modes, interior, budget, skip=Fals
                     break
                 if kind == "vertex" and lead["n_modes"] > MAX_VERTEX_MODES:
                     continue
-                s.evaluate(_Choice(lead["n_modes"], lead["bandwidth"], lead["decay_rate"],
-                                   lead["min_damping"], lead["fast_observer_decay_rate"], kind))
+                s.evaluate(_choice_of(lead, robust=kind))
     # 3. refine the best: bandwidth, observer rate, a faster fast loop, the box-wide parts
     best = ranked()[0] if ranked() else None
     if best is not None:
-        base = _Choice(best["n_modes"], best["bandwidth"], best["decay_rate"],
-                       best["min_damping"], best["fast_observer_decay_rate"], best["robust"])
+        base = _choice_of(best)
         variants = [dataclasses.replace(base, bandwidth=base.bandwidth * f) for f in (0.6, 1.4)]
         variants += [dataclasses.replace(base, fast_observer_decay_rate=base.
                                          fast_observer_decay_rate * f) for f in (0.5, 2.0)]
@@ -648,20 +723,37 @@ def _run_search(params, req, plant_modes, max_modes, interior, budget, skip=Fals
             if s.elapsed() > budget:
                 break
             s.evaluate(c)
-    chosen = None
-    for row in ranked():
-        if row["worst_decay"] < MIN_DECAY_RATE:
-            break
-        if s.nonlinear(row):
-            chosen = row
-            break
-        if s.elapsed() > 2 * budget:
-            break
-    # 4. nothing certified within the voltage limit, and the limit shaped the fast loop:
+    chosen = _first_passing(s, ranked(), budget)
+    # 4. nothing yet: the best candidates with a still faster slow observer (the ones
+    #    certified linearly that failed a nonlinear run -- the tip residual, the final
+    #    error at the light or heavy arm --, else the best one)
+    leads = [r for r in ranked() if r["worst_decay"] >= MIN_DECAY_RATE and
+             r.get("nonlinear")][:2] or ranked()[:1]
+    if chosen is None and leads and s.elapsed() < budget:
+        for lead in leads:
+            for f in (2.0, 4.0):
+                if s.elapsed() > budget:
+                    break
+                s.evaluate(_choice_of(lead, slow_observer_factor=f *
+                                      lead.get("slow_observer_factor", 1.0)))
+        chosen = _first_passing(s, [r for r in ranked() if "nonlinear" not in r], budget)
+    # 5. nothing certified within the voltage limit, and the limit shaped the fast loop:
     #    let the amplifier saturate during the maneuver (SATURATION_FACTORS)
     if chosen is None and s.elapsed() < budget:
         chosen = _saturating_stage(s, req, ranked(), budget)
     return s, chosen
+
+
+def _first_passing(s, rows, budget):
+    """The first of the (ranked) rows certified linearly that passes the nonlinear runs."""
+    for row in rows:
+        if row["worst_decay"] < MIN_DECAY_RATE:
+            break
+        if s.nonlinear(row):
+            return row
+        if s.elapsed() > 2 * budget:
+            break
+    return None
 
 
 def _saturating_stage(s, req, ranked, budget):
@@ -670,15 +762,15 @@ def _saturating_stage(s, req, ranked, budget):
     Tried only when the voltage limit relaxed a leading row's fast loop."""
     leads = []
     for r in ranked[:4]:
-        key = (r["n_modes"], r["bandwidth"], r["robust"])
+        key = (r["n_modes"], r["bandwidth"], r["robust"], r.get("slow_observer_factor", 1.0))
         if r["decay_rate"] < req.decay_rate * (1 - 1e-9) and key not in leads:
             leads.append(key)
     for factor in SATURATION_FACTORS:
-        for n, bandwidth, robust in leads[:2]:
+        for n, bandwidth, robust, slow in leads[:2]:
             if s.elapsed() > 1.5 * budget:
                 return None
             row = s.evaluate(_Choice(n, bandwidth, req.decay_rate, req.min_damping,
-                                     req.fast_observer_decay_rate, robust, factor))
+                                     req.fast_observer_decay_rate, robust, factor, slow))
             if row["worst_decay"] is not None and row["worst_decay"] >= MIN_DECAY_RATE \
                     and s.nonlinear(row):
                 return row
