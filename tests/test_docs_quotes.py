@@ -183,6 +183,7 @@ CLAIMS = {
         (r"fall by a factor 0\.6 per step, and when five steps", "search_constants"),
         (r"designed for 3 or 9 times \(its linear voltage certificate then holds for "
          r"torque jumps up to 1/3 or 1/9 of", "search_constants"),
+        (r"faster slow observers \(2, 4 and 8 times the rule's rate", "search_constants"),
     ],
 }
 
@@ -507,6 +508,7 @@ def check_search_constants(f):
 
     assert automatic.RELAX_FACTOR == 0.6 and automatic.RELAX_STEPS == 5
     assert automatic.SATURATION_FACTORS == (3.0, 9.0) and automatic.SATURATION_TIME == 0.5
+    assert automatic.SLOW_OBSERVER_FACTORS == (2.0, 4.0, 8.0)
 
 
 def check_high_pass(f):
