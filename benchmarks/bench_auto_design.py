@@ -124,7 +124,11 @@ def run_one(params, move, **kw):
         out = {"certified": True, "worst_decay": res.worst_decay, "binding": res.binding,
                "search_cpu_s": res.search_time, "candidates": len(res.table),
                "modes": res.design.metadata.n_modes, "relaxed": {k: list(v) for k, v in
-                                                                 res.relaxed.items()}}
+                                                                 res.relaxed.items()},
+               "summary": str(res),
+               "torque_bound": float(res.design.sliding_mode.peak_torque_bound),
+               "slow_observer_decay_rate": float(
+                   res.design.requirements.slow_observer_decay_rate)}
     except NoCertifiedDesignError as err:
         out = {"certified": False, "limit": str(err).split(". What works")[0],
                "changes": err.changes,
