@@ -171,7 +171,7 @@ CLAIMS = {
         (r"hub inertia and Young's modulus \+-10 %, d31 \+-20 %, modal damping x0\.5-2",
          "default_box_widths"),
         (r"a 1\.0 m aluminium arm with a 0\.2 kg payload and 150 V", "gallery_arms"),
-        (r"a 0\.58 m steel arm with a small patch flying 84 degrees in 0\.89 s",
+        (r"a 0\.58 m steel arm with a small patch flying 84 degrees in 0\.6 s",
          "gallery_arms"),
         (r"the 2-mode design is unstable while 1 mode is stable", "quoted_mode_table"),
         (r"to 1e-9 of each command's peak in double, 1e-2 in float", "c_tolerances"),
@@ -474,7 +474,7 @@ def check_default_box_widths(f):
 def check_gallery_arms(f):
     script = (ROOT / "docs" / "examples" / "plot_auto_design.py").read_text()
     for value in ("length=1.0", "tip_mass=0.2", "voltage_limit=150.0", "length=0.58",
-                  "84", "0.89"):
+                  "84", "0.6)"):
         assert value in script, value
 
 

@@ -71,11 +71,14 @@ ax_theta.legend(fontsize="small")
 # %%
 # A 0.58 m steel arm with a small patch: the limit, and the change that works
 # -----------------------------------------------------------------------------
-# A stiff steel beam (40 x 2.25 mm) with 30 mm patches at 0.116 m, 84 degrees in 0.89 s.
+# A stiff steel beam (40 x 2.25 mm) with 30 mm patches at 0.116 m, 84 degrees in 0.6 s.
 # Within 200 V the patch damps the first flexible mode to a damping ratio below 0.01 at
-# the box's worst arm: too little for the vibration this fast move leaves to die out
-# in time at every corner of the box. The error names the limits with their numbers and
-# the change that works -- a slower move -- confirmed by its own search.
+# the box's worst arm, and the move needs nearly all of the 5 N m motor at the heaviest
+# arm: the hub torque has no room left to damp the vibration this fast move leaves at
+# every corner of the box. (The same arm flying the move in 0.89 s is certified: the
+# search's fast slow observer lets the hub torque damp mode 1.) The error names the
+# limits with their numbers and the change that works -- a slower move -- confirmed by
+# its own search.
 small = dataclasses.replace(paper.actuator, start=0.116, length=0.03, width=0.04,
                             thickness=0.5e-3)
 steel = smartbeam.ArmParameters(
@@ -83,7 +86,7 @@ steel = smartbeam.ArmParameters(
                         density=7850.0),
     hub_inertia=0.083, tip_mass=0.059, actuator=small,
     sensor=dataclasses.replace(small, face="bottom"), torque_limit=5.0)
-fast_move = smartbeam.QuinticTrajectory.from_degrees(0.0, 84.0, 0.89)
+fast_move = smartbeam.QuinticTrajectory.from_degrees(0.0, 84.0, 0.6)
 try:
     smartbeam.auto_design(steel, smartbeam.DesignRequirements(maneuver=fast_move),
                           plant_modes=6, max_modes=2, interior_points=2, time_budget=8.0)
