@@ -132,6 +132,8 @@ class _Evaluator:
         with warnings.catch_warnings():  # robust_analysis warned about the box's ends
             warnings.simplefilter("ignore", ParameterWarning)
             plant = FlexibleArm(apply_plant_values(self.base, values), n)
+        if rate == self.loop.sample_rate:  # the plant alone: the loop's fast channel is kept
+            return self.loop.replace(plant=plant)
         return self.loop.replace(plant=plant, sample_rate=rate)
 
     def poles(self, values, plant_modes=None, sample_rate=None):
