@@ -1,6 +1,6 @@
 """Time the robust analysis and measure the robust design.
 
-Run: python benchmarks/bench_robust.py [--repeats N]
+Run: python benchmarks/bench_robust.py [--repeats N] [--no-tradeoff] [--analysis-only]
 
 * robust_analysis of the nominal and the robust design over the default box (payload
   0-0.5 kg, hub inertia 0.05-0.5 kg m^2, Young's modulus +-20 %) with a 10-mode plant
@@ -102,6 +102,10 @@ def main(argv=None):
     parser.add_argument("--grid", type=int, default=7, help="grid points per parameter")
     parser.add_argument("--no-tradeoff", action="store_true",
                         help="skip the trade-off table (about 2 minutes)")
+    parser.add_argument("--analysis-only", action="store_true",
+                        help="time robust_analysis alone: no grid, certificates or trade-off "
+                             "(the times of every repeat; the first of a process includes "
+                             "loading the compiled engine for the maneuver)")
     args = parser.parse_args(argv)
     warnings.simplefilter("ignore")
     params = smartbeam.ArmParameters.paper()
@@ -117,14 +121,24 @@ def main(argv=None):
     print(f"{'design':<8s} {'wall s':>7s} {'cpu s':>7s} {'evals':>6s} {'nominal':>8s} "
           f"{'lower':>7s} {'worst':>7s} {'grid':>7s} {'margin':>14s}")
     for name, design in (("nominal", nominal), ("robust", robust)):
+        times = []
         for _ in range(args.repeats):
             rep = smartbeam.robust_analysis(design, params, box)
+            times.append((rep.timing["total_s"], rep.timing["cpu_s"]))
+        if args.analysis_only:
+            print(f"{name:<8s} " + "  ".join(f"{w:.2f}/{c:.2f}" for w, c in times)
+                  + f" s (wall/cpu), {rep.timing['n_evaluations']} evaluations, worst "
+                  f"{rep.decay_upper_bound:.6f}, lower {rep.decay_lower_estimate:.6f}, margin "
+                  f"{rep.margin['lower']:.6g}-{rep.margin['upper']:.6g}")
+            continue
         grid = grid_worst(design, params, box, args.grid)
         m = rep.margin
         print(f"{name:<8s} {rep.timing['total_s']:7.1f} {rep.timing['cpu_s']:7.1f} "
               f"{rep.timing['n_evaluations']:6d} {rep.nominal_decay:8.3f} "
               f"{rep.decay_lower_estimate:7.3f} {rep.decay_upper_bound:7.3f} {grid:7.3f} "
               f"{m['lower']:6.3g}-{m['upper']:<6.3g}")
+    if args.analysis_only:
+        return
     print("default design at 200 V (voltage certificates):")
     for values in ({}, {"tip_mass": 0.2}, {"hub_inertia": 0.05}, {"hub_inertia": 1.0}):
         fast = smartbeam.default_design(smartbeam.split(smartbeam.FlexibleArm(

@@ -159,6 +159,11 @@ def test_spillover_and_maneuver(loop, report):
                                                             report.worst_case), 6))
     assert rows[6]["worst_case_decay"] == pytest.approx(
         -np.max(six.linearized_poles().real), rel=1e-9)
+    # the nominal arm too: the search's own plant at 4 modes, rebuilt here with 6
+    assert rows[4]["nominal_decay"] == pytest.approx(report.nominal_decay, rel=1e-9)
+    six_nominal = loop.replace(plant=FlexibleArm(loop.plant.params, 6))
+    assert rows[6]["nominal_decay"] == pytest.approx(
+        -np.max(six_nominal.linearized_poles().real), rel=1e-9)
     man = report.maneuver
     traj = QuinticTrajectory.paper()
     resp = six.replace(plant=FlexibleArm(apply_plant_values(loop.plant.params,

@@ -121,6 +121,11 @@ class _Evaluator:
                             np.array([v for _, v in self.points]))
         return self._arrays
 
+    def cached_value(self, u):
+        """The decay rate of a point already evaluated, or None (nothing is evaluated)."""
+        hit = self.cache.get(tuple(np.round(np.asarray(u, dtype=float), 12)))
+        return None if hit is None else hit[0]
+
     def cached_poles(self, u):
         """Poles of an evaluated point (evaluating it if needed)."""
         self(u)
@@ -784,7 +789,8 @@ def _robust_analysis(design, params, uncertainty, *, plant_modes, sample_rate, p
     bb.refresh()
     lower = min(float(np.min(bb.lower_bounds())), best)
     worst_values = box.point(best_u)
-    cert = certify_loop(f.loop_at(worst_values))
+    worst_loop = f.loop_at(worst_values)
+    cert = certify_loop(worst_loop)
     slopes = bb.max_slopes.copy()
     widths = np.array(box.high) - np.array(box.low)
     lipschitz = {name: float(safety * slopes[j] / widths[j]) if widths[j] > 0 else 0.0
@@ -842,7 +848,7 @@ def _robust_analysis(design, params, uncertainty, *, plant_modes, sample_rate, p
         t_end = trajectory.t_f + 3.0
         maneuver_out = {
             "nominal": _maneuver_peaks(loop, trajectory, t_end),
-            "worst_case": _maneuver_peaks(f.loop_at(worst_values), trajectory, t_end),
+            "worst_case": _maneuver_peaks(worst_loop, trajectory, t_end),
             "voltage_limit": float(loop.voltage_limit),
             "torque_limit": float(loop.torque_limit),
             "t_end": t_end,
@@ -850,22 +856,41 @@ def _robust_analysis(design, params, uncertainty, *, plant_modes, sample_rate, p
 
     # spillover
     weakest = sorted(vertex_rows, key=lambda r: r["decay"])[:2]
-    checks = [("nominal", nominal), ("worst_case", worst_values)] + [
-        (f"vertex{i}", r["values"]) for i, r in enumerate(weakest)]
+    checks = [("nominal", nominal, n_u), ("worst_case", worst_values, best_u)] + [
+        (f"vertex{i}", r["values"], box.normalized(r["values"]))
+        for i, r in enumerate(weakest)]
     spill = []
     for n_modes in spillover_modes:
         n_modes = int(n_modes)
-        rate_n = _rate_for(FlexibleArm(base, n_modes), rate)
+        if n_modes == modes and f.loop.plant.params == base:  # the search's own plants
+            nominal_arm, plants = f.loop.plant, None
+        else:  # the nominal arm and the points', built together
+            with warnings.catch_warnings():  # robust_analysis warned about the box's ends
+                warnings.simplefilter("ignore", ParameterWarning)
+                nominal_arm, *plants = FlexibleArm.many(
+                    [base, *(apply_plant_values(base, values) for _, values, _ in checks)],
+                    n_modes)
+        rate_n = _rate_for(nominal_arm, rate)
         row = {"plant_modes": n_modes, "sample_rate": rate_n}
         decays = {}
-        for label, values in checks:
-            plant = FlexibleArm(apply_plant_values(base, values), n_modes)
+        for k, (label, values, u) in enumerate(checks):
+            if n_modes == modes and rate_n == rate and f.cached_value(u) is not None:
+                decays[label] = f.cached_value(u)  # evaluated by the search: the same loop
+                continue
+            if plants is None:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", ParameterWarning)
+                    plant = FlexibleArm(apply_plant_values(base, values), n_modes)
+            else:
+                plant = plants[k]
             r = _rate_for(plant, rate_n)
-            decays[label] = float(-np.max(loop.replace(plant=plant, sample_rate=r)
-                                          .linearized_poles().real))
+            changes = {"plant": plant} if r == loop.sample_rate else \
+                {"plant": plant, "sample_rate": r}
+            decays[label] = float(-np.max(loop.replace(**changes).linearized_poles().real))
         key = min(decays, key=decays.get)
         row.update(nominal_decay=decays["nominal"], worst_case_decay=decays["worst_case"],
-                   min_decay=decays[key], min_values=dict(checks)[key])
+                   min_decay=decays[key],
+                   min_values={label: values for label, values, _ in checks}[key])
         spill.append(row)
 
     points = np.array([u for u, _ in f.points])
