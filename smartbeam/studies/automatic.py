@@ -896,7 +896,9 @@ def auto_design(arm, requirements=None, *, plant_modes=10, max_modes=4,
         search_time = time.process_time() - start
         limits = physical_limits(arm, req, search)
         changes = _suggestions(arm, requirements, req, search, plant_modes, max_modes,
-                               interior_points, time_budget) if suggest else []
+                               interior_points, time_budget,
+                               needed_voltage=limits["pzt_authority"]["needed_voltage"]
+                               ) if suggest else []
         text = "; ".join(v["text"] for v in limits.values())
         fix = "; ".join(c["text"] for c in changes) or "no single change tried certifies"
         raise NoCertifiedDesignError(
@@ -1111,8 +1113,16 @@ def _pzt_authority(params, req, box):
     return worst
 
 
-def _suggestions(params, asked, req, search, plant_modes, max_modes, interior, budget):
-    """The smallest changes that work, each confirmed by a shorter search."""
+#: The drive field [V/m] a suggested voltage limit stays within: about the coercive
+#: field of soft PZT, where a patch depoles (see :meth:`ArmParameters.check`).
+MAX_DRIVE_FIELD = 1e6
+
+
+def _suggestions(params, asked, req, search, plant_modes, max_modes, interior, budget,
+                 needed_voltage=None):
+    """The smallest changes that work, each confirmed by a shorter search: a slower move,
+    a narrower payload range, a higher voltage (1.5 times, then the peak the asked fast
+    loop needs, when the patch stands that field)."""
     traj = req.maneuver
     tries = []
     for factor in (1.5, 2.0, 3.0):
@@ -1133,6 +1143,14 @@ def _suggestions(params, asked, req, search, plant_modes, max_modes, interior, b
     v = 1.5 * req.voltage_limit
     tries.append(("voltage_limit", v, f"raise the voltage limit to {v:.4g} V (--v-max {v:.4g})",
                   asked.replace(voltage_limit=v), params))
+    patch = params.actuator
+    if needed_voltage is not None and patch is not None:
+        v = float(f"{1.02 * needed_voltage:.3g}")
+        if 1.5 * req.voltage_limit < v <= MAX_DRIVE_FIELD * patch.thickness:
+            tries.append(("voltage_limit", v, f"raise the voltage limit to {v:.4g} V, the "
+                                              f"peak the asked fast loop needs (--v-max "
+                                              f"{v:.4g})", asked.replace(voltage_limit=v),
+                          params))
     found = []
     for change, value, text, new_req, new_params in tries:
         if found and change == found[-1]["change"]:
