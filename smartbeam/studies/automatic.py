@@ -880,16 +880,8 @@ def auto_design(arm, requirements=None, *, plant_modes=10, max_modes=4,
     if schedule is not None:
         return _auto_scheduled(arm, requirements, schedule, plant_modes, max_modes)
     start = time.process_time()
-    req = requirements.resolve(arm, split(FlexibleArm(arm, min(3, max_modes))))
-    if req.voltage_limit != arm.voltage_limit:
-        # the requirements' limit is the amplifier's: the plants flown clip v_pa there
-        # (a loop clips at the lower of the design's and its plant's limit)
-        arm = dataclasses.replace(arm, voltage_limit=req.voltage_limit)
-    # a cheap physical limit first: the rigid-body torque of the move at the box's
-    # heaviest arm, plus the disturbance, above the motor's limit -- no design can fly it
-    hard = _rigid_torque_needed(arm, req) > req.torque_limit
-    search, chosen = _run_search(arm, req, plant_modes, max_modes, interior_points,
-                                 0.0 if hard else time_budget, skip=hard)
+    arm, req, search, chosen = _searched(arm, requirements, plant_modes, max_modes,
+                                         interior_points, time_budget)
     table = [{k: v for k, v in r.items() if k not in ("design", "loop", "decays", "error")}
              for r in search.table]
     if chosen is None:
@@ -923,6 +915,22 @@ def auto_design(arm, requirements=None, *, plant_modes=10, max_modes=4,
         worst_point=search.points[chosen["worst_index"]][1], nonlinear=chosen["nonlinear"],
         binding=_binding(chosen, used), relaxed=relaxed, table=table,
         search_time=time.process_time() - start)
+
+
+def _searched(arm, requirements, plant_modes, max_modes, interior, budget):
+    """The search of :func:`auto_design`: (arm, resolved requirements, search, the
+    chosen row or None)."""
+    req = requirements.resolve(arm, split(FlexibleArm(arm, min(3, max_modes))))
+    if req.voltage_limit != arm.voltage_limit:
+        # the requirements' limit is the amplifier's: the plants flown clip v_pa there
+        # (a loop clips at the lower of the design's and its plant's limit)
+        arm = dataclasses.replace(arm, voltage_limit=req.voltage_limit)
+    # a cheap physical limit first: the rigid-body torque of the move at the box's
+    # heaviest arm, plus the disturbance, above the motor's limit -- no design can fly it
+    hard = _rigid_torque_needed(arm, req) > req.torque_limit
+    search, chosen = _run_search(arm, req, plant_modes, max_modes, interior,
+                                 0.0 if hard else budget, skip=hard)
+    return arm, req, search, chosen
 
 
 def _schedule_entries(schedule):
@@ -1155,11 +1163,11 @@ def _suggestions(params, asked, req, search, plant_modes, max_modes, interior, b
     for change, value, text, new_req, new_params in tries:
         if found and change == found[-1]["change"]:
             continue  # the smallest of this kind already works
-        try:
-            res = auto_design(new_params, new_req, plant_modes=plant_modes, max_modes=max_modes,
-                              interior_points=interior, time_budget=budget / 3, suggest=False)
-        except NoCertifiedDesignError:
+        # the search alone (a refusal's physical limits are not needed here)
+        chosen = _searched(new_params, new_req, plant_modes, max_modes, interior,
+                           budget / 3)[3]
+        if chosen is None:
             continue
         found.append({"change": change, "value": value, "text": text,
-                      "worst_decay": res.worst_decay})
+                      "worst_decay": chosen["worst_decay"]})
     return found
