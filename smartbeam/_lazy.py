@@ -1,12 +1,15 @@
-"""Modules imported at their first use: python-control for the package's own modules.
+"""Modules imported at their first use: python-control and matplotlib for the
+package's own modules.
 
-``import control`` costs about half a second more than the numpy, scipy.linalg and
-matplotlib that smartbeam needs anyway (it imports scipy.signal, scipy.stats and
-matplotlib.pyplot), and a Monte Carlo study on the batched engine never builds a
-python-control object. The package's modules therefore read python-control through
-:data:`control`, a stand-in that imports it at the first attribute read
-(``control.ss``, ``control.StateSpace``...) and from then on hands out its attributes:
-every object a user gets is python-control's own.
+``import control`` costs about half a second more than the numpy and scipy.linalg that
+smartbeam needs anyway (it imports scipy.signal, scipy.stats and matplotlib.pyplot), and
+a Monte Carlo study on the batched engine never builds a python-control object;
+matplotlib's figure module costs about a third of a second, and only the plot functions
+need it. The package's modules therefore read them through :data:`control` and
+:data:`mpl_figure` (and :data:`mpl`), stand-ins that import the module at the first
+attribute read (``control.ss``, ``mpl_figure.Figure``...) and from then on hand out its
+attributes: every object a user gets is the library's own. (The command line imports
+matplotlib before a study's process pool forks its workers, which draw the figures.)
 
 :func:`is_loaded` says whether python-control is imported (no value can be one of its
 systems before).
@@ -18,7 +21,7 @@ import importlib
 import sys
 import types
 
-__all__ = ["LazyModule", "control", "is_loaded"]
+__all__ = ["LazyModule", "control", "is_loaded", "mpl", "mpl_figure"]
 
 
 class LazyModule(types.ModuleType):
@@ -53,6 +56,10 @@ class LazyModule(types.ModuleType):
 
 #: python-control, imported at the first attribute read.
 control = LazyModule("control")
+
+#: matplotlib and its figure module, imported at the first attribute read.
+mpl = LazyModule("matplotlib")
+mpl_figure = LazyModule("matplotlib.figure")
 
 
 def is_loaded(name="control"):

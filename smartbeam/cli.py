@@ -804,6 +804,8 @@ def _cmd_study(args):
 
     grid = _parse_grid(args.grid) if args.command == "sweep" else None
     executor = "dask" if args.executor == "dask" else ("process" if args.jobs > 1 else None)
+    if executor == "process":  # the forked workers draw the figures: matplotlib imported
+        import matplotlib.figure  # noqa: F401  once, here, not in each of them
     # the pool first: its workers import smartbeam while this process designs and
     # certifies the loop; after the study they draw the figures
     from .studies.runner import batch_runs

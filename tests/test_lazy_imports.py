@@ -1,6 +1,6 @@
-"""python-control (and scipy.signal, scipy.stats, scipy.optimize, matplotlib.pyplot)
-imported at their first use: ``import smartbeam`` and a study on the batched engine need
-none of them, and every object a user gets is still python-control's own."""
+"""python-control (and scipy.signal, scipy.stats, scipy.optimize) and matplotlib imported
+at their first use: ``import smartbeam`` needs none of them, a study on the batched engine
+no python-control, and every object a user gets is still the library's own."""
 
 import os
 import pickle
@@ -20,9 +20,8 @@ from smartbeam._pickle import StateSpaceData
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: What a study on the batched engine must not import.
-HEAVY = ("control", "scipy.signal", "scipy.stats", "scipy.optimize", "matplotlib.pyplot",
-         "cvxpy")
+#: What ``import smartbeam`` must not import.
+HEAVY = ("control", "scipy.signal", "scipy.stats", "scipy.optimize", "matplotlib", "cvxpy")
 
 
 def _fresh(code):
@@ -73,12 +72,27 @@ def test_a_study_needs_no_python_control(design3, tmp_path):
 
 
 def test_lazy_module_hands_out_the_module_s_own_objects():
+    import matplotlib.figure
+
     lazy = LazyModule("control")
     assert lazy.StateSpace is control.StateSpace and lazy.ss is control.ss
     assert "StateSpace" in dir(lazy)
     with pytest.raises(AttributeError):
         lazy.no_such_name  # noqa: B018
     assert smartbeam.model.timescale.control.TimeResponseData is control.TimeResponseData
+    assert smartbeam.studies.figures.mpl_figure.Figure is matplotlib.figure.Figure
+
+
+def test_plot_functions_return_matplotlib_figures():
+    """The study figures are matplotlib's own Figure objects (through the lazy module)."""
+    import matplotlib.figure
+
+    from smartbeam.studies import StudyResult, plot_tip_envelope
+
+    t = np.linspace(0.0, 1.0, 11)
+    res = StudyResult([], info={"settings": {"t_f": 0.5}}, trace_time=t,
+                      tip_traces=np.outer([1.0, 2.0], np.sin(t)) * 1e-3)
+    assert isinstance(plot_tip_envelope(res), matplotlib.figure.Figure)
 
 
 def test_state_space_data_is_the_system_python_control_builds():

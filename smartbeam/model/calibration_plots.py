@@ -13,8 +13,8 @@ from __future__ import annotations
 import textwrap
 
 import numpy as np
-from matplotlib.figure import Figure
 
+from .._lazy import mpl_figure
 from .calibration import CalibrationResult
 
 __all__ = ["plot_calibration"]
@@ -99,7 +99,7 @@ def plot_calibration(result: CalibrationResult):
     before = result.predictions(result.initial)
     after = result.predictions()
     rows = sum(2 if b["kind"] == "frf" else 1 for b in before)
-    fig = Figure(figsize=(7.0, 2.6 * rows + 0.4), layout="constrained")
+    fig = mpl_figure.Figure(figsize=(7.0, 2.6 * rows + 0.4), layout="constrained")
     axes = fig.subplots(rows, 1, squeeze=False)[:, 0]
     row = 0
     for raw, b, a in zip(result.raw_measurements, before, after, strict=True):

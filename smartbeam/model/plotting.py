@@ -15,13 +15,11 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import matplotlib as mpl
 import numpy as np
-from matplotlib.figure import Figure
 
 from .. import _files, _validate
 from .._compat import renamed_keywords
-from .._lazy import control
+from .._lazy import control, mpl, mpl_figure
 from .analysis import (
     as_arm,
     as_model,
@@ -158,7 +156,7 @@ def plot_bode(model, channel, omega=None, *, bandwidth=None, mark_frequencies=Tr
     inp, out = name.split("->")
     keys = list(frds)  # 'full', then 'slow' and/or 'fast'
     with mpl.rc_context(_RC):
-        fig = Figure(figsize=(6.4, 5.0), layout="constrained")
+        fig = mpl_figure.Figure(figsize=(6.4, 5.0), layout="constrained")
         axes = fig.subplots(2, 1, sharex=True, squeeze=False)
         cplt = control.bode_plot(
             [frds[k] for k in keys], ax=axes, dB=True, Hz=True, deg=True, grid=True,
@@ -242,7 +240,7 @@ def plot_pole_zero(model, channels=None):
     data = [(c, pole_zero_data(arm, c)) for c in channels]  # validates the names
     ncol = len(data)
     with mpl.rc_context(_RC):
-        fig = Figure(figsize=(3.4 * ncol + 0.4, 5.6), layout="constrained")
+        fig = mpl_figure.Figure(figsize=(3.4 * ncol + 0.4, 5.6), layout="constrained")
         grid = fig.add_gridspec(2, ncol, height_ratios=(4.2, 1.0))
         for col, (channel, pz) in enumerate(data):
             inp, out = channel.split("->")
@@ -353,7 +351,7 @@ def plot_mode_shapes(arm, n=3):
     params = arm.params
     length = params.beam.length
     with mpl.rc_context(_RC):
-        fig = Figure(figsize=(7.0, 3.5 + 0.16 * math.ceil(n / 2)), layout="constrained")
+        fig = mpl_figure.Figure(figsize=(7.0, 3.5 + 0.16 * math.ceil(n / 2)), layout="constrained")
         axes = fig.subplots(1, 2, sharey=True)
         titles = {"free": r"Free hub (absolute displacement $x\theta + w$)",
                   "locked": "Hub locked (clamped root)"}

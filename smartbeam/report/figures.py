@@ -9,10 +9,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from .. import _files
 from .._compat import renamed_keywords
+from .._lazy import mpl_figure
 
 __all__ = [
     "plot_control_effort",
@@ -37,7 +37,7 @@ def _sig(resp, name):
 
 
 def _figure(rows, cols=1, height=2.4, width=6.4):
-    fig = Figure(figsize=(width, height * rows), layout="constrained")
+    fig = mpl_figure.Figure(figsize=(width, height * rows), layout="constrained")
     axes = fig.subplots(rows, cols, squeeze=False)
     for ax in axes.flat:
         ax.grid(True, alpha=0.3)
@@ -130,7 +130,7 @@ def plot_tip_and_sensor(result):
         What :func:`run_paper_case` returns.
     """
     t_f = result.trajectory.t_f
-    fig = Figure(figsize=(9.0, 7.2), layout="constrained")
+    fig = mpl_figure.Figure(figsize=(9.0, 7.2), layout="constrained")
     grid = fig.add_gridspec(3, 2)
     ax_tip, ax_tip_after = fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[0, 1])
     ax_v, ax_v_after = fig.add_subplot(grid[1, 0]), fig.add_subplot(grid[1, 1])
@@ -224,7 +224,7 @@ def plot_fast_observer(result, state="z_f1", *, zones=None):
     label = {"z_f": r"$z_{f,%s}$", "eps_dz_f": r"$\varepsilon\dot z_{f,%s}$"}.get(base, state)
     label = label % state[len(base):] if "%s" in label else label
     zones = zones or [(0.0, 0.3), (t_f - 0.1, t_f + 0.2)]
-    fig = Figure(figsize=(8.0, 6.0), layout="constrained")
+    fig = mpl_figure.Figure(figsize=(8.0, 6.0), layout="constrained")
     grid = fig.add_gridspec(3, 2)
     ax_state = fig.add_subplot(grid[0, :])
     ax_err = fig.add_subplot(grid[1, :])

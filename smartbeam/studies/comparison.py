@@ -57,10 +57,9 @@ import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from matplotlib.figure import Figure
-
 from .. import _files, _json, _validate
 from .._compat import trajectory_keyword
+from .._lazy import mpl_figure
 from ..design import DesignRequirements, design_all
 from ..design.compensators import (
     first_mode_summary,
@@ -669,7 +668,7 @@ def plot_comparison(result: ComparisonResult):
     """
     if not result.responses:
         raise ValueError("result holds no nominal responses (modulus factor 1 not run)")
-    fig = Figure(figsize=(7.0, 7.0), layout="constrained")
+    fig = mpl_figure.Figure(figsize=(7.0, 7.0), layout="constrained")
     ax_tip, ax_after, ax_v = fig.subplots(3, 1)
     t_f = result.settings.get("t_f", 2.0)
     unstable = unstable_controllers(result)
@@ -721,7 +720,7 @@ def plot_sensitivity(result: ComparisonResult, metric="tip_rms_after_tf_mm"):
                        - {"modulus_factor"})
     if metric not in available:
         raise ValueError(f"metric must be one of the rows' entries {available}, got {metric!r}")
-    fig = Figure(figsize=(4.8, 3.4), layout="constrained")
+    fig = mpl_figure.Figure(figsize=(4.8, 3.4), layout="constrained")
     ax = fig.add_subplot()
     names = list(dict.fromkeys(r["controller"] for r in result.rows))
     for name in names:

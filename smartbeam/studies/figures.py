@@ -15,9 +15,9 @@ import os
 from pathlib import Path
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from .. import _files
+from .._lazy import mpl_figure
 from ..loop.metrics import METRIC_NAMES, metric_label
 from .montecarlo import SUMMARY_METRICS, StudyResult
 from .observer_comparison import ObserverComparison
@@ -43,8 +43,8 @@ def _figure(width=6.4, height=3.6, *, margins=None, space=None):
     top as fractions; ``space``: the subplots' (wspace, hspace)): a study writes a figure
     per parameter, and the constrained layout is most of the time of each."""
     if margins is None:
-        return Figure(figsize=(width, height), layout="constrained")
-    fig = Figure(figsize=(width, height))
+        return mpl_figure.Figure(figsize=(width, height), layout="constrained")
+    fig = mpl_figure.Figure(figsize=(width, height))
     left, bottom, right, top = margins
     wspace, hspace = (None, None) if space is None else space
     fig.subplots_adjust(left=left, bottom=bottom, right=right, top=top, wspace=wspace,

@@ -14,9 +14,9 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from .. import _json, _validate
+from .._lazy import mpl_figure
 from ..design.uncertainty import apply_plant_values
 from ..exceptions import InputTypeError
 from ..loop.batch import simulate_batch
@@ -208,7 +208,7 @@ def plot_pzt_payoff(result: PZTPayoff, *, label=None, fig=None):
     """
     if not isinstance(result, PZTPayoff):
         raise InputTypeError(f"result must be a PZTPayoff, got {type(result).__name__}")
-    fig = Figure(figsize=(9.0, 3.8), layout="constrained") if fig is None else fig
+    fig = mpl_figure.Figure(figsize=(9.0, 3.8), layout="constrained") if fig is None else fig
     ax1, ax2 = fig.subplots(1, 2, width_ratios=(1.3, 1.0))
     finite = np.where(np.isfinite(result.ratio_map), result.ratio_map, np.nan)
     top = max(2.0, np.nanmax(finite) if np.any(np.isfinite(finite)) else 2.0)

@@ -12,9 +12,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from .. import _files
+from .._lazy import mpl_figure
 from ..design.uncertainty import UNCERTAIN_PARAMETERS
 from ..exceptions import InputTypeError
 from .robust import RobustReport
@@ -34,7 +34,7 @@ def _axis_label(name):
     return f"{what} [{unit}]" if unit and unit != "-" else what
 
 def _figure(width=6.4, height=4.0):
-    return Figure(figsize=(width, height), layout="constrained")
+    return mpl_figure.Figure(figsize=(width, height), layout="constrained")
 
 
 def _check(report):

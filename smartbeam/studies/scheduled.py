@@ -31,10 +31,9 @@ import math
 
 import numpy as np
 import scipy.linalg
-from matplotlib.figure import Figure
 
 from .. import _validate
-from .._lazy import control
+from .._lazy import control, mpl_figure
 from ..design.scheduled import ScheduledDesign
 from ..design.uncertainty import apply_plant_values, default_uncertainty, uncertainty_box
 from ..exceptions import InputTypeError, SimulationDivergedError
@@ -656,7 +655,7 @@ def plot_scheduled_run(run, *, fig=None):
     """
     if not isinstance(run, ScheduledRun):
         raise InputTypeError(f"run must be a ScheduledRun, got {type(run).__name__}")
-    fig = Figure(figsize=(8.0, 5.0), layout="constrained") if fig is None else fig
+    fig = mpl_figure.Figure(figsize=(8.0, 5.0), layout="constrained") if fig is None else fig
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
     series = [("scheduled", run.response, "#1b9e77", "-")]
     if run.no_switch is not None:
