@@ -362,11 +362,8 @@ class ClampedShapes:
         """
         nodal = self.nodal if nodal is None else nodal
         h = np.diff(self.nodes)
-        offset = 0.5 / math.sqrt(3.0)
-        x = np.concatenate([self.nodes[:-1] + (0.5 - offset) * h,
-                            self.nodes[:-1] + (0.5 + offset) * h])
         weights = np.tile(0.5 * h * self.element_stiffness, 2)
-        curvature = dataclasses.replace(self, nodal=nodal).evaluate(x, derivative=2)
+        curvature = _combine(_gauss_curvature(self.nodes.tobytes()), nodal)
         gram = curvature.T @ (weights[:, None] * curvature)
         if not math.isinf(self.root_stiffness):  # the root spring, on the root slope
             gram = gram + self.root_stiffness * np.outer(nodal[1], nodal[1])
@@ -393,26 +390,8 @@ class ClampedShapes:
             raise ValueError(f"x must lie in [0, L = {length:g} m]")
         if derivative not in (0, 1, 2):
             raise ValueError(f"derivative must be 0, 1 or 2, got {derivative!r}")
-        x = np.clip(x, 0.0, length)
-        element = np.clip(np.searchsorted(self.nodes, x, side="right") - 1, 0,
-                          len(self.nodes) - 2)
-        x0 = self.nodes[element]
-        h = self.nodes[element + 1] - x0
-        s = (x - x0) / h
-        if derivative == 0:
-            basis = [1 - 3 * s**2 + 2 * s**3, h * (s - 2 * s**2 + s**3),
-                     3 * s**2 - 2 * s**3, h * (-s**2 + s**3)]
-        elif derivative == 1:
-            basis = [(-6 * s + 6 * s**2) / h, 1 - 4 * s + 3 * s**2,
-                     (6 * s - 6 * s**2) / h, -2 * s + 3 * s**2]
-        else:
-            basis = [(-6 + 12 * s) / h**2, (-4 + 6 * s) / h,
-                     (6 - 12 * s) / h**2, (-2 + 6 * s) / h]
-        dofs = 2 * element
-        result = np.zeros((x.size, self.nodal.shape[1]))
-        for k, n_k in enumerate(basis):
-            result += n_k[:, None] * self.nodal[dofs + k]
-        return result
+        return _combine(_interpolation(self.nodes, np.clip(x, 0.0, length), derivative),
+                        self.nodal)
 
     def node_index(self, x):
         """Index of the mesh node at position x [m] (every section edge is a node).
@@ -471,6 +450,49 @@ class ClampedShapes:
         vec[0::2] = values
         vec[1::2] = slopes
         return vec
+
+
+def _interpolation(nodes, x, derivative):
+    """(DOF index of each point's element, the four Hermite basis functions' values or
+    derivatives at the points): the mesh interpolant at ``x`` (in ``[0, L]``) is
+    ``sum_k basis[k] * nodal[dofs + k]`` (:func:`_combine`)."""
+    element = np.clip(np.searchsorted(nodes, x, side="right") - 1, 0, len(nodes) - 2)
+    x0 = nodes[element]
+    h = nodes[element + 1] - x0
+    s = (x - x0) / h
+    if derivative == 0:
+        basis = [1 - 3 * s**2 + 2 * s**3, h * (s - 2 * s**2 + s**3),
+                 3 * s**2 - 2 * s**3, h * (-s**2 + s**3)]
+    elif derivative == 1:
+        basis = [(-6 * s + 6 * s**2) / h, 1 - 4 * s + 3 * s**2,
+                 (6 * s - 6 * s**2) / h, -2 * s + 3 * s**2]
+    else:
+        basis = [(-6 + 12 * s) / h**2, (-4 + 6 * s) / h,
+                 (6 - 12 * s) / h**2, (-2 + 6 * s) / h]
+    return 2 * element, [n_k[:, None] for n_k in basis]
+
+
+def _combine(interpolation, nodal):
+    """The interpolant of the columns of ``nodal`` from :func:`_interpolation`."""
+    dofs, basis = interpolation
+    result = np.zeros((dofs.size, nodal.shape[1]))
+    for k, n_k in enumerate(basis):
+        result += n_k * nodal[dofs + k]
+    return result
+
+
+@functools.lru_cache(maxsize=16)
+def _gauss_curvature(nodes_bytes):
+    """:func:`_interpolation` of the curvature at the two Gauss points of every element
+    (:meth:`ClampedShapes.stiffness_gram`): the same for every arm on a mesh."""
+    nodes = np.frombuffer(nodes_bytes)
+    h = np.diff(nodes)
+    offset = 0.5 / math.sqrt(3.0)
+    x = np.concatenate([nodes[:-1] + (0.5 - offset) * h, nodes[:-1] + (0.5 + offset) * h])
+    dofs, basis = _interpolation(nodes, x, 2)
+    for array in (dofs, *basis):
+        array.setflags(write=False)
+    return dofs, basis
 
 
 def _mesh(params, n_elements):
