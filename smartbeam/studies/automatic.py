@@ -765,12 +765,18 @@ def _saturating_stage(s, req, ranked, budget):
         key = (r["n_modes"], r["bandwidth"], r["robust"], r.get("slow_observer_factor", 1.0))
         if r["decay_rate"] < req.decay_rate * (1 - 1e-9) and key not in leads:
             leads.append(key)
+    met = set()  # leads whose fast loop met the targets: a higher voltage changes nothing
     for factor in SATURATION_FACTORS:
-        for n, bandwidth, robust, slow in leads[:2]:
+        for lead in leads[:2]:
+            if lead in met:
+                continue
             if s.elapsed() > 1.5 * budget:
                 return None
+            n, bandwidth, robust, slow = lead
             row = s.evaluate(_Choice(n, bandwidth, req.decay_rate, req.min_damping,
                                      req.fast_observer_decay_rate, robust, factor, slow))
+            if row["decay_rate"] >= req.decay_rate * (1 - 1e-9):
+                met.add(lead)
             if row["worst_decay"] is not None and row["worst_decay"] >= MIN_DECAY_RATE \
                     and s.nonlinear(row):
                 return row
