@@ -70,11 +70,10 @@ TRADEOFF = (
 def grid_worst(design, params, box, points=7):
     loop = smartbeam.build_loop(design, params, plant_modes=10, certify="off")
     g = np.linspace(0.0, 1.0, points)
-    worst = np.inf
-    for u in itertools.product(*(g,) * box.dim):
-        plant = smartbeam.FlexibleArm(apply_plant_values(params, box.point(u)), 10)
-        worst = min(worst, -np.max(loop.replace(plant=plant).linearized_poles().real))
-    return worst
+    plants = smartbeam.FlexibleArm.many(  # the grid's plants built together
+        [apply_plant_values(params, box.point(u)) for u in itertools.product(*(g,) * box.dim)],
+        10)
+    return min(-np.max(loop.replace(plant=plant).linearized_poles().real) for plant in plants)
 
 
 def tradeoff(params, model, box, points):
