@@ -9,13 +9,15 @@ are the figures that carry.
 
 ``--parts`` instead splits the CPU time of this checkout: a 1000-run study in one
 process with the time of its parts (the command's imports, loading the compiled kernel,
-the design, each run's plant and loop, the batched simulation, the figures), and the
-fixed cost of the pool (``--runs 2`` with ``--jobs 2`` against ``--jobs 1``).
+the design, each run's plant and loop, the batched simulation and, within it, the
+compiled steps, the reduction and the noise), and the fixed cost of the pool
+(``--runs 2`` with ``--jobs 2`` against ``--jobs 1``); with ``--baseline`` the parts of
+both checkouts in turn, ``--pairs`` times.
 
 Run: git worktree add /tmp/smartbeam-base <commit>
      python benchmarks/bench_montecarlo_cpu.py --baseline /tmp/smartbeam-base
         [--pairs 2] [--runs 100 1000 10000] [--jobs 2]
-     python benchmarks/bench_montecarlo_cpu.py --parts
+     python benchmarks/bench_montecarlo_cpu.py --parts [--baseline /tmp/smartbeam-base]
 """
 
 from __future__ import annotations
@@ -82,6 +84,8 @@ from smartbeam.studies import monte_carlo, runner, write_study_figures
 t1 = T()
 spent = {}
 def timed(owner, name, label):
+    if not hasattr(owner, name):  # not in this checkout
+        return
     f = getattr(owner, name)
     def wrapper(*args, **kwargs):
         start = T()
@@ -95,6 +99,10 @@ timed(runner, "FlexibleArm", "plant")
 timed(runner, "_batch_plants", "plant")
 timed(base.SampledLoop, "replace", "loop")
 timed(runner, "simulate_batch", "simulation")
+from smartbeam.loop import batch, batch_engines
+timed(batch_engines.CompiledSteps, "steps", "compiled steps")
+timed(batch_engines.CompiledReducer, "reduce", "reduction")
+timed(batch._NoiseStreams, "block", "noise and torque")
 batch_compiled.load_compiled()
 t2 = T()
 design = default_design(split(FlexibleArm(ArmParameters.paper(), 3)))
@@ -111,14 +119,18 @@ print(f"imports {t1 - t0:.2f} s, compiled kernel {t2 - t1:.2f} s, design {t3 - t
 """
 
 
-def parts():
-    """The parts of a study's CPU time, and the pool's fixed cost."""
-    env = dict(os.environ, PYTHONPATH=str(ROOT), MPLBACKEND="Agg")
+def parts(tree=ROOT, pool=True):
+    """The parts of a study's CPU time (of the checkout ``tree``), and the pool's fixed
+    cost."""
+    env = dict(os.environ, PYTHONPATH=str(tree), MPLBACKEND="Agg")
     print(subprocess.run([sys.executable, "-c", PARTS], env=env, capture_output=True,
-                         text=True, check=True, cwd=tempfile.gettempdir()).stdout.strip())
+                         text=True, check=True, cwd=tempfile.gettempdir()).stdout.strip(),
+          flush=True)
+    if not pool:
+        return
     with tempfile.TemporaryDirectory() as tmp:
-        one = run(ROOT, 2, 1, Path(tmp) / "one")[1]
-        two = run(ROOT, 2, 2, Path(tmp) / "two")[1]
+        one = run(tree, 2, 1, Path(tmp) / "one")[1]
+        two = run(tree, 2, 2, Path(tmp) / "two")[1]
     print(f"pool of 2 workers: {two - one:.2f} CPU s (--runs 2: --jobs 2 {two:.2f}, "
           f"--jobs 1 {one:.2f})")
 
@@ -132,6 +144,12 @@ def main(argv=None):
     parser.add_argument("--jobs", type=int, default=2)
     args = parser.parse_args(argv)
     _subreaper()
+    if args.parts and args.baseline:  # the parts of both checkouts, in turn
+        for _ in range(args.pairs):
+            for side, tree in (("A", ROOT), ("B", Path(args.baseline).resolve())):
+                print(f"{side}: ", end="", flush=True)
+                parts(tree, pool=False)
+        return
     if args.parts:
         parts()
         return
