@@ -377,3 +377,39 @@ def test_a_torque_bound_above_the_limit_is_left_to_the_nonlinear_runs():
     assert np.max(tau[t >= move.t_f]) < 0.999 * limit
     late = t >= move.t_f + r.settling_time
     assert np.max(np.abs(resp.outputs["theta"][late] - move.theta_f)) <= r.final_error
+
+
+@pytest.mark.slow  # the authority's bisection on two arms: about 5 CPU s
+def test_pzt_authority_is_the_most_damping_the_patch_gives_within_v_max():
+    """The limit's numbers against the LMI problem itself, at the worst arm it names (a
+    vertex with the weakest patch and least damping): the damping reported fits within
+    v_max and 5 % more does not; the structural share is the box's lowest modal damping;
+    the voltage the asked fast loop needs does fit that fast loop."""
+    from smartbeam.design import FastFeedbackProblem, sizing_trajectory
+    from smartbeam.studies.automatic import physical_limits
+
+    box = dict(BOX, d31=(1.2 * P.actuator.d31, 0.8 * P.actuator.d31),
+               modal_damping=(0.0025, 0.01))
+    arm = dataclasses.replace(P, voltage_limit=2.0)
+    req = DesignRequirements(sample_rate=RATE, uncertainty=box).resolve(arm)
+    auth = physical_limits(arm, req)["pzt_authority"]
+    zeta, zeta_0 = auth["mode1_damping"], auth["structural_damping"]
+    assert zeta_0 == pytest.approx(0.0025, rel=1e-6) and zeta > 1.05 * zeta_0
+    assert "structural" in auth["text"] and f"{auth['needed_voltage']:.4g} V" in auth["text"]
+    point = auth["point"]  # the worst arm: a vertex with the weakest patch, least damping
+    assert point["d31"] == 0.8 * P.actuator.d31 and point["modal_damping"] == 0.0025
+    model = split(FlexibleArm(apply_plant_values(arm, point), 1))
+    problem = FastFeedbackProblem(model, trajectory=sizing_trajectory(req.maneuver, model))
+    omega = model.slowest_fast_frequency
+
+    def fits(z):
+        try:
+            problem.design(decay_rate=z * omega, min_damping=z, v_max=2.0,
+                           objective="feasibility")
+            return True
+        except smartbeam.DesignInfeasibleError:
+            return False
+
+    assert fits(zeta) and not fits(1.05 * zeta)
+    problem.design(decay_rate=req.decay_rate, min_damping=req.min_damping,
+                   v_max=1.03 * auth["needed_voltage"])

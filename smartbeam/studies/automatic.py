@@ -1064,22 +1064,22 @@ def physical_limits(params, req, search=None):
 def _authority_arms(params, box):
     """The lightest and heaviest arms of the box, each with its weakest patch and least
     structural damping (the vertices of extreme rigid inertia, then smallest |d31| and
-    modal damping)."""
+    modal damping): (params, the vertex's values) pairs."""
     if box is None or not box.dim:
-        return [params]
+        return [(params, {})]
     rows = []
     for v in box.vertices():
         p = apply_plant_values(params, v)
         patch = p.actuator
         rows.append((FlexibleArm(p, 1).rigid_inertia,
                      abs(patch.d31) if patch is not None else 0.0,
-                     p.modal_damping if p.uniform_damping else 0.0, p))
+                     p.modal_damping if p.uniform_damping else 0.0, p, v))
     light = min(r[0] for r in rows)
     heavy = max(r[0] for r in rows)
     pick = []
     for m in (light, heavy):
         same = [r for r in rows if math.isclose(r[0], m, rel_tol=1e-9)]
-        pick.append(min(same, key=lambda r: (r[1], r[2]))[3])
+        pick.append(min(same, key=lambda r: (r[1], r[2]))[3:])
     return pick
 
 
@@ -1089,7 +1089,7 @@ def _pzt_authority(params, req, box):
     (bisection on the pole region's damping, from the structural damping up), the
     structural damping itself, and the peak voltage the asked fast-loop targets need."""
     worst = None
-    for p in _authority_arms(params, box):
+    for p, values in _authority_arms(params, box):
         model = split(FlexibleArm(p, 1))
         omega = float(model.slowest_fast_frequency)
         problem = FastFeedbackProblem(model, trajectory=sizing_trajectory(req.maneuver, model))
@@ -1120,7 +1120,7 @@ def _pzt_authority(params, req, box):
             pass
         out = {"mode1_damping": float(lo), "structural_damping": zeta_0,
                "needed_voltage": None if needed is None else float(needed),
-               "arm": {k: float(getattr(p, k)) for k in ("hub_inertia", "tip_mass")}}
+               "point": {k: float(v) for k, v in values.items()}}
         if worst is None or out["mode1_damping"] - out["structural_damping"] < \
                 worst["mode1_damping"] - worst["structural_damping"]:
             worst = out
