@@ -147,6 +147,9 @@ def test_loop_plant_system_is_the_arm_s_linear_system(design3):
     arm = loop.plant
     assert loop.plant_data() is arm.linear_data()
     assert loop.plant_system() is arm.linear_system()  # one object, built once
+    from smartbeam.loop.assembly import plant_system
+
+    assert plant_system(arm) is loop.plant_system()
     copy = pickle.loads(pickle.dumps(loop))
     np.testing.assert_array_equal(copy.plant_system().A, loop.plant_system().A)
     assert copy.plant_system().output_labels == ["theta", "v_ps", "tip"]

@@ -13,7 +13,8 @@ from .._pickle import StateSpaceData
 from .discretize import zoh
 from .layout import SCALARS, SIGNALS, StepLayout
 
-__all__ = ["assemble_layout", "current_correction", "delayed_zoh", "plant_data"]
+__all__ = ["assemble_layout", "current_correction", "delayed_zoh", "plant_data",
+           "plant_system"]
 
 
 def delayed_zoh(a, b, dt, delay):
@@ -74,6 +75,12 @@ def plant_data(plant):
     return StateSpaceData.from_parts(sys.A, b, sys.C, d, inputs=["tau", "v_pa"],
                                      outputs=sys.output_labels, states=sys.state_labels,
                                      name=sys.name)
+
+
+def plant_system(plant):
+    """The validation plant's linear model with inputs ``[tau, v_pa]`` as a
+    ``control.StateSpace``: :func:`plant_data`'s system."""
+    return plant_data(plant).system()
 
 
 def assemble_layout(sys, slow_observer, fast_channel, dt, delay_samples, *,
