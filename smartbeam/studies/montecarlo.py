@@ -511,7 +511,7 @@ def monte_carlo(n_runs, *, distributions=None, fixed=None, seed=0, executor=None
         Runs simulated together in one vectorised batch, the unit of work of the
         executor (rounded up to whole chunks; default: up to 500 runs, half the study if
         that is less, and half of a study of fewer than two chunks when each half has at
-        least 32 runs; see :func:`~smartbeam.studies.runner.batch_runs`). Smaller batches
+        least 32 runs; see ``smartbeam.studies.runner.batch_runs``). Smaller batches
         spread a study over more workers, at a higher cost per run.
     scheduler : str, optional
         Address of a running Dask scheduler (``"tcp://host:8786"``) for
