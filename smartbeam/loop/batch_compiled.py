@@ -95,28 +95,57 @@ def _block_steps(k0, nb, n_steps, rows, flags, R, Y, noise, z, lam, beta, rigid,
         td_k = td[k]
         tdd_k = tdd[k]
         tddd_k = tddd[k]
+        # the nonlinear sample, in loops small enough for the compiler to vectorise (each
+        # with few rows of the record: it cannot prove the rows apart, and checks them at
+        # run time); the arithmetic of each value as in one loop
+        r_thm = r[i_thm]
+        r_vpsm = r[i_vpsm]
+        r_om = r[i_om]
+        r_s = r[i_s]
+        r_tau = r[i_tau]
+        r_v = r[i_v]
+        if quantise:
+            for b in range(n_b):
+                thm = r_thm[b]
+                if has_res[b]:
+                    thm = np.rint(thm / res_safe[b]) * res_safe[b]
+                r_thm[b] = thm
+        if any_noise:
+            noise_j = noise[j]
+            for b in range(n_b):
+                r_vpsm[b] = r_vpsm[b] + noise_j[b]
+        slope_r = law[0]
+        div0 = divisor[0]
         for b in range(n_b):
-            thm = r[i_thm, b]
-            if quantise and has_res[b]:
-                thm = np.rint(thm / res_safe[b]) * res_safe[b]
-                r[i_thm, b] = thm
-            vpsm = r[i_vpsm, b]
-            if any_noise:
-                vpsm = vpsm + noise[j, b]
-                r[i_vpsm, b] = vpsm
-            e = thm - td_k
-            e_dot = r[i_om, b] - tdd_k  # the rate the law reads (RecordRows.om)
-            slope = law[0, b]
-            sig = _clip_unit((e * slope + e_dot) / divisor[0, b])
-            r[i_s, b] = sig
-            r[i_sws, b] = _clip_unit((thm - r[i_th2, b]) / divisor[1, b])
-            r[i_swf, b] = _clip_unit((vpsm - r[i_vpsh, b]) / divisor[2, b])
-            tau = _clip((tddd_k - e_dot * slope) * law[2, b] - sig * law[1, b], law[3, b])
-            r[i_tau, b] = tau
-            v = tau * law[5, b] + r[i_kx, b]
+            e = r_thm[b] - td_k
+            e_dot = r_om[b] - tdd_k
+            r_s[b] = _clip_unit((e * slope_r[b] + e_dot) / div0[b])
+        r_sws = r[i_sws]
+        r_th2 = r[i_th2]
+        div1 = divisor[1]
+        for b in range(n_b):
+            r_sws[b] = _clip_unit((r_thm[b] - r_th2[b]) / div1[b])
+        r_swf = r[i_swf]
+        r_vpsh = r[i_vpsh]
+        div2 = divisor[2]
+        for b in range(n_b):
+            r_swf[b] = _clip_unit((r_vpsm[b] - r_vpsh[b]) / div2[b])
+        law1 = law[1]
+        law2 = law[2]
+        law3 = law[3]
+        for b in range(n_b):
+            e_dot = r_om[b] - tdd_k
+            r_tau[b] = _clip((tddd_k - e_dot * slope_r[b]) * law2[b] - r_s[b] * law1[b],
+                             law3[b])
+        r_kx = r[i_kx]
+        law4 = law[4]
+        law5 = law[5]
+        law6 = law[6]
+        for b in range(n_b):
+            v = r_tau[b] * law5[b] + r_kx[b]
             if use_dv:
-                v = v + vpsm * law[6, b]
-            r[i_v, b] = _clip(v, law[4, b])
+                v = v + r_vpsm[b] * law6[b]
+            r_v[b] = _clip(v, law4[b])
         if k == n_steps:
             return j + 1
         # the observers: R[j + 1][:n_gemm] = mo @ R[j] (one matrix for all, or one per run)
@@ -355,9 +384,12 @@ def _reduce_block(k0, nb, j0, R, Y, rows, theta_d, feed, use_feed, limits, diver
 
 
 if numba is not None:
-    _clip_unit = numba.njit(cache=True, inline="always")(_clip_unit)
-    _clip = numba.njit(cache=True, inline="always")(_clip)
-    block_steps = numba.njit(cache=True, fastmath=False)(_block_steps)
+    # error_model='numpy': a division by zero gives numpy's inf or nan (as the numpy
+    # engine does) instead of a test and a raise around every division, which kept the
+    # compiler from vectorising the nonlinear sample's loops over the runs
+    _clip_unit = numba.njit(cache=True, inline="always", error_model="numpy")(_clip_unit)
+    _clip = numba.njit(cache=True, inline="always", error_model="numpy")(_clip)
+    block_steps = numba.njit(cache=True, fastmath=False, error_model="numpy")(_block_steps)
     reduce_block = numba.njit(cache=True, fastmath=False)(_reduce_block)
 else:  # pragma: no cover - depends on the environment
     block_steps = reduce_block = None
