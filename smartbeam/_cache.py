@@ -35,7 +35,7 @@ import time
 import warnings
 from pathlib import Path
 
-from . import _files
+from . import _files, _validate
 from .exceptions import FileKindError
 
 __all__ = ["CACHE_ENV", "FORMAT", "MAX_ENTRIES", "STALE_TEMP_AGE", "cache_folder", "cached",
@@ -177,9 +177,7 @@ def prune(folder, keep=None):
     ...     removed, sorted(q.name[:8] for q in pathlib.Path(tmp).iterdir())
     (1, ['design-b', 'notes.tx'])
     """
-    keep = MAX_ENTRIES if keep is None else keep
-    if isinstance(keep, bool) or not isinstance(keep, int) or keep < 0:
-        raise ValueError(f"keep must be an integer >= 0 (entries to keep), got {keep!r}")
+    keep = _validate.integer("keep", MAX_ENTRIES if keep is None else keep, low=0)
     try:
         with os.scandir(folder) as it:
             found = list(it)
