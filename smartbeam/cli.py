@@ -134,6 +134,13 @@ def _params_from(args, design=None) -> ArmParameters:
         else:
             params = params.with_pair(actuator=names[0], sensor=names[1])
     params.check(warn=True)
+    certified = getattr(getattr(design, "requirements", None), "voltage_limit", None)
+    if certified is not None and params.voltage_limit < certified * (1 - 1e-9):
+        warnings.warn(f"the gains file's design is certified with a {certified:g} V PZT "
+                      f"voltage limit, above this arm's voltage_limit {params.voltage_limit:g} "
+                      f"V: the loops flown clip at {params.voltage_limit:g} V (set "
+                      f"voltage_limit = {certified:g} in the arm file to fly the design's)",
+                      stacklevel=2)
     return params
 
 
@@ -400,6 +407,14 @@ def _cmd_design(args):
     trajectory = QuinticTrajectory.from_degrees(0.0, theta, t_f)
     _check_torque(FlexibleArm(params, 1).rigid_inertia, params, trajectory)
     requirements = _requirements_from(args, params, trajectory)
+    if args.v_max is not None and args.v_max > params.voltage_limit:
+        # the amplifier the user asks for: the search's plants and the loop certified
+        # here clip at it (auto_design does the same), and the file records it
+        print(f"smartbeam design: --v-max {args.v_max:g} V is above the arm's voltage_limit "
+              f"{params.voltage_limit:g} V: designed and flown with a {args.v_max:g} V "
+              f"amplifier (set voltage_limit = {args.v_max:g} in the arm file so that later "
+              "commands fly it too)")
+        params = dataclasses.replace(params, voltage_limit=args.v_max)
     if args.schedule is not None:
         return _design_scheduled(args, params, requirements)
     n_modes = 3 if args.modes is None else args.modes

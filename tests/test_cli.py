@@ -345,3 +345,28 @@ def test_model_prints_the_truncation_report(capsys):
     out = capsys.readouterr().out
     expected = str(truncation_report(FlexibleArm(ArmParameters.paper(), 3)))
     assert expected.splitlines()[0] in out and expected.splitlines()[-1] in out
+
+
+def test_design_v_max_above_the_arm_is_the_amplifier_the_file_flies(tmp_path, capsys):
+    """--v-max above the arm's voltage_limit: the design, its certified loop and the file's
+    arm use that amplifier, so a command flying the file clips at it; the arm file with the
+    lower limit is another arm (refused by name)."""
+    gains, arm = tmp_path / "g.json", tmp_path / "arm.toml"
+    assert main(["init-arm", str(arm)]) == 0
+    limit = ArmParameters.from_file(arm).voltage_limit
+    v_max = 1.5 * limit
+    assert main(["design", "--modes", "2", "--plant-modes", "4", "--rate", "2000",
+                 "--v-max", f"{v_max:g}", "--arm", str(arm), "--out", str(gains)]) == 0
+    assert f"above the arm's voltage_limit {limit:g} V" in capsys.readouterr().out
+    design = DesignSet.from_file(gains)
+    assert design.requirements.voltage_limit == pytest.approx(v_max)
+    assert design.fast_feedback.voltage_limit == pytest.approx(v_max)
+    exported = tmp_path / "c.json"
+    assert main(["export", "--gains", str(gains), "--rate", "2000", "--plant-modes", "4",
+                 "--out", str(exported)]) == 0
+    capsys.readouterr()
+    fast_channel = json.loads(exported.read_text())["fast_channel"]
+    assert float(fast_channel["voltage_limit"]) == pytest.approx(v_max)
+    assert main(["export", "--gains", str(gains), "--arm", str(arm), "--rate", "2000",
+                 "--plant-modes", "4", "--out", str(tmp_path / "d.json")]) == 2
+    assert "another arm" in capsys.readouterr().err
