@@ -77,6 +77,7 @@ __all__ = [
     "initial_set_vertices",
     "region_spec",
     "sort_poles",
+    "time_scale",
 ]
 
 #: Objectives of the LMI designs. ``'min_gain'``: smallest bound ``K X K'`` with
@@ -232,14 +233,20 @@ class _Scaled:
     models: tuple = ()
 
 
-def _modal_frame(a, default_omega):
-    """``(basis, omega, T, T^-1)``: the real modal basis of A (None if it has none), the
-    slowest nonzero |eigenvalue| (``default_omega`` if all are zero) and the coordinate
-    change to scale in (identity without a basis)."""
-    basis = _real_modal_basis(a)
+def time_scale(a, default_omega):
+    """Time scale of the scaled problem of ``A`` [rad/s]: the slowest nonzero |eigenvalue|
+    of ``A``, or ``default_omega`` if every eigenvalue is zero (a rigid body)."""
     eig = np.abs(np.linalg.eigvals(a))
     nonzero = eig[eig > 1e-9 * max(1.0, eig.max(initial=0.0))]
-    omega = float(nonzero.min()) if nonzero.size else float(default_omega)
+    return float(nonzero.min()) if nonzero.size else float(default_omega)
+
+
+def _modal_frame(a, default_omega):
+    """``(basis, omega, T, T^-1)``: the real modal basis of A (None if it has none), the
+    time scale (:func:`time_scale`) and the coordinate change to scale in (identity
+    without a basis)."""
+    basis = _real_modal_basis(a)
+    omega = time_scale(a, default_omega)
     if basis is None:
         return None, omega, np.eye(a.shape[0]), np.eye(a.shape[0])
     return basis, omega, basis[0], np.linalg.inv(basis[0])
@@ -421,7 +428,7 @@ def solve_once(problem, parameters, values, solver, x, y):
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # inaccurate: judged by check()
-            problem.solve(solver=solver, **opts)
+            problem.solve(solver=solver, warm_start=False, **opts)
         status = problem.status
     except cp.error.SolverError:
         status = "solver_error"

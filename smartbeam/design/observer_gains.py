@@ -7,11 +7,19 @@ with the same pole regions (decay rate, damping ratio, natural frequency) and an
 optional bound on ``||L||``. :func:`design_slow_observer` estimates theta_dot from
 theta on the rigid body; :func:`design_fast_observer` estimates the fast state from
 the PZT sensor voltage ``v_ps``.
+
+The LMI problems are built once and re-solved: :data:`OBSERVER_ENGINES` keeps the
+engines of the last designs, one per observed system (state and output matrices,
+the box's models, the Lyapunov choice), and a design of the same system with other
+numbers (decay rate, damping, gain bound) sets the cvxpy Parameters of the problem
+already built. The answer is the one a new problem gives, to the solver's tolerance.
 """
 
 from __future__ import annotations
 
+import collections
 import dataclasses
+import threading
 import warnings
 
 import numpy as np
@@ -21,12 +29,21 @@ from ..exceptions import InputTypeError, ObserverTimeScaleWarning
 from ..gains.documents import ResultFields, encode_result
 from .extended_lmi import VertexRegionEngine, check_lyapunov
 from .inputs import positive
-from .lmi import RegionEngine, check_objective, check_solver, region_spec, sort_poles
+from .lmi import (
+    RegionEngine,
+    check_objective,
+    check_solver,
+    region_spec,
+    sort_poles,
+    time_scale,
+)
 from .robust import check_interior, robust_polytope
 
 __all__ = [
+    "OBSERVER_ENGINES",
     "OBSERVER_TIME_SCALE_RATIO",
     "ObserverDesign",
+    "ObserverEngines",
     "check_observer_time_scale",
     "design_fast_observer",
     "design_observer_gains",
@@ -143,6 +160,97 @@ def _observer_system(system_or_model, output):
     return sys, rows, subsystem
 
 
+class ObserverEngines:
+    """The LMI engines of the last observer designs, re-used by the next ones.
+
+    An engine (:class:`~smartbeam.design.lmi.RegionEngine` or
+    :class:`~smartbeam.design.extended_lmi.VertexRegionEngine`) holds the scaled
+    coordinates of one observed system and the cvxpy problems built for it; its
+    numbers (decay rate, damping, disc radius, gain bound, margins) are cvxpy
+    Parameters. The engines are kept by the exact bytes of the state matrix, the
+    output rows, the box's models and the engine kind, and by the time scale of the
+    scaled problem (which for a rigid body, all of whose eigenvalues are zero, is the
+    decay rate asked for). The ``maxsize`` engines used last are kept.
+
+    Parameters
+    ----------
+    maxsize : int, optional
+        Number of engines kept (default 32), >= 0 (0: every design builds its own).
+
+    Attributes
+    ----------
+    hits, misses : int
+        Designs that re-used an engine / that built one.
+
+    Examples
+    --------
+    >>> engines = ObserverEngines(maxsize=4)
+    >>> a, c = np.array([[0.0, 1.0], [-4.0, -0.1]]), np.array([[1.0, 0.0]])
+    >>> first, _ = engines.get(RegionEngine, a, c, 5.0, ())
+    >>> engines.get(RegionEngine, a, c, 8.0, ())[0] is first, engines.hits, len(engines)
+    (True, 1, 1)
+    """
+
+    def __init__(self, maxsize=32):
+        if isinstance(maxsize, bool) or not isinstance(maxsize, (int, np.integer)) \
+                or maxsize < 0:
+            raise ValueError(f"maxsize must be an integer >= 0, got {maxsize!r}")
+        self.maxsize = int(maxsize)
+        self._engines = collections.OrderedDict()
+        self._lock = threading.Lock()
+        self.hits = 0
+        self.misses = 0
+
+    @staticmethod
+    def _key(engine_class, a, c, omega_hint, models):
+        def raw(m):
+            m = np.ascontiguousarray(m, dtype=float)
+            return m.shape, m.tobytes()
+        return (engine_class, time_scale(a, omega_hint), raw(a), raw(c),
+                tuple((raw(ai), raw(ci)) for ai, ci in models))
+
+    def get(self, engine_class, a, c, omega_hint, models):
+        """The engine ``engine_class.for_observer(a, c, omega_hint, models)``, built once.
+
+        Returns
+        -------
+        engine : RegionEngine
+            A kept engine of the same system, or a new one (then kept).
+        lock : threading.Lock
+            Held while designing with the engine (threads may share it).
+        """
+        key = self._key(engine_class, a, c, omega_hint, models)
+        with self._lock:
+            kept = self._engines.get(key)
+            if kept is not None:
+                self._engines.move_to_end(key)
+                self.hits += 1
+                return kept
+            self.misses += 1
+        kept = (engine_class.for_observer(a, c, omega_hint=omega_hint, models=models),
+                threading.Lock())
+        if self.maxsize:
+            with self._lock:
+                kept = self._engines.setdefault(key, kept)
+                self._engines.move_to_end(key)
+                while len(self._engines) > self.maxsize:
+                    self._engines.popitem(last=False)
+        return kept
+
+    def clear(self):
+        """Forget every engine (and reset ``hits`` and ``misses``)."""
+        with self._lock:
+            self._engines.clear()
+            self.hits = self.misses = 0
+
+    def __len__(self):
+        return len(self._engines)
+
+
+#: The engines that :func:`design_observer_gains` re-uses (:class:`ObserverEngines`).
+OBSERVER_ENGINES = ObserverEngines()
+
+
 def design_observer_gains(system_or_model, *, decay_rate, min_damping=None, max_frequency=None,
                           output=None, max_gain=None, objective="min_gain", solver="CLARABEL",
                           uncertainty=None, lyapunov="common"):
@@ -201,6 +309,12 @@ def design_observer_gains(system_or_model, *, decay_rate, min_damping=None, max_
     --------
     design_slow_observer, design_fast_observer
 
+    Notes
+    -----
+    The LMI problem of a system is built once and re-solved with new numbers through
+    cvxpy Parameters (:data:`OBSERVER_ENGINES`): designs that differ only in the
+    region, the gain bound or the objective share it.
+
     Examples
     --------
     >>> import control
@@ -227,11 +341,12 @@ def design_observer_gains(system_or_model, *, decay_rate, min_damping=None, max_
         if subsystem == "fast":
             models = polytope.observer_pairs()
     engine_class = VertexRegionEngine if lyapunov == "vertex" and models else RegionEngine
-    engine = engine_class.for_observer(a, c, omega_hint=decay_rate, models=models)
-    out, ach, report, spec = engine.design(spec, objective, solver, "observer")
-    gain = engine.gain(out).T  # L = K_dual'
+    engine, lock = OBSERVER_ENGINES.get(engine_class, a, c, decay_rate, models)
+    with lock:
+        out, ach, report, spec = engine.design(spec, objective, solver, "observer")
+        gain = engine.gain(out).T  # L = K_dual'
+        x_phys = engine.physical_certificate(out)
     poles = np.linalg.eigvals(a - gain @ c)
-    x_phys = engine.physical_certificate(out)
     labels = list(sys.output_labels)
     requirements = dict(spec, objective=objective)
     if polytope is not None:
