@@ -14,6 +14,7 @@ from smartbeam.design.observer_gains import (
     design_fast_observer,
     design_slow_observer,
 )
+from smartbeam.design.robust_models import vertex_models
 
 
 @pytest.fixture(scope="module")
@@ -95,3 +96,20 @@ def test_engines_are_kept_by_system_and_bounded():
     assert len(never) == 0 and never.get(RegionEngine, a, c, 1.0, ())[0] is not first
     with pytest.raises(ValueError, match="maxsize"):
         ObserverEngines(maxsize=-1)
+
+
+def test_kept_vertex_engine_gives_the_fresh_problems_gain(engines):
+    """One Lyapunov matrix per vertex (the extended LMIs): the box's models are part of
+    the kept system; the gain keeps the region on every vertex model."""
+    model = split(FlexibleArm(ArmParameters.paper(), 1))
+    box = {"tip_mass": (0.0, 0.1)}
+    spec = dict(min_damping=0.05, uncertainty=box, lyapunov="vertex")
+    fresh = design_fast_observer(model, decay_rate=2.0, **spec)
+    design_fast_observer(model, decay_rate=4.0, **spec)
+    reused = design_fast_observer(model, decay_rate=2.0, **spec)
+    assert (engines.misses, engines.hits) == (1, 2)
+    assert_same_gain(reused, fresh)
+    design_fast_observer(model, decay_rate=2.0, min_damping=0.05, uncertainty=box)
+    assert engines.misses == 2  # the common-matrix engine is another one
+    for vm in vertex_models(model, box):
+        assert_error_poles_in(reused, vm.A, vm.C, 2.0, 0.05)
