@@ -170,12 +170,16 @@ class ObserverEngines:
     Parameters. The engines are kept by the exact bytes of the state matrix, the
     output rows, the box's models and the engine kind, and by the time scale of the
     scaled problem (which for a rigid body, all of whose eigenvalues are zero, is the
-    decay rate asked for). The ``maxsize`` engines used last are kept.
+    decay rate asked for). The ``maxsize`` engines used last are kept: an engine holds
+    about 0.5 MB for a nominal observer and up to about 20 MB for one Lyapunov matrix
+    per vertex of a 16-vertex box (its compiled problem), so the default of 16 covers
+    one automatic-design search (per design-model mode count the nominal, common and
+    vertex engines, and the slow observer's decay rates) within a few hundred MB.
 
     Parameters
     ----------
     maxsize : int, optional
-        Number of engines kept (default 32), >= 0 (0: every design builds its own).
+        Number of engines kept (default 16), >= 0 (0: every design builds its own).
 
     Attributes
     ----------
@@ -191,7 +195,7 @@ class ObserverEngines:
     (True, 1, 1)
     """
 
-    def __init__(self, maxsize=32):
+    def __init__(self, maxsize=16):
         if isinstance(maxsize, bool) or not isinstance(maxsize, (int, np.integer)) \
                 or maxsize < 0:
             raise ValueError(f"maxsize must be an integer >= 0, got {maxsize!r}")
