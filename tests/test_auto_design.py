@@ -413,3 +413,47 @@ def test_pzt_authority_is_the_most_damping_the_patch_gives_within_v_max():
     assert fits(zeta) and not fits(1.05 * zeta)
     problem.design(decay_rate=req.decay_rate, min_damping=req.min_damping,
                    v_max=1.03 * auth["needed_voltage"])
+
+
+@pytest.mark.slow  # a default search (10-mode plant, 10 kHz): about 20 CPU s
+def test_the_own_arm_tutorials_09_m_arm_is_certified_and_checked_by_numpy():
+    """The 0.9 m aluminium arm (45 degrees in 1.5 s) under the default requirements: a
+    certified design, stable at every vertex of its box by numpy eigenvalues of the sampled
+    loop, flying the maneuver at its worst vertex within the final error and the limits,
+    with the PZT off its limit within half the settling time after t_f (the allowance every
+    candidate gets), which the result reports when it used it."""
+    patch = dataclasses.replace(P.actuator, start=0.05, length=0.15, width=0.03)
+    arm = ArmParameters(
+        beam=smartbeam.Beam(length=0.9, width=0.04, thickness=0.003, youngs_modulus=70e9,
+                            density=2700.0),
+        hub_inertia=0.05, tip_mass=0.08, tip_inertia=2e-5, actuator=patch,
+        sensor=dataclasses.replace(patch, face="bottom"))
+    move = QuinticTrajectory.from_degrees(0.0, 45.0, 1.5)
+    res = auto_design(arm, DesignRequirements(maneuver=move), suggest=False)
+    design, req = res.design, res.design.requirements
+    rate, modes = req.sample_rate, 10
+    decays = []
+    box = smartbeam.uncertainty_box(req.uncertainty, arm)
+    for values in box.vertices():
+        loop = build_loop(design, arm, plant_modes=modes, sample_rate=rate,
+                          plant_params=apply_plant_values(arm, values), certify="off")
+        z = np.linalg.eigvals(np.asarray(loop.linearized_system().A))
+        decays.append(float(np.min(-np.log(np.abs(z)) * rate)))
+    assert min(decays) >= smartbeam.loop.certify.MIN_DECAY_RATE
+    assert res.worst_decay <= min(decays) * (1 + 1e-6)
+    worst = box.vertices()[int(np.argmin(decays))]
+    loop = build_loop(design, arm, plant_modes=modes, sample_rate=rate,
+                      plant_params=apply_plant_values(arm, worst), certify="off")
+    t_end = move.t_f + req.settling_time + 1.0
+    resp = loop.simulate(move, t_end, disturbances=Disturbances(
+        sensor_noise=req.sensor_noise, encoder_resolution=req.encoder_resolution, seed=3))
+    t, out = resp.time, resp.outputs
+    late = t >= move.t_f + req.settling_time
+    assert np.max(np.abs(out["theta"][late] - move.theta_f)) <= req.final_error
+    assert np.max(np.abs(out["tau"][t >= move.t_f])) < arm.torque_limit
+    v = np.abs(out["v_pa"])
+    clipped = t[(t >= move.t_f) & (v >= 0.999 * arm.voltage_limit)]
+    if clipped.size:
+        assert clipped[-1] - move.t_f <= 0.5 * req.settling_time
+    if any(r.get("voltage_saturated_time", 0.0) > 0 for r in res.nonlinear):
+        assert "PZT clipped at its limit until" in str(res)

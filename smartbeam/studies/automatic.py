@@ -12,8 +12,11 @@ box (with one common Lyapunov matrix or one per vertex). Each candidate is certi
     :data:`~smartbeam.loop.certify.MIN_DECAY_RATE` or faster); and
 (b) by nonlinear simulation of the maneuver, with the requirements' sensors, at the box's
     worst points (the slowest linearised points and the lightest and heaviest arms): the
-    hub within ``final_error`` of the target from ``t_f + settling_time`` on, the PZT
-    voltage and the motor torque not pinned at their limits after ``t_f``, the sliding
+    hub within ``final_error`` of the target from ``t_f + settling_time`` on, the motor
+    torque never at its limit after ``t_f`` and the PZT voltage (which the amplifier clips
+    during the maneuver) off its limit for good within :data:`SATURATION_TIME` settling
+    times after ``t_f`` (a certified design whose PZT is clipped after ``t_f`` says so in
+    its table row and its summary), the sliding
     variable back inside its boundary layer by ``t_f + settling_time``, and the tip's
     residual vibration decaying.
 
@@ -99,7 +102,8 @@ AUTHORITY_STEPS = 3
 #: box's worst points pass with the PZT off its limit within SATURATION_TIME of t_f.
 SATURATION_FACTORS = (3.0, 9.0)
 #: The time after ``t_f`` [in units of the requirements' ``settling_time``] by which
-#: a saturating candidate's PZT must be off its voltage limit for good.
+#: a candidate's PZT must be off its voltage limit for good (the same for every
+#: candidate; a saturating one is clipped for longer during the maneuver).
 SATURATION_TIME = 0.5
 #: Largest design-model mode count whose fast observer the search designs with one
 #: Lyapunov matrix per vertex of the box (beyond it the LMI costs minutes).
@@ -540,8 +544,9 @@ class _Search:
             inertias = [FlexibleArm(apply_plant_values(self.params, v), 1).rigid_inertia
                         for _, v in self.points]
             order += [int(np.argmin(inertias)), int(np.argmax(inertias))]
-        allowed = 0.0 if row["voltage_factor"] == 1.0 else \
-            SATURATION_TIME * row["design"].requirements.settling_time
+        # every candidate's amplifier clips (the linear certificate covers the loop once
+        # it is off its limit): the same allowance after t_f for all of them
+        allowed = SATURATION_TIME * row["design"].requirements.settling_time
         seen, runs = set(), []
         for i in order:
             if i in seen:
@@ -560,6 +565,11 @@ class _Search:
             row["note"] = (f"torque bound {bound:.3g} N m above the "
                            f"{self.req.torque_limit:.3g} N m limit; peak "
                            f"{max(r['peak_torque'] for r in runs):.3g} N m in the runs")
+        clipped = max((r.get("voltage_saturated_time", 0.0) for r in runs), default=0.0)
+        if not failed and clipped > 0:
+            text = (f"PZT clipped at its limit until {clipped:.3g} s after t_f (allowed "
+                    f"{allowed:.3g} s)")
+            row["note"] = f"{row['note']}; {text}" if row.get("note") else text
         row["result"] = "certified" if not failed else (
             f"nonlinear: {'; '.join(failed[0]['failed'])} at {_point_text(failed[0]['point'])}")
         if failed:
