@@ -157,16 +157,8 @@ class FlexibleArm(PicklesSystems):
             raise InputTypeError(
                 f"params must be an ArmParameters, got {type(params).__name__}"
             )
-        n_modes = _validate.integer("n_modes", n_modes, low=1, high=MAX_MODES)
-        if normalization not in NORMALIZATIONS:
-            raise ValueError(
-                f"normalization must be one of {NORMALIZATIONS}, got {normalization!r}"
-            )
-        if correction not in CORRECTIONS:
-            raise ValueError(f"correction must be one of {CORRECTIONS}, got {correction!r}")
-        correction_bandwidth = _validate.real(
-            "correction_bandwidth", correction_bandwidth, low=0, low_open=True,
-            allow_none=True, unit="[rad/s] (or None)")
+        n_modes, correction_bandwidth = _check_options(n_modes, correction,
+                                                       correction_bandwidth, normalization)
         self._setup(params, n_modes, correction, correction_bandwidth, normalization, None)
 
     def _setup(self, params, n_modes, correction, correction_bandwidth, normalization, shapes):
@@ -237,16 +229,8 @@ class FlexibleArm(PicklesSystems):
             if not isinstance(params, ArmParameters):
                 raise InputTypeError(f"params_seq[{i}] must be an ArmParameters, got "
                                      f"{type(params).__name__}")
-        n_modes = _validate.integer("n_modes", n_modes, low=1, high=MAX_MODES)
-        if normalization not in NORMALIZATIONS:
-            raise ValueError(
-                f"normalization must be one of {NORMALIZATIONS}, got {normalization!r}"
-            )
-        if correction not in CORRECTIONS:
-            raise ValueError(f"correction must be one of {CORRECTIONS}, got {correction!r}")
-        correction_bandwidth = _validate.real(
-            "correction_bandwidth", correction_bandwidth, low=0, low_open=True,
-            allow_none=True, unit="[rad/s] (or None)")
+        n_modes, correction_bandwidth = _check_options(n_modes, correction,
+                                                       correction_bandwidth, normalization)
         try:
             shapes = clamped_shapes_batch(params_seq, n_modes)
         except (np.linalg.LinAlgError, ArithmeticError, scipy.sparse.linalg.ArpackError):
@@ -848,3 +832,19 @@ class FlexibleArm(PicklesSystems):
         return (f"FlexibleArm(n_modes={self.n_modes}, correction={self.correction!r}, "
                 f"normalization={self.normalization!r}, "
                 f"free-hub Hz=[{f}{', ...' if self.n_modes > 3 else ''}])")
+
+
+def _check_options(n_modes, correction, correction_bandwidth, normalization):
+    """The checked ``(n_modes, correction_bandwidth)`` of :class:`FlexibleArm` (and
+    :meth:`FlexibleArm.many`); a bad option raises naming it and its allowed values."""
+    n_modes = _validate.integer("n_modes", n_modes, low=1, high=MAX_MODES)
+    if normalization not in NORMALIZATIONS:
+        raise ValueError(
+            f"normalization must be one of {NORMALIZATIONS}, got {normalization!r}"
+        )
+    if correction not in CORRECTIONS:
+        raise ValueError(f"correction must be one of {CORRECTIONS}, got {correction!r}")
+    correction_bandwidth = _validate.real(
+        "correction_bandwidth", correction_bandwidth, low=0, low_open=True,
+        allow_none=True, unit="[rad/s] (or None)")
+    return n_modes, correction_bandwidth
