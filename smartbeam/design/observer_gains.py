@@ -163,8 +163,8 @@ def _observer_system(system_or_model, output):
 class ObserverEngines:
     """The LMI engines of the last observer designs, re-used by the next ones.
 
-    An engine (:class:`~smartbeam.design.lmi.RegionEngine` or
-    :class:`~smartbeam.design.extended_lmi.VertexRegionEngine`) holds the scaled
+    An engine (``smartbeam.design.lmi.RegionEngine`` or
+    ``smartbeam.design.extended_lmi.VertexRegionEngine``) holds the scaled
     coordinates of one observed system and the cvxpy problems built for it; its
     numbers (decay rate, damping, disc radius, gain bound, margins) are cvxpy
     Parameters. The engines are kept by the exact bytes of the state matrix, the
