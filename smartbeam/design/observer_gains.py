@@ -24,6 +24,7 @@ import warnings
 
 import numpy as np
 
+from .. import _validate
 from .._lazy import control
 from ..exceptions import InputTypeError, ObserverTimeScaleWarning
 from ..gains.documents import ResultFields, encode_result
@@ -196,10 +197,7 @@ class ObserverEngines:
     """
 
     def __init__(self, maxsize=16):
-        if isinstance(maxsize, bool) or not isinstance(maxsize, (int, np.integer)) \
-                or maxsize < 0:
-            raise ValueError(f"maxsize must be an integer >= 0, got {maxsize!r}")
-        self.maxsize = int(maxsize)
+        self.maxsize = _validate.integer("maxsize", maxsize, low=0)
         self._engines = collections.OrderedDict()
         self._lock = threading.Lock()
         self.hits = 0
