@@ -134,8 +134,11 @@ def _params_from(args, design=None) -> ArmParameters:
         else:
             params = params.with_pair(actuator=names[0], sensor=names[1])
     params.check(warn=True)
+    # a file that records its arm refuses another one by name (_loop_gains); one that
+    # does not is flown on this arm, whose amplifier may clip below the certified limit
     certified = getattr(getattr(design, "requirements", None), "voltage_limit", None)
-    if certified is not None and params.voltage_limit < certified * (1 - 1e-9):
+    if getattr(design, "params", None) is None and certified is not None \
+            and params.voltage_limit < certified * (1 - 1e-9):
         warnings.warn(f"the gains file's design is certified with a {certified:g} V PZT "
                       f"voltage limit, above this arm's voltage_limit {params.voltage_limit:g} "
                       f"V: the loops flown clip at {params.voltage_limit:g} V (set "

@@ -401,6 +401,7 @@ class _Search:
         self.budget, self.start = budget, time.process_time()
         self.points = _box_points(req.uncertainty, params, interior)
         self.plants = _plants(self.points, params, plant_modes)
+        self.inertias = [plant.rigid_inertia for plant in self.plants]
         self.models, self.problems = {}, {}
         self.table, self.results = [], {}
         self.designed = {}  # the rows by the choice a design used (after relaxing)
@@ -541,9 +542,7 @@ class _Search:
         order = [int(i) for i in np.argsort(decays)[:2]]
         box = self.req.uncertainty
         if box is not None and box.dim:
-            inertias = [FlexibleArm(apply_plant_values(self.params, v), 1).rigid_inertia
-                        for _, v in self.points]
-            order += [int(np.argmin(inertias)), int(np.argmax(inertias))]
+            order += [int(np.argmin(self.inertias)), int(np.argmax(self.inertias))]
         # every candidate's amplifier clips (the linear certificate covers the loop once
         # it is off its limit): the same allowance after t_f for all of them
         allowed = SATURATION_TIME * row["design"].requirements.settling_time
